@@ -1,0 +1,239 @@
+"""The mobile engine: owns the loop over iterations and the state; the stages own the mathematics.
+
+One iteration is model.md section 2.2, steps 1-9, for all Monte Carlo runs and all nodes at once
+(arrays (R, N, ...)). Randomness: run j draws only from ``Generator(PCG64(SeedSequence(seed,
+spawn_key=(j,))))``, which is child j of ``SeedSequence(seed).spawn(...)``; the draws are, in this
+order, x_{k,0} (N x M uniform), v_{k,0} (N x M normal), then M standard normals per node per
+iteration (drawn in blocks). Every algorithm of a comparison restarts from the same generators, so
+they share initial geometry and noise (common random numbers), and a run's result is the same bit
+for bit whichever runs share its batch or chunk.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .algorithms import ALGORITHMS, Algorithm
+from .config import Config
+from .errors import SimulationDiverged
+from .network import neighbors as nb
+from .network.diffusion import adapt_identity, combine
+from .network.motion import velocity
+from .network.sensing import MEASUREMENT_MODELS
+from .network.stepsize import STEP_SIZE_POLICIES, StepContext
+from .network.weights import combination_weights
+
+#: per-run scalar curves recorded at every iteration
+METRICS = ("msd", "step_size", "neighbors", "messages", "centroid_distance", "mean_speed",
+           "min_separation", "velocity_mse", "disagreement")
+
+#: the centroid is "at the target" when within this distance of w° (summary, model.md 5 item 10)
+ARRIVAL_RADIUS = 10.0
+
+_DRAW_BLOCK_SCALARS = 1 << 21  # standard normals per run and block: bounds memory, not results
+
+
+@dataclass
+class State:
+    """The network at the start of iteration i (model.md 2.2): x_{k,i}, v_{k,i}, w_{k,i-1}, v^g_{k,i-1}, mu_{k,i-1}, sigma^2-hat."""
+
+    x: np.ndarray  # (R, N, M)
+    v: np.ndarray  # (R, N, M)
+    w: np.ndarray  # (R, N, M)
+    vg: np.ndarray  # (R, N, M)
+    mu: np.ndarray  # (R, N)
+    sig2: np.ndarray  # (R, N)
+
+
+def run_generators(seed: int, run_ids) -> list[np.random.Generator]:
+    """Generator of run j = child j of SeedSequence(seed)."""
+    return [np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(int(j),)))) for j in run_ids]
+
+
+def initial_state(cfg: Config, gens) -> State:
+    """x_{k,0} ~ U([0, region]^M), v_{k,0} random directions of speed initial_speed, w_{k,-1} = 0, v^g_{k,-1} = v_{k,0}."""
+    N, M = cfg.network.nodes, cfg.network.dim
+    x = np.stack([cfg.network.region * g.random((N, M)) for g in gens])
+    v = np.stack([g.standard_normal((N, M)) for g in gens])
+    v *= cfg.network.initial_speed / np.sqrt((v * v).sum(-1, keepdims=True))
+    R = len(gens)
+    return State(x=x, v=v, w=np.zeros((R, N, M)), vg=v.copy(), mu=np.full((R, N), cfg.stepsize.mu0), sig2=np.zeros((R, N)))
+
+
+class NoiseStream:
+    """M standard normals per node and iteration, per run from its own generator, drawn in blocks."""
+
+    def __init__(self, gens, N: int, M: int):
+        self.gens, self.N, self.M = gens, N, M
+        self.block = max(1, _DRAW_BLOCK_SCALARS // (N * M))
+        self._buf, self._pos = None, 0
+
+    def next(self) -> np.ndarray:
+        if self._buf is None or self._pos == self._buf.shape[1]:
+            self._buf = np.stack([g.standard_normal((self.block, self.N, self.M)) for g in self.gens])
+            self._pos = 0
+        z = self._buf[:, self._pos]
+        self._pos += 1
+        return z
+
+
+@dataclass
+class Step:
+    """What one iteration produced besides the new state (for the recorders)."""
+
+    geom: nb.Geometry  # geometric neighbourhoods G_{k,i}
+    combine_table: nb.Table  # combining neighbourhoods N_{k,i}
+    w_new: np.ndarray  # w_{k,i}
+    vg_new: np.ndarray  # v^g_{k,i}
+    mu: np.ndarray  # mu_{k,i}
+
+
+def step(state: State, i: int, z: np.ndarray, cfg: Config, alg: Algorithm) -> tuple[State, Step]:
+    """One iteration of model.md section 2.2 for every run and node."""
+    model = MEASUREMENT_MODELS[cfg.sensing.model]
+    w_o = np.asarray(cfg.w_o)
+    x, v, w = state.x, state.v, state.w
+    R, N, M = x.shape
+    # 1-2 sense at x_{k,i}, a-priori error at the node's own data
+    obs = model.observe(x, w_o, z, cfg.sensing.kappa, cfg.sensing.sigma_theta, cfg.sensing.eps)
+    e2 = model.error2(obs, w)
+    # 3 noise-variance estimate (model.md E4), sigma^2-hat_{k,-1} := e_k(0)^2
+    eta = cfg.selective.eta
+    sig2 = e2 if i == 0 else eta * state.sig2 + (1.0 - eta) * e2
+    rank_var = obs.sig2_true if cfg.selective.oracle_variance else sig2
+    # 4 neighbourhoods: geometric G (spacing, always) and combining N
+    nbr = cfg.neighbors
+    geom = nb.geometric(x, nbr.rule, nbr.radius, nbr.n_nn, nbr.backend)
+    if not alg.cooperative:
+        table = nb.Table.empty(R, N)
+    elif alg.selective:
+        table = nb.selective(geom.table, rank_var)
+    else:
+        table = geom.table
+    # 5 step size
+    mu = STEP_SIZE_POLICIES[alg.step_size](state.mu, StepContext(e2=e2, w=w, x=x, dn=obs.dn), cfg)
+    # 6-7 adapt and combine, for w and for v^g
+    a_self, a_nbr = combination_weights(cfg.diffusion.combination, table, mu * mu * rank_var)
+    if cfg.diffusion.share_data:
+        c_self, c_nbr = a_self, a_nbr
+    else:
+        c_self, c_nbr = np.ones((R, N)), np.zeros(table.shape)
+    psi = model.adapt(w, obs, table, c_self, c_nbr, mu)
+    s = adapt_identity(state.vg, v, table, c_self, c_nbr, cfg.diffusion.delta)
+    w_new = combine(psi, table, a_self, a_nbr)
+    vg_new = combine(s, table, a_self, a_nbr)
+    # 8 move, from w_{k,i}, v^g_{k,i} and the positions x_{k,i}
+    v_new = velocity(w_new, x, vg_new, geom, rank_var, cfg.motion)
+    x_new = x + cfg.motion.dt * v_new
+    new = State(x=x_new, v=v_new, w=w_new, vg=vg_new, mu=mu, sig2=sig2)
+    return new, Step(geom=geom, combine_table=table, w_new=w_new, vg_new=vg_new, mu=mu)
+
+
+def record(state: State, st: Step, cfg: Config, alg: Algorithm) -> dict[str, np.ndarray]:
+    """Per-run metrics of iteration i (model.md 1.5, 2.2 step 9): each an array (R,).
+
+    Positions and velocities are those at time i (x_{k,i}, v_{k,i}); estimates are w_{k,i}, v^g_{k,i}.
+    """
+    w_o = np.asarray(cfg.w_o)
+    M = state.x.shape[-1]
+    err = w_o - st.w_new
+    vbar = state.v.mean(axis=1)
+    dv = vbar[:, None, :] - st.vg_new
+    dd = vbar[:, None, :] - state.v
+    links = st.combine_table.count.sum(axis=1).astype(float)
+    per_link = 2 * M + (MEASUREMENT_MODELS[cfg.sensing.model].data_scalars(M) + M if cfg.diffusion.share_data else 0)
+    messages = links * per_link
+    if alg.selective and alg.cooperative:
+        messages = messages + st.geom.table.count.sum(axis=1)  # sigma^2-hat to every geometric neighbour
+    cdist = np.sqrt(((state.x.mean(axis=1) - w_o) ** 2).sum(-1))
+    min_sep = st.geom.dist.reshape(st.geom.dist.shape[0], -1).min(axis=1) if st.geom.dist.shape[2] else np.full(len(links), np.inf)
+    return {
+        "msd": (err * err).sum(-1).mean(axis=1),
+        "step_size": st.mu.mean(axis=1),
+        "neighbors": st.combine_table.count.mean(axis=1),
+        "messages": messages,
+        "centroid_distance": cdist,
+        "mean_speed": np.sqrt((state.v * state.v).sum(-1)).mean(axis=1),
+        "min_separation": np.where(np.isfinite(min_sep), min_sep, np.nan),
+        "velocity_mse": (dv * dv).sum(-1).mean(axis=1),
+        "disagreement": (dd * dd).sum(-1).mean(axis=1),
+    }
+
+
+def _finite(state: State) -> np.ndarray:
+    ok = np.ones(state.x.shape[0], bool)
+    for a in (state.x, state.v, state.w, state.vg):
+        ok &= np.isfinite(a).reshape(a.shape[0], -1).all(axis=1)
+    return ok
+
+
+def run_algorithm(cfg: Config, alg: Algorithm, run_ids, out: dict, a: int, runs_slice: slice,
+                  snapshots: dict, snap_out=None, progress=None):
+    """Simulate ``alg`` for the runs ``run_ids``, writing curves into out[name][a, runs_slice, :].
+
+    Raises SimulationDiverged (after recording what was finite) when the state turns non-finite.
+    """
+    gens = run_generators(cfg.simulation.seed, run_ids)
+    state = initial_state(cfg, gens)
+    noise = NoiseStream(gens, cfg.network.nodes, cfg.network.dim)
+    for i in range(cfg.simulation.iterations):
+        z = noise.next()
+        with np.errstate(over="ignore", invalid="ignore"):
+            new, st = step(state, i, z, cfg, alg)
+        ok = _finite(new)
+        if not ok.all():
+            bad = [int(run_ids[j]) for j in np.flatnonzero(~ok)]
+            raise SimulationDiverged(
+                f"algorithm {alg.name!r}: state became non-finite at iteration {i} in run(s) "
+                f"{', '.join(map(str, bad[:5]))}{' ...' if len(bad) > 5 else ''}", iteration=i)
+        metrics = record(state, st, cfg, alg)
+        for name, values in metrics.items():
+            out[name][a, runs_slice, i] = values
+        if snap_out is not None and i in snapshots:
+            snap_out[0][a, snapshots[i]] = state.x[0]
+            snap_out[1][a, snapshots[i]] = state.v[0]
+        state = new
+        if progress is not None:
+            progress.update(1)
+
+
+def simulate_curves(cfg: Config, algorithms, run_ids, chunk_runs: int | None = None, progress=None):
+    """Run every algorithm over every run. Returns (curves, positions, velocities, diverged).
+
+    curves[name] has shape (A, R, T) (NaN where not computed); positions/velocities (A, S, N, M)
+    for the first run; ``diverged`` is None or the SimulationDiverged raised.
+    """
+    A, R, T = len(algorithms), len(run_ids), cfg.simulation.iterations
+    N, M = cfg.network.nodes, cfg.network.dim
+    curves = {m: np.full((A, R, T), np.nan) for m in METRICS}
+    snaps = {s: j for j, s in enumerate(cfg.simulation.snapshots)}
+    pos = np.full((A, len(snaps), N, M), np.nan)
+    vel = np.full((A, len(snaps), N, M), np.nan)
+    chunk = chunk_runs or default_chunk(cfg, R)
+    for start in range(0, R, chunk):
+        sl = slice(start, min(R, start + chunk))
+        for a, name in enumerate(algorithms):
+            try:
+                run_algorithm(cfg, ALGORITHMS[name], run_ids[sl], curves, a, sl, snaps,
+                              (pos, vel) if start == 0 else None, progress)
+            except SimulationDiverged as exc:
+                return curves, pos, vel, exc
+    return curves, pos, vel, None
+
+
+def default_chunk(cfg: Config, R: int) -> int:
+    """Runs per batch: all of them unless the (R, N, N) distances or (R, N, K, M) tables get large."""
+    N = cfg.network.nodes
+    dense = cfg.neighbors.backend == "dense" or (cfg.neighbors.backend == "auto" and N <= nb.DENSE_MAX_NODES)
+    width = N if dense else (cfg.neighbors.n_nn if cfg.neighbors.rule == "nearest" else 32) * cfg.network.dim * 4
+    return int(max(1, min(R, 8_000_000 // max(1, N * width))))
+
+
+def run_mean(values: np.ndarray, axis: int) -> np.ndarray:
+    """Mean over runs, ignoring NaN (runs not computed, or metrics undefined in a run)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(values, axis=axis)

@@ -1,0 +1,130 @@
+"""Combination rules (model.md section 4) on neighbour tables.
+
+A rule returns node k's weights over its neighbourhood: ``a_self`` (R, N) for a_kk and ``a_nbr``
+(R, N, K) for a_lk on the table's slots (0 on unused slots). Column k of A is node k's weights,
+so every rule is **left-stochastic**: a_kk + sum_l a_lk = 1. n_k = |N_k| counts k itself.
+
+``var`` (R, N) is the per-node noise measure that variance-based rules use
+(gamma_l^2 = mu_l^2 sigma_l^2 Tr R_l, model.md section 4).
+
+A new rule is a function ``(table, var) -> (a_self, a_nbr)`` registered with :func:`rule`.
+Metropolis, maximum degree and Hastings are left-stochastic on any table (the diagonal fills each
+column) but have their stated Perron vectors only on symmetric neighbourhoods.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Rule:
+    name: str
+    fn: Callable
+    needs_var: bool
+    symmetric: bool  # its Perron-vector property needs a symmetric neighbourhood
+    doc: str
+
+
+COMBINATION_RULES: dict[str, Rule] = {}
+
+_VAR_FLOOR = 1e-300
+
+
+def rule(name: str, needs_var: bool = False, symmetric: bool = False):
+    """Register a combination rule under ``name``."""
+
+    def deco(fn):
+        COMBINATION_RULES[name] = Rule(name, fn, needs_var, symmetric, (fn.__doc__ or "").strip())
+        return fn
+
+    return deco
+
+
+def combination_weights(name: str, table, var=None):
+    """(a_self, a_nbr) of rule ``name`` for ``table``."""
+    r = COMBINATION_RULES[name]
+    if r.needs_var and var is None:
+        raise ValueError(f"combination rule {name!r} needs per-node variances")
+    return r.fn(table, var)
+
+
+def _degree(table):
+    return table.count + 1.0  # n_k, including k
+
+
+def _fill_diagonal(a_nbr, table):
+    a_nbr = np.where(table.valid, a_nbr, 0.0)
+    return 1.0 - a_nbr.sum(-1), a_nbr
+
+
+def _normalised(score_self, score_nbr, table):
+    score_nbr = np.where(table.valid, score_nbr, 0.0)
+    total = score_self + score_nbr.sum(-1)
+    return score_self / total, score_nbr / total[..., None]
+
+
+@rule("uniform")
+def uniform(table, var=None):
+    """a_lk = 1/n_k (averaging rule; the seed's 1/|N_k|)."""
+    n = _degree(table)
+    return 1.0 / n, np.where(table.valid, 1.0 / n[..., None], 0.0)
+
+
+@rule("max_degree", symmetric=True)
+def max_degree(table, var=None):
+    """a_lk = 1/n_max with n_max the largest n_k of the run; a_kk = 1 - (n_k - 1)/n_max."""
+    n_max = _degree(table).max(axis=1)  # per run
+    return _fill_diagonal(np.broadcast_to(1.0 / n_max[:, None, None], table.shape), table)
+
+
+@rule("metropolis", symmetric=True)
+def metropolis(table, var=None):
+    """a_lk = 1/max(n_k, n_l); a_kk fills the column."""
+    n = _degree(table)
+    return _fill_diagonal(1.0 / np.maximum(n[..., None], table.gather(n)), table)
+
+
+@rule("relative_degree")
+def relative_degree(table, var=None):
+    """a_lk = n_l / sum_{m in N_k} n_m (l = k included)."""
+    n = _degree(table)
+    return _normalised(n, table.gather(n), table)
+
+
+@rule("relative_degree_variance", needs_var=True)
+def relative_degree_variance(table, var):
+    """a_lk = n_l sigma_l^-2 / sum_{m in N_k} n_m sigma_m^-2."""
+    n = _degree(table)
+    s = n / np.maximum(var, _VAR_FLOOR)
+    return _normalised(s, table.gather(s), table)
+
+
+@rule("relative_variance", needs_var=True)
+def relative_variance(table, var):
+    """a_lk = gamma_l^-2 / sum_{m in N_k} gamma_m^-2."""
+    s = 1.0 / np.maximum(var, _VAR_FLOOR)
+    return _normalised(s, table.gather(s), table)
+
+
+@rule("hastings", needs_var=True, symmetric=True)
+def hastings(table, var):
+    """a_lk = sigma_k^2 / max(n_k sigma_k^2, n_l sigma_l^2); Perron vector p_k ~ sigma_k^-2."""
+    n = _degree(table)
+    v = np.maximum(var, _VAR_FLOOR)
+    nv = n * v
+    return _fill_diagonal(v[..., None] / np.maximum(nv[..., None], table.gather(nv)), table)
+
+
+def as_matrix(a_self: np.ndarray, a_nbr: np.ndarray, table, run: int = 0) -> np.ndarray:
+    """The dense N x N matrix A (column k = node k's weights) of one run, for theory and tests."""
+    N = a_self.shape[1]
+    A = np.zeros((N, N))
+    k = np.broadcast_to(np.arange(N)[:, None], table.idx.shape[1:])
+    v = table.valid[run]
+    np.add.at(A, (table.idx[run][v], k[v]), a_nbr[run][v])
+    A[np.arange(N), np.arange(N)] += a_self[run]
+    return A

@@ -1,0 +1,33 @@
+"""Named scenarios (model.md 1.6, 2.1)."""
+
+from __future__ import annotations
+
+from .config import Config
+
+
+def paper() -> Config:
+    """The seed paper's setup with model.md's resolutions (defaults table 2.1): N = 50, M = 2,
+    w° = [120, 120], kappa = 0.01, xi = (0.8, 0.5, 0.8), 4 nearest within R = 6, mu = 0.5, 50 runs x 400."""
+    return Config()
+
+
+def paper_3d() -> Config:
+    """The seed's setup in 3-D (model.md E8): cube [0, 10]^3, w° = [120, 120, 120] (our choice)."""
+    return Config().replace(**{"network.dim": 3})
+
+
+def tu_sayed() -> Config:
+    """The TU Darmstadt reproduction of Tu & Sayed 2011 (model.md 1.6, [TUD14]): noisy-position
+    q-form, C = I, 10 nearest within 11, lambda = alpha = beta = gamma = 0.5, kappa = 0.0005,
+    target [100, 100], saturated pull (s_h = 1)."""
+    return Config().replace(**{
+        "sensing.model": "position", "sensing.kappa": 0.0005,
+        "target.position": [100.0, 100.0],
+        "neighbors.n_nn": 10, "neighbors.radius": 11.0,
+        "diffusion.share_data": False, "diffusion.mu": 0.5,
+        "motion.xi1": 0.5, "motion.xi2": 0.5, "motion.xi3": 0.5, "motion.xi_g": 0.5, "motion.h": "saturated",
+        "simulation.algorithms": ["atc", "noncooperative"], "simulation.snapshots": [50, 150, 300],
+    })
+
+
+PRESETS = {"paper": paper, "paper-3d": paper_3d, "tu-sayed": tu_sayed}
