@@ -27,7 +27,7 @@ from .network.stepsize import STEP_SIZE_POLICIES, StepContext
 from .network.weights import combination_weights
 
 #: per-run scalar curves recorded at every iteration
-METRICS = ("msd", "step_size", "neighbors", "messages", "centroid_distance", "mean_speed",
+METRICS = ("msd", "step_size", "neighbors", "messages", "centroid_distance", "centroid_speed", "mean_speed",
            "min_separation", "velocity_mse", "disagreement")
 
 #: the centroid is "at the target" when within this distance of w° (summary, model.md 5 item 10)
@@ -66,9 +66,9 @@ def initial_state(cfg: Config, gens) -> State:
 class NoiseStream:
     """M standard normals per node and iteration, per run from its own generator, drawn in blocks."""
 
-    def __init__(self, gens, N: int, M: int):
+    def __init__(self, gens, N: int, M: int, iterations: int):
         self.gens, self.N, self.M = gens, N, M
-        self.block = max(1, _DRAW_BLOCK_SCALARS // (N * M))
+        self.block = max(1, min(iterations, _DRAW_BLOCK_SCALARS // (N * M)))
         self._buf, self._pos = None, 0
 
     def next(self) -> np.ndarray:
@@ -156,6 +156,7 @@ def record(state: State, st: Step, cfg: Config, alg: Algorithm) -> dict[str, np.
         "neighbors": st.combine_table.count.mean(axis=1),
         "messages": messages,
         "centroid_distance": cdist,
+        "centroid_speed": np.sqrt((vbar * vbar).sum(-1)),
         "mean_speed": np.sqrt((state.v * state.v).sum(-1)).mean(axis=1),
         "min_separation": np.where(np.isfinite(min_sep), min_sep, np.nan),
         "velocity_mse": (dv * dv).sum(-1).mean(axis=1),
@@ -178,7 +179,7 @@ def run_algorithm(cfg: Config, alg: Algorithm, run_ids, out: dict, a: int, runs_
     """
     gens = run_generators(cfg.simulation.seed, run_ids)
     state = initial_state(cfg, gens)
-    noise = NoiseStream(gens, cfg.network.nodes, cfg.network.dim)
+    noise = NoiseStream(gens, cfg.network.nodes, cfg.network.dim, cfg.simulation.iterations)
     for i in range(cfg.simulation.iterations):
         z = noise.next()
         with np.errstate(over="ignore", invalid="ignore"):

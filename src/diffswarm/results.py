@@ -3,7 +3,7 @@
 Mobile runs (:func:`mobile_dataset`): run-averaged curves over (algorithm, iteration) —
 ``msd`` (linear), ``msd_db`` = 10 log10(msd) (averaged in linear scale first, model.md E20),
 ``msd_se`` (standard error over runs), ``step_size``, ``neighbors``, ``messages``,
-``centroid_distance``, ``mean_speed``, ``min_separation``, ``velocity_mse``, ``disagreement``;
+``centroid_distance``, ``centroid_speed``, ``mean_speed``, ``min_separation``, ``velocity_mse``, ``disagreement``;
 ``arrival(algorithm, run)``; ``positions``/``velocities(algorithm, snapshot, node, dim)`` of the
 first simulated run; with ``keep_runs`` also ``<metric>_run(algorithm, run, iteration)``.
 Attributes carry the config as TOML, the seed, the run ids and the package version.
@@ -25,6 +25,7 @@ CURVE_DOCS = {
     "neighbors": "mean number of other nodes a node combines from, (1/N) sum_k (|N_{k,i}| - 1)",
     "messages": "scalars transmitted per iteration in the whole network (per directed link)",
     "centroid_distance": "||(1/N) sum_k x_{k,i} - w°||",
+    "centroid_speed": "||v-bar_i||, speed of the centre of gravity, v-bar_i = (1/N) sum_k v_{k,i}",
     "mean_speed": "(1/N) sum_k ||v_{k,i}||",
     "min_separation": "smallest distance between two geometric neighbours (NaN when none within R)",
     "velocity_mse": "(1/N) sum_k ||v-bar_i - v^g_{k,i}||^2, v-bar_i = (1/N) sum_k v_{k,i}",

@@ -1,0 +1,151 @@
+"""summary.md: a table per algorithm, then the seed paper's claims checked against this run.
+
+Each claim gets a verdict (HELD, PARTLY HELD, NOT HELD) and the numbers behind it. Differences
+between ATC and the proposed algorithm are judged with paired per-run differences (the two share
+geometry and noise per run) and a 2-standard-error margin. Nothing here is tuned to make a claim
+hold; model.md E17 and E18 explain why some do not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+CHECKPOINTS = (10, 100, 200, 300)
+
+
+@dataclass(frozen=True)
+class Claim:
+    name: str
+    figure: str
+    verdict: str  # "HELD" | "PARTLY HELD" | "NOT HELD"
+    detail: str
+
+
+def _db(x):
+    return 10 * np.log10(x)
+
+
+def checkpoints(ds) -> list[int]:
+    T = ds.sizes["iteration"]
+    pts = [i for i in CHECKPOINTS if i < T - 1]
+    return pts + [T - 1]
+
+
+def algorithm_table(ds: xr.Dataset) -> str:
+    pts = checkpoints(ds)
+    head = ["algorithm"] + [f"MSD i={i} (dB)" if i != pts[-1] else f"MSD final i={i} (dB)" for i in pts] + [
+        "mean neighbours", "messages / iteration", "arrival (centroid within %g)" % ds.attrs.get("arrival_radius", 10)]
+    rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for a in ds.algorithm.values:
+        d = ds.sel(algorithm=a)
+        arr = d.arrival.values
+        ok = np.isfinite(arr)
+        if ok.all():
+            arrival = f"{arr.mean():.1f} ± {arr.std(ddof=1) / np.sqrt(arr.size) if arr.size > 1 else 0:.1f}"
+        elif ok.any():
+            arrival = f"{arr[ok].mean():.1f} ({ok.sum()} of {arr.size} runs arrive)"
+        else:
+            arrival = "never"
+        cells = [str(a)] + [f"{float(d.msd_db[i]):.1f}" for i in pts] + [
+            f"{float(d.neighbors.mean()):.2f}", f"{float(d.messages.mean()):.0f}", arrival]
+        rows.append("| " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def _paired(ds, var_run, i, a="proposed", b="atc"):
+    """mean and standard error of (a - b) over runs at iteration i, from per-run curves."""
+    diff = ds[var_run].sel(algorithm=a).values[:, i] - ds[var_run].sel(algorithm=b).values[:, i]
+    n = diff.size
+    return diff.mean(), (diff.std(ddof=1) / np.sqrt(n) if n > 1 else np.inf)
+
+
+def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
+    """The paper's four claims, judged on ``ds`` (needs 'atc' and 'proposed' and per-run curves)."""
+    algs = list(ds.algorithm.values)
+    if not {"atc", "proposed"} <= set(algs) or "msd_run" not in ds:
+        return []
+    claims = []
+    atc, prop = ds.sel(algorithm="atc"), ds.sel(algorithm="proposed")
+
+    # 1. Fig. 2: lower MSD
+    parts, lower = [], 0
+    for i in checkpoints(ds):
+        m, se = _paired(ds, "msd_run", i)
+        verdict = "lower" if m + 2 * se < 0 else ("higher" if m - 2 * se > 0 else "no significant difference")
+        lower += verdict == "lower"
+        parts.append(f"i={i}: proposed {float(prop.msd_db[i]):.1f} dB vs ATC {float(atc.msd_db[i]):.1f} dB ({verdict})")
+    n = len(parts)
+    v = "HELD" if lower == n else ("PARTLY HELD" if lower else "NOT HELD")
+    claims.append(Claim("The proposed algorithm has lower MSD than ATC", "Fig. 2", v,
+                        f"lower at {lower} of {n} checkpoints; " + "; ".join(parts)))
+
+    # 2. Fig. 3: moves faster (arrives earlier)
+    a_atc, a_prop = atc.arrival.values, prop.arrival.values
+    both = np.isfinite(a_atc) & np.isfinite(a_prop)
+    T = ds.sizes["iteration"]
+    transit = slice(min(20, T - 1), max(min(150, T), min(20, T - 1) + 1))
+    sp_atc, sp_prop = float(atc.mean_speed[transit].mean()), float(prop.mean_speed[transit].mean())
+    if both.sum() >= 2:
+        d = a_prop[both] - a_atc[both]
+        m, se = d.mean(), d.std(ddof=1) / np.sqrt(d.size)
+        v = "HELD" if m + 2 * se < 0 else "NOT HELD"
+        detail = (f"arrival (centroid within {ds.attrs.get('arrival_radius', 10):g} of w°): proposed {a_prop[both].mean():.1f} vs "
+                  f"ATC {a_atc[both].mean():.1f}, paired difference {m:+.2f} ± {se:.2f} iterations over {d.size} runs")
+    else:
+        v, detail = "NOT HELD", f"the swarms do not reach the target in at least 2 runs within {T} iterations"
+    detail += f"; mean speed over i = {transit.start}..{transit.stop - 1}: proposed {sp_prop:.3f} vs ATC {sp_atc:.3f}"
+    claims.append(Claim("The proposed swarm moves faster to the target", "Fig. 3", v,
+                        detail + " (the speed is set by the motion law, not by mu: model.md E17)"))
+
+    # 3. Fig. 5: fewer neighbours
+    n_atc, n_prop = float(atc.neighbors.mean()), float(prop.neighbors.mean())
+    m_atc, m_prop = float(atc.messages.mean()), float(prop.messages.mean())
+    v = "HELD" if n_prop < n_atc else "NOT HELD"
+    claims.append(Claim("The proposed algorithm uses fewer neighbours (less communication)", "Fig. 5", v,
+                        f"mean neighbours: proposed {n_prop:.2f} vs ATC {n_atc:.2f}; scalars sent per iteration: "
+                        f"proposed {m_prop:.0f} vs ATC {m_atc:.0f} (the proposed rule still sends sigma^2-hat on every geometric link)"))
+
+    # 4. Fig. 4: mu-bar rises iteratively to mu_max, then decays near the target
+    mu = prop.step_size.values
+    p = cfg.stepsize
+    at_max = np.flatnonzero(mu >= p.mu_max - 1e-3 * (p.mu_max - p.mu_min))
+    low = p.mu_min + 0.1 * (p.mu_max - p.mu_min)
+    if at_max.size:
+        i_max = int(at_max[0])
+        rise = f"mu-bar reaches mu_max = {p.mu_max:g} at i = {i_max}" + (
+            " (a jump, not an iterative rise; model.md E7)" if i_max < 2 else f" after a gradual rise from {mu[0]:.3f}")
+        after = mu[i_max:]
+        below = np.flatnonzero(after < 0.5 * (p.mu_max + p.mu_min))
+        decays = bool(below.size) and mu[-1] <= low
+        arr = np.nanmean(prop.arrival.values)
+        decay = (f"falls below the midpoint at i = {i_max + int(below[0])} (mean arrival i = {arr:.0f}) and ends at {mu[-1]:.3f}"
+                 if below.size else f"does not decay (ends at {mu[-1]:.3f})")
+        gradual = i_max >= 2
+    else:
+        rise, decay, decays, gradual = f"mu-bar never reaches mu_max (peak {mu.max():.3f})", f"ends at {mu[-1]:.3f}", False, False
+    v = "HELD" if (gradual and decays) else ("PARTLY HELD" if decays or gradual else "NOT HELD")
+    claims.append(Claim("The mean step size rises to mu_max, then decays near the target", "Fig. 4", v,
+                        f"far_test = {p.far_test!r}: {rise}; {decay}"))
+    return claims
+
+
+def render(ds: xr.Dataset, cfg) -> str:
+    lines = ["# diffswarm summary", "",
+             f"{ds.attrs['runs']} Monte Carlo runs x {ds.sizes['iteration']} iterations, seed {ds.attrs['seed']}, "
+             f"N = {cfg.network.nodes}, M = {cfg.network.dim}, w° = {list(cfg.w_o)}; diffswarm {ds.attrs['diffswarm_version']}.",
+             "MSD is averaged over runs in linear scale, then converted to dB.", "",
+             algorithm_table(ds), ""]
+    if "diverged" in ds.attrs:
+        lines += [f"**The simulation stopped early:** {ds.attrs['diverged']}.", ""]
+    claims = check_claims(ds, cfg)
+    if claims:
+        lines += ["## The paper's claims in this run", ""]
+        for c in claims:
+            lines.append(f"- **{c.verdict}** ({c.figure}) {c.name}: {c.detail}.")
+        lines += ["", "Verdicts compare paired per-run differences against 2 standard errors. See docs/model.md E17-E18 for "
+                  "why, under the resolved equations, the variable step cannot speed the swarm up and why the proposed "
+                  "algorithm's MSD is higher for most of the run.", ""]
+    return "\n".join(lines)
