@@ -380,7 +380,7 @@ def load_config(path: str | Path) -> Config:
 
 def _unknown(name, valid, what, prefix=""):
     close = difflib.get_close_matches(name, list(valid), n=1, cutoff=0.6)
-    hint = f"; did you mean {prefix}{close[0]!r}?" if close else f"; allowed: {', '.join(sorted(valid))}"
+    hint = f"; did you mean {prefix + close[0]!r}?" if close else f"; allowed: {', '.join(sorted(valid))}"
     return f"unknown {what}{hint}"
 
 

@@ -184,13 +184,14 @@ def run_algorithm(cfg: Config, alg: Algorithm, run_ids, out: dict, a: int, runs_
         z = noise.next()
         with np.errstate(over="ignore", invalid="ignore"):
             new, st = step(state, i, z, cfg, alg)
-        ok = _finite(new)
+        with np.errstate(over="ignore", invalid="ignore"):
+            metrics = record(state, st, cfg, alg)
+        ok = _finite(new) & np.isfinite(metrics["msd"])
         if not ok.all():
             bad = [int(run_ids[j]) for j in np.flatnonzero(~ok)]
             raise SimulationDiverged(
                 f"algorithm {alg.name!r}: state became non-finite at iteration {i} in run(s) "
                 f"{', '.join(map(str, bad[:5]))}{' ...' if len(bad) > 5 else ''}", iteration=i)
-        metrics = record(state, st, cfg, alg)
         for name, values in metrics.items():
             out[name][a, runs_slice, i] = values
         if snap_out is not None and i in snapshots:

@@ -77,8 +77,10 @@ def fig_maneuvers(ds, path):
     lo = np.minimum(finite.min(0) if finite.size else 0, w_o[:2]) - 8
     hi = np.maximum(finite.max(0) if finite.size else 0, w_o[:2]) + 8
     for j, ax in enumerate(axes.flat):
-        if j >= n or not len(snaps):
+        if j >= n or not len(snaps) or not np.isfinite(ds.positions.values[:, j]).any():
             ax.axis("off")
+            if j < n:
+                ax.set_title(f"i = {snaps[j]}: not reached", fontsize=10)
             continue
         inset = ax.inset_axes([0.56, 0.04, 0.42, 0.42])
         centre = np.nanmean(ds.positions.values[:, j, :, :2].reshape(-1, 2), axis=0)

@@ -11,6 +11,7 @@ Attributes carry the config as TOML, the seed, the run ids and the package versi
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +48,8 @@ def mobile_dataset(curves, positions, velocities, cfg, algorithms, run_ids, keep
             data[f"{name}_run"] = (("algorithm", "run", "iteration"), values, {"long_name": CURVE_DOCS[name] + " (per run)"})
     msd = curves["msd"]
     n = np.isfinite(msd).sum(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
         se = np.nanstd(msd, axis=1, ddof=1) / np.sqrt(n) if msd.shape[1] > 1 else np.full(msd.shape[::2], np.nan)
         data["msd_db"] = (("algorithm", "iteration"), 10 * np.log10(data["msd"][1]), {"long_name": "10 log10(msd)", "units": "dB"})
     data["msd_se"] = (("algorithm", "iteration"), se, {"long_name": "standard error of msd over runs"})

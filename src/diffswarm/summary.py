@@ -120,8 +120,9 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
         after = mu[i_max:]
         below = np.flatnonzero(after < 0.5 * (p.mu_max + p.mu_min))
         decays = bool(below.size) and mu[-1] <= low
-        arr = np.nanmean(prop.arrival.values)
-        decay = (f"falls below the midpoint at i = {i_max + int(below[0])} (mean arrival i = {arr:.0f}) and ends at {mu[-1]:.3f}"
+        arr = prop.arrival.values
+        arr = f"mean arrival i = {np.nanmean(arr):.0f}" if np.isfinite(arr).any() else "the swarm does not arrive"
+        decay = (f"falls below the midpoint at i = {i_max + int(below[0])} ({arr}) and ends at {mu[-1]:.3f}"
                  if below.size else f"does not decay (ends at {mu[-1]:.3f})")
         gradual = i_max >= 2
     else:

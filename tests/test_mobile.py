@@ -1,0 +1,106 @@
+"""Mobile runs: model.md section 5 items 7, 8, 10 and the options of the spec."""
+
+import numpy as np
+import pytest
+
+import diffswarm
+from diffswarm import presets
+from diffswarm.config import Config
+from diffswarm.engine import NoiseStream, initial_state, run_generators, step
+from diffswarm.algorithms import ALGORITHMS
+from diffswarm.network.stepsize import StepContext, distance
+
+
+def test_sanity_item_10(paper_small):
+    """Centroid within 10 of w° by i ~ 190 +- 10; MSD(300) < MSD(10); E|mean_k v_T| < 0.1 (no claim on individual speeds).
+
+    |mean_k v_{k,T}| of a single run scatters (0.01-0.16 over 30 runs): the bound is on its run average.
+    """
+    cfg, ds = paper_small
+    for alg in ("atc", "proposed"):
+        d = ds.sel(algorithm=alg)
+        assert np.all((d.arrival.values >= 180) & (d.arrival.values <= 200)), d.arrival.values
+        assert np.all(d.msd_run.values[:, 300] < d.msd_run.values[:, 10])
+        assert d.centroid_speed.values[-1] < 0.1
+        assert d.centroid_speed.values[-50:].mean() < 0.1
+
+
+def test_selective_degree_item_7(paper_small):
+    """Mean selective degree < 4 (about 2), against exactly 4 for ATC while every node has 4 in range."""
+    _, ds = paper_small
+    assert 1.5 < float(ds.neighbors.sel(algorithm="proposed").mean()) < 2.5
+    assert float(ds.neighbors.sel(algorithm="atc").mean()) > 3.9
+
+
+def test_vss_rule_branches():
+    """far: min(alpha mu, mu_max); near: clip(beta mu + gamma e^2, mu_min, mu_max) (model.md 5 item 8)."""
+    cfg = Config()
+    mu_prev = np.array([[0.5, 0.99, 0.5, 0.5, 0.05]])
+    w = np.zeros((1, 5, 2))
+    x = np.array([[[30.0, 0.0], [30.0, 0.0], [1.0, 1.0], [1.0, 1.0], [1.0, 1.0]]])  # first two far (900 > 400)
+    e2 = np.array([[0.0, 0.0, 100.0, 1e6, 0.0]])
+    mu = distance(mu_prev, StepContext(e2=e2, w=w, x=x, dn=np.zeros((1, 5))), cfg)
+    np.testing.assert_allclose(mu[0], [0.525, 1.0, 0.85 * 0.5 + 0.1, 1.0, 0.05])
+
+
+def test_step_size_never_leaves_bounds():
+    cfg = presets.paper().replace(**{"simulation.iterations": 300, "simulation.snapshots": []})
+    gens = run_generators(1, range(6))
+    state, noise = initial_state(cfg, gens), NoiseStream(gens, 50, 2, 300)
+    lo, hi = np.inf, -np.inf
+    for i in range(300):
+        state, st = step(state, i, noise.next(), cfg, ALGORITHMS["proposed"])
+        lo, hi = min(lo, st.mu.min()), max(hi, st.mu.max())
+    assert cfg.stepsize.mu_min <= lo and hi <= cfg.stepsize.mu_max
+    assert lo == cfg.stepsize.mu_min and hi == cfg.stepsize.mu_max  # both clips are reached
+
+
+def test_range_far_test_reproduces_fig4_rise():
+    """far_test = 'range': mu-bar goes 0.525 -> mu_max over i = 0..14 (model.md E7, 5 item 8)."""
+    cfg = presets.paper().replace(**{"stepsize.far_test": "range"})
+    ds = diffswarm.simulate(cfg, algorithms=["proposed"], runs=4, iterations=40)
+    mu = ds.step_size.values[0]
+    assert mu[0] == pytest.approx(0.525)
+    assert int(np.argmax(mu >= 1.0 - 1e-12)) in (14, 15)
+    assert np.all(np.diff(mu[:15]) > 0)
+
+
+def test_estimate_far_test_jumps_at_start():
+    """The seed's estimate-based test takes the near branch at i = 0 (w = 0 inside the swarm): mu jumps to mu_max."""
+    ds = diffswarm.simulate(presets.paper(), algorithms=["proposed"], runs=4, iterations=5)
+    assert ds.step_size.values[0, 0] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("changes", [
+    {"network.dim": 3},
+    {"neighbors.rule": "radius"},
+    {"motion.h": "saturated", "motion.normalize_spacing": True},
+    {"sensing.sigma_theta": 0.05},
+    {"selective.oracle_variance": True},
+    {"diffusion.share_data": False},
+    {"diffusion.combination": "metropolis", "neighbors.rule": "radius"},
+    {"diffusion.combination": "relative_variance"},
+])
+def test_options_run_and_arrive(changes):
+    cfg = presets.paper().replace(**changes)
+    ds = diffswarm.simulate(cfg, runs=3, iterations=260)
+    assert np.all(np.isfinite(ds.msd.values))
+    assert np.all(ds.msd.values[:, 250] < ds.msd.values[:, 5])
+    assert np.all(np.isfinite(ds.arrival.values))
+
+
+def test_tu_sayed_preset_q_form():
+    cfg = presets.tu_sayed()
+    ds = diffswarm.simulate(cfg, runs=3, iterations=300)
+    atc, nc = ds.msd_db.sel(algorithm="atc").values, ds.msd_db.sel(algorithm="noncooperative").values
+    assert atc[-50:].mean() < nc[-50:].mean()  # cooperation helps in the q-form
+    assert np.all(np.isfinite(ds.arrival.values))
+
+
+def test_angle_noise_keeps_range_noise_stream():
+    """sigma_theta only uses the spare normals: the range noise stream is the same with or without it."""
+    cfg = presets.paper()
+    a = diffswarm.simulate(cfg, algorithms=["noncooperative"], runs=2, iterations=1, keep_runs=True)
+    b = diffswarm.simulate(cfg.replace(**{"sensing.sigma_theta": 1e-9}), algorithms=["noncooperative"], runs=2,
+                           iterations=1, keep_runs=True)
+    np.testing.assert_allclose(a.msd_run.values, b.msd_run.values, rtol=1e-6)
