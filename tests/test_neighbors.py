@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from diffswarm.network import neighbors as nb
-from diffswarm.network.diffusion import slot_sum
 
 
 def _sets(table, r):
@@ -22,33 +21,51 @@ def _brute(x, rule, radius, n_nn):
 
 
 @pytest.mark.parametrize("rule", ["nearest", "radius"])
-@pytest.mark.parametrize("backend", ["dense", "kdtree"])
+@pytest.mark.parametrize("backend", ["dense", "cells", "kdtree"])
 @pytest.mark.parametrize("M", [2, 3])
 def test_tables_match_brute_force(rule, backend, M, rng):
     x = rng.random((3, 120, M)) * 12
     g = nb.geometric(x, rule, 3.0, 4, backend)
     for r in range(3):
         assert _sets(g.table, r) == _brute(x[r], rule, 3.0, 4)
-    np.testing.assert_allclose(g.dist[g.table.valid], np.linalg.norm(g.disp[g.table.valid], axis=-1))
+    for r in range(3):
+        k = np.broadcast_to(np.arange(120)[:, None], g.table.shape[1:])
+        v = g.table.valid[r]
+        np.testing.assert_allclose(g.dist[r][v], np.linalg.norm(x[r][g.table.idx[r][v]] - x[r][k[v]], axis=-1))
     assert np.all(np.isinf(g.dist[~g.table.valid]))
     # unused slots point at the node itself, so gathers are always safe
     own = np.broadcast_to(np.arange(120)[None, :, None], g.table.shape)
     assert np.all(g.table.idx[~g.table.valid] == own[~g.table.valid])
 
 
-def test_auto_backend_is_kdtree_above_threshold(rng):
-    x = rng.random((1, nb.DENSE_MAX_NODES + 50, 2)) * 20
-    a = nb.geometric(x, "nearest", 2.0, 4, "auto")
-    b = nb.geometric(x, "nearest", 2.0, 4, "dense")
-    assert _sets(a.table, 0) == _sets(b.table, 0)
+@pytest.mark.parametrize("rule", ["nearest", "radius"])
+def test_backends_build_identical_tables(rule, rng):
+    """Canonical order (nearest: by distance then index; radius: by index): the tables are equal, not just the sets."""
+    x = rng.random((2, 400, 2)) * 25
+    x[0, 1] = x[0, 0]  # a coincident pair and a distance tie
+    x[0, 3] = x[0, 2] + [1.0, 0.0]
+    x[0, 4] = x[0, 2] - [1.0, 0.0]
+    ref = nb.geometric(x, rule, 2.5, 4, "dense")
+    for backend in ("cells", "kdtree"):
+        g = nb.geometric(x, rule, 2.5, 4, backend)
+        assert np.array_equal(g.table.idx, ref.table.idx) and np.array_equal(g.table.valid, ref.table.valid), backend
+        assert np.array_equal(g.dist, ref.dist), backend
+    assert nb.choose_backend(nb.DENSE_MAX_NODES) == "dense" and nb.choose_backend(nb.DENSE_MAX_NODES + 1) == "cells"
+
+
+def test_cells_with_a_far_outlier(rng):
+    x = rng.random((1, 300, 3)) * 10
+    x[0, 0] = [1e7, -1e7, 3e6]
+    assert [_sets(nb.geometric(x, "nearest", 3.0, 4, "cells").table, 0)] == [_brute(x[0], "nearest", 3.0, 4)]
 
 
 def test_isolated_and_tiny_networks():
     x = np.array([[[0.0, 0.0], [100.0, 0.0]]])
     g = nb.geometric(x, "nearest", 6.0, 4, "dense")
     assert g.table.count.tolist() == [[0, 0]]
-    g1 = nb.geometric(np.zeros((2, 1, 2)), "radius", 6.0, 4, "kdtree")
-    assert g1.table.shape == (2, 1, 0)
+    for backend in ("dense", "cells", "kdtree"):
+        g1 = nb.geometric(np.zeros((2, 1, 2)), "radius", 6.0, 4, backend)
+        assert g1.table.shape == (2, 1, 0)
 
 
 def test_selective_structure(rng):
@@ -69,7 +86,14 @@ def test_selective_structure(rng):
         assert a <= b  # the filter is applied after the 4-NN cap
 
 
-def test_slot_sum_is_bit_stable_under_padding(rng):
-    a = rng.standard_normal((4, 30, 9, 2))
-    padded = np.concatenate([a, np.zeros((4, 30, 7, 2))], axis=2)
-    assert np.array_equal(slot_sum(a), slot_sum(padded))
+def test_weighted_sum_is_bit_stable_under_padding(rng):
+    """Unused slots are skipped, so padding a table never changes a sum by a bit."""
+    x = rng.random((2, 60, 2)) * 8
+    g = nb.geometric(x, "radius", 3.0, 4, "dense")
+    vals, wts = rng.standard_normal((2, 60, 2)), rng.random(g.table.shape)
+    K = g.table.shape[2]
+    pad = nb.Table(np.concatenate([g.table.idx, np.zeros((2, 60, 5), np.int64)], 2),
+                   np.concatenate([g.table.valid, np.zeros((2, 60, 5), bool)], 2))
+    wpad = np.concatenate([wts, np.full((2, 60, 5), np.nan)], 2)
+    assert np.array_equal(g.table.weighted_sum(vals, wts), pad.weighted_sum(vals, wpad))
+    assert K > 0

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .diffusion import slot_sum
+from . import kernels
+from .neighbors import _rows
 
 
 def _norm(y):
@@ -30,32 +31,28 @@ def pull(y, h: str, s_h: float):
     return y * scale[..., None]
 
 
-def _unit_disp(geom):
-    """(x_l - x_k)/||x_l - x_k|| on used slots, 0 on unused or coincident ones."""
-    ok = geom.table.valid & (geom.dist > 0)
-    inv = np.where(ok, 1.0 / np.where(ok, geom.dist, 1.0), 0.0)
-    return geom.disp * inv[..., None], ok
+def _springs(x, geom, r, scalar, mode):
+    R, N, M = x.shape
+    fi, fv = geom.table.flat()
+    return kernels.spring_sum(_rows(x), fi, fv, float(r), _rows(scalar), mode).reshape(R, N, M)
 
 
-def spacing(geom, r: float, normalize: bool = False):
+def spacing(x, geom, r: float, normalize: bool = False):
     """delta_{k,i} over the geometric neighbours (plain sum; optionally / |G_k\\{k}|)."""
-    e, ok = _unit_disp(geom)
-    delta = slot_sum(np.where(ok, geom.dist - r, 0.0)[..., None] * e)
+    delta = _springs(x, geom, r, np.zeros(x.shape[:2]), 0)
     if normalize:
         delta = delta / np.maximum(geom.table.count, 1)[..., None]
     return delta
 
 
-def noise_gradient(geom, sig2):
+def noise_gradient(x, geom, sig2):
     """g_{k,i} = -sum_l (sigma^2_l - sigma^2_k) (x_l - x_k)/||x_l - x_k||."""
-    e, ok = _unit_disp(geom)
-    dsig = np.where(ok, geom.table.gather(sig2) - sig2[..., None], 0.0)
-    return -slot_sum(dsig[..., None] * e)
+    return _springs(x, geom, 0.0, sig2, 1)
 
 
 def velocity(w, x, vg, geom, sig2, m):
     """v_{k,i+1} from the new estimates w_{k,i}, v^g_{k,i} and positions x_{k,i}; ``m`` is config.motion."""
-    v = m.xi1 * pull(w - x, m.h, m.s_h) + m.xi2 * vg + m.xi3 * spacing(geom, m.r, m.normalize_spacing)
+    v = m.xi1 * pull(w - x, m.h, m.s_h) + m.xi2 * vg + m.xi3 * spacing(x, geom, m.r, m.normalize_spacing)
     if m.xi_g > 0:
-        v = v + m.xi_g * pull(noise_gradient(geom, sig2), "unit", 1.0)
+        v = v + m.xi_g * pull(noise_gradient(x, geom, sig2), "unit", 1.0)
     return v

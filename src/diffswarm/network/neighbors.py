@@ -11,8 +11,10 @@ Rules
 - ``radius``: G_{k,i} = {k} ∪ all others within R (the seed's eq. (ndef)).
 - :func:`selective`: N^sel_{k,i} = {k} ∪ {j in G_{k,i}\\{k} : sig2_j <= sig2_k}, applied after the cap.
 
-Backends: ``dense`` (batched pairwise distances, small N) and ``kdtree`` (scipy cKDTree per run,
-no N x N array). ``auto`` takes dense up to :data:`DENSE_MAX_NODES` nodes.
+Backends (all give the same table; order: nearest rule by (distance, index), radius rule by index):
+``dense`` (pairwise scan per node, compiled; small N), ``cells`` (cell lists of side R, compiled,
+linear in N) and ``kdtree`` (scipy cKDTree per run). None builds an N x N array. ``auto`` takes
+dense up to :data:`DENSE_MAX_NODES` nodes and cells above.
 """
 
 from __future__ import annotations
@@ -23,7 +25,15 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import kernels
+
 DENSE_MAX_NODES = 256
+
+
+def _rows(a):
+    """(R, N, ...) -> contiguous (R*N, ...) float rows for the kernels."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    return a.reshape(a.shape[0] * a.shape[1], *a.shape[2:])
 
 
 @dataclass(frozen=True)
@@ -47,6 +57,18 @@ class Table:
         R, N, _ = self.idx.shape
         return self.idx + (np.arange(R) * N)[:, None, None]
 
+    def flat(self):
+        """(flat_idx, valid) as (R*N, K) arrays for the compiled kernels."""
+        R, N, K = self.idx.shape
+        return self.flat_idx.reshape(R * N, K), self.valid.reshape(R * N, K)
+
+    def weighted_sum(self, values: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """sum_j weights[r, k, j] values[r, idx[r, k, j]] for values (R, N, M): shape (R, N, M)."""
+        R, N, M = values.shape
+        fi, fv = self.flat()
+        out = kernels.weighted_sum(_rows(values), fi, fv, np.ascontiguousarray(weights, float).reshape(R * N, -1))
+        return out.reshape(R, N, M)
+
     def gather(self, values: np.ndarray) -> np.ndarray:
         """values[r, l, ...] for every table slot: shape (R, N, K, ...)."""
         R, N = values.shape[:2]
@@ -66,32 +88,46 @@ class Table:
 
 @dataclass(frozen=True)
 class Geometry:
-    """A geometric table with the displacements it was built from (for spacing, metrics)."""
+    """A geometric table and its distances (for the spacing law and the metrics)."""
 
     table: Table
-    disp: np.ndarray  # (R, N, K, M): x_l - x_k, zero on unused slots
     dist: np.ndarray  # (R, N, K): ||x_l - x_k||, +inf on unused slots
+
+
+BACKENDS = ("dense", "cells", "kdtree")
+
+
+def choose_backend(N: int, backend: str = "auto") -> str:
+    """'auto': dense up to DENSE_MAX_NODES nodes, cell lists above."""
+    if backend == "auto":
+        return "dense" if N <= DENSE_MAX_NODES else "cells"
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown neighbour backend {backend!r}")
+    return backend
 
 
 def geometric(x: np.ndarray, rule: str, radius: float, n_nn: int, backend: str = "auto") -> Geometry:
     """The geometric neighbourhoods G_{k,i}\\{k} of positions ``x`` (R, N, M)."""
     R, N, _ = x.shape
-    if backend == "auto":
-        backend = "dense" if N <= DENSE_MAX_NODES else "kdtree"
+    if rule not in ("nearest", "radius"):
+        raise ValueError(f"unknown neighbour rule {rule!r}")
+    backend = choose_backend(N, backend)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    R2 = radius * radius
     if backend == "dense":
-        table = _dense(x, rule, radius, n_nn)
-    elif backend == "kdtree":
-        parts = [_kdtree(x[r], rule, radius, n_nn) for r in range(R)]
-        K = max(p[0].shape[1] for p in parts)
-        table = Table(np.stack([_pad(p[0], K, np.arange(N)[:, None]) for p in parts]),
-                      np.stack([_pad(p[1], K, False) for p in parts]))
+        if rule == "nearest":
+            idx, d2 = kernels.dense_nearest(x, min(n_nn, N - 1), R2)
+        else:
+            K = int(kernels.dense_radius_count(x, R2).max()) if N > 1 else 0
+            idx, d2 = kernels.dense_radius_fill(x, R2, K)
     else:
-        raise ValueError(f"unknown neighbour backend {backend!r}")
-    disp = table.gather(x) - x[:, :, None, :]
-    disp[~table.valid] = 0.0
-    dist = np.sqrt((disp * disp).sum(-1))
-    dist[~table.valid] = np.inf
-    return Geometry(table, disp, dist)
+        one = _cells if backend == "cells" else _kdtree
+        parts = [one(x[r], rule, radius, n_nn) for r in range(R)]
+        K = max(p[0].shape[1] for p in parts)
+        idx = np.stack([_pad(p[0], K, np.arange(N)[:, None]) for p in parts])
+        d2 = np.stack([_pad(p[1], K, np.inf) for p in parts])
+    valid = np.isfinite(d2)
+    return Geometry(Table(idx, valid), np.sqrt(d2))
 
 
 def selective(table: Table, sig2: np.ndarray) -> Table:
@@ -100,67 +136,77 @@ def selective(table: Table, sig2: np.ndarray) -> Table:
 
 
 # ----------------------------------------------------------------------------------------------
-# backends
+# per-run backends for large N: (N, M) -> idx (N, K), d2 (N, K) (+inf on unused slots)
 
 
-def _dense(x, rule, radius, n_nn) -> Table:
-    R, N, M = x.shape
-    d2 = np.zeros((R, N, N))
-    for m in range(M):  # loop over the 2 or 3 coordinates keeps memory at (R, N, N)
-        diff = x[:, None, :, m] - x[:, :, None, m]
-        d2 += diff * diff
-    inside = d2 <= radius * radius
-    inside[:, np.arange(N), np.arange(N)] = False
+def _cells(x, rule, radius, n_nn):
+    """Cell lists of side R (numba kernel); no N x N array, linear in N."""
+    N, M = x.shape
+    if N == 0:
+        return np.zeros((0, 0), np.int64), np.zeros((0, 0))
+    cell = np.floor((x - x.min(axis=0)) / radius).astype(np.int64) + 1  # +1: the -1 neighbour stays >= 0
+    ext = cell.max(axis=0) + 2
+    if np.prod(ext.astype(float)) > 2.0**62:  # a swarm spread over ~1e18 cells: the tree copes better
+        return _kdtree(x, rule, radius, n_nn)
+    strides = np.ones(M, np.int64)
+    for m in range(M - 2, -1, -1):
+        strides[m] = strides[m + 1] * ext[m + 1]
+    key = cell @ strides
+    order = np.argsort(key, kind="stable")
+    args = (x, order, key[order], cell, strides)
+    counts = np.zeros(N, np.int64)
     if rule == "nearest":
-        K = min(n_nn, N - 1)
-        d2 = np.where(inside, d2, np.inf)
-        if K < N - 1:
-            idx = np.argpartition(d2, K - 1, axis=-1)[..., :K]
-        else:
-            idx = np.argsort(d2, axis=-1)[..., :K]
-        valid = np.isfinite(np.take_along_axis(d2, idx, -1))
-    elif rule == "radius":
-        K = int(inside.sum(-1).max()) if N > 1 else 0
-        idx = np.argsort(~inside, axis=-1, kind="stable")[..., :K]
-        valid = np.take_along_axis(inside, idx, -1)
-    else:
-        raise ValueError(f"unknown neighbour rule {rule!r}")
-    idx = np.where(valid, idx, np.arange(N)[None, :, None])
-    return Table(np.ascontiguousarray(idx), np.ascontiguousarray(valid))
+        return kernels.cells_query(*args, min(n_nn, N - 1), radius * radius, 0, counts)
+    kernels.cells_query(*args, 0, radius * radius, 1, counts)
+    return kernels.cells_query(*args, int(counts.max()), radius * radius, 1, counts)
 
 
 def _kdtree(x, rule, radius, n_nn):
-    """One run (N, M) -> (idx (N, K), valid (N, K))."""
+    """scipy cKDTree (nearest: query with a distance bound; radius: query_pairs)."""
     N = x.shape[0]
     tree = cKDTree(x)
     own = np.arange(N)[:, None]
     if rule == "nearest":
         K = min(n_nn, N - 1)
-        if K == 0:
-            return np.zeros((N, 0), np.int64), np.zeros((N, 0), bool)
-        # nextafter: cKDTree's bound is strict; the dense rule (and model.md) include distance == R
-        _, ii = tree.query(x, k=K + 1, distance_upper_bound=np.nextafter(radius, np.inf))
+        if K <= 0:
+            return np.zeros((N, 0), np.int64), np.zeros((N, 0))
+        # nextafter: cKDTree's bound is strict; the dense rule (and model.md) include distance == R.
+        # Three spare candidates, re-ranked by exact (d2, index), make ties canonical as in the other backends.
+        k = min(K + 4, N)
+        _, ii = tree.query(x, k=k, distance_upper_bound=np.nextafter(radius, np.inf), workers=-1)
+        ii = ii.reshape(N, k)
         keep = (ii < N) & (ii != own)
-        order = np.argsort(~keep, axis=1, kind="stable")[:, :K]
-        valid = np.take_along_axis(keep, order, 1)
-        idx = np.where(valid, np.take_along_axis(ii, order, 1), own)
-        return idx.astype(np.int64), valid
-    if rule == "radius":
+        ii = np.where(keep, ii, own)
+        diff = x[ii] - x[:, None, :]
+        d2 = np.where(keep, (diff * diff).sum(-1), np.inf)
+        order = _rank(d2, ii)[:, :K]
+        idx = np.take_along_axis(ii, order, 1).astype(np.int64)
+        d2 = np.take_along_axis(d2, order, 1)
+        return np.where(np.isfinite(d2), idx, own), d2
+    else:
         pairs = tree.query_pairs(radius, output_type="ndarray")
         src = np.concatenate([pairs[:, 0], pairs[:, 1]])
         dst = np.concatenate([pairs[:, 1], pairs[:, 0]])
-        order = np.lexsort((dst, src))
-        src, dst = src[order], dst[order]
+        o = np.lexsort((dst, src))  # canonical: index order within a row
+        src, dst = src[o], dst[o]
         counts = np.bincount(src, minlength=N)
         K = int(counts.max()) if N else 0
-        start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
         slot = np.arange(src.size) - start[src]
         idx = np.repeat(own, K, axis=1).astype(np.int64)
         valid = np.zeros((N, K), bool)
         idx[src, slot] = dst
         valid[src, slot] = True
-        return idx, valid
-    raise ValueError(f"unknown neighbour rule {rule!r}")
+    diff = x[idx] - x[:, None, :]  # exact d2, as the other backends compute it
+    d2 = np.where(valid, (diff * diff).sum(-1), np.inf)
+    return idx, d2
+
+
+def _rank(d2, ii):
+    """Per-row order by (d2, index)."""
+    o = np.argsort(ii, axis=1, kind="stable")
+    o2 = np.argsort(np.take_along_axis(d2, o, 1), axis=1, kind="stable")
+    return np.take_along_axis(o, o2, 1)
 
 
 def _pad(a, K, fill):

@@ -1,0 +1,263 @@
+"""Compiled inner loops (numba), one per sum over a neighbourhood.
+
+Every kernel works on flattened rows b = r*N + k (run r, node k) and neighbour tables whose
+entries ``idx[b, j]`` are flat row indices too, so the run axis needs no special handling. Each row
+is computed by one thread and in slot order j = 0, 1, ...; unused slots are skipped. A row's result
+is therefore the same bit for bit whatever else is in the batch (and however many threads run).
+No fastmath: sums keep IEEE order, so the naive reference agrees to round-off.
+
+Neighbour order in a table is canonical: nearest rule by (squared distance, index), radius rule by
+index. All backends (dense, cells, kdtree) build the same tables.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+_OPTS = dict(cache=True, nogil=True)
+
+
+# ----------------------------------------------------------------------------------------------
+# sums over neighbourhoods
+
+
+@njit(parallel=True, **_OPTS)
+def weighted_sum(values, idx, valid, weights):
+    """out_b = sum_j weights[b, j] values[idx[b, j]]   (values (B, M)) — the combine step's sum."""
+    B, K = idx.shape
+    M = values.shape[1]
+    out = np.zeros((B, M))
+    for b in prange(B):
+        for j in range(K):
+            if valid[b, j]:
+                c = weights[b, j]
+                l = idx[b, j]
+                for m in range(M):
+                    out[b, m] += c * values[l, m]
+    return out
+
+
+@njit(parallel=True, **_OPTS)
+def difference_sum(q, w, idx, valid, weights):
+    """out_b = sum_j weights[b, j] (q[idx[b, j]] - w_b)   — identity-regressor adapt (q-form, v^g)."""
+    B, K = idx.shape
+    M = q.shape[1]
+    out = np.zeros((B, M))
+    for b in prange(B):
+        for j in range(K):
+            if valid[b, j]:
+                c = weights[b, j]
+                l = idx[b, j]
+                for m in range(M):
+                    out[b, m] += c * (q[l, m] - w[b, m])
+    return out
+
+
+@njit(parallel=True, **_OPTS)
+def lms_sum(w, u, d, idx, valid, weights):
+    """out_b = sum_j c_j u_l^T (d_l - u_l w_b), l = idx[b, j]   — the LMS adapt step over shared data."""
+    B, K = idx.shape
+    M = w.shape[1]
+    out = np.zeros((B, M))
+    for b in prange(B):
+        for j in range(K):
+            if valid[b, j]:
+                l = idx[b, j]
+                e = d[l]
+                for m in range(M):
+                    e -= u[l, m] * w[b, m]
+                ce = weights[b, j] * e
+                for m in range(M):
+                    out[b, m] += ce * u[l, m]
+    return out
+
+
+@njit(parallel=True, **_OPTS)
+def spring_sum(x, idx, valid, r, scalar, mode):
+    """Sums over geometric neighbours of (coef) (x_l - x_b)/||x_l - x_b||, coincident nodes skipped.
+
+    mode 0 (spacing):  coef = ||x_l - x_b|| - r
+    mode 1 (gradient): coef = -(scalar_l - scalar_b)
+    """
+    B, K = idx.shape
+    M = x.shape[1]
+    out = np.zeros((B, M))
+    diff = np.empty(M)
+    for b in prange(B):
+        diff = np.empty(M)
+        for j in range(K):
+            if valid[b, j]:
+                l = idx[b, j]
+                s = 0.0
+                for m in range(M):
+                    diff[m] = x[l, m] - x[b, m]
+                    s += diff[m] * diff[m]
+                dist = np.sqrt(s)
+                if dist > 0:
+                    coef = (dist - r) if mode == 0 else -(scalar[l] - scalar[b])
+                    for m in range(M):
+                        out[b, m] += coef * (diff[m] / dist)
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# neighbour search
+
+
+@njit(inline="always")
+def _insert(best_d, best_i, d2, l, K):
+    """Insert (d2, l) into the K-best list sorted by (d2, index)."""
+    j = K - 1
+    if d2 > best_d[j] or (d2 == best_d[j] and l > best_i[j]):
+        return
+    while j > 0 and (d2 < best_d[j - 1] or (d2 == best_d[j - 1] and l < best_i[j - 1])):
+        best_d[j] = best_d[j - 1]
+        best_i[j] = best_i[j - 1]
+        j -= 1
+    best_d[j] = d2
+    best_i[j] = l
+
+
+@njit(parallel=True, **_OPTS)
+def dense_nearest(x, K, R2):
+    """For each run and node, the K nearest others with squared distance <= R2 (O(N^2) per run).
+
+    x (R, N, M) -> idx (R, N, K) node indices, d2 (R, N, K) (+inf on unused slots)."""
+    R, N, M = x.shape
+    idx = np.empty((R, N, K), np.int64)
+    d2o = np.empty((R, N, K))
+    for t in prange(R * N):
+        r = t // N
+        k = t - r * N
+        best_d = np.full(K, np.inf)
+        best_i = np.full(K, k)
+        for l in range(N):
+            if l == k:
+                continue
+            s = 0.0
+            for m in range(M):
+                dx = x[r, l, m] - x[r, k, m]
+                s += dx * dx
+            if s <= R2:
+                _insert(best_d, best_i, s, l, K)
+        for j in range(K):
+            idx[r, k, j] = best_i[j]
+            d2o[r, k, j] = best_d[j]
+    return idx, d2o
+
+
+@njit(parallel=True, **_OPTS)
+def dense_radius_count(x, R2):
+    R, N, M = x.shape
+    count = np.zeros((R, N), np.int64)
+    for t in prange(R * N):
+        r = t // N
+        k = t - r * N
+        c = 0
+        for l in range(N):
+            if l != k:
+                s = 0.0
+                for m in range(M):
+                    dx = x[r, l, m] - x[r, k, m]
+                    s += dx * dx
+                if s <= R2:
+                    c += 1
+        count[r, k] = c
+    return count
+
+
+@njit(parallel=True, **_OPTS)
+def dense_radius_fill(x, R2, K):
+    """All others within sqrt(R2), in index order. -> idx (R, N, K), d2 (R, N, K)."""
+    R, N, M = x.shape
+    idx = np.empty((R, N, K), np.int64)
+    d2o = np.full((R, N, K), np.inf)
+    for t in prange(R * N):
+        r = t // N
+        k = t - r * N
+        c = 0
+        for l in range(N):
+            if l != k:
+                s = 0.0
+                for m in range(M):
+                    dx = x[r, l, m] - x[r, k, m]
+                    s += dx * dx
+                if s <= R2:
+                    idx[r, k, c] = l
+                    d2o[r, k, c] = s
+                    c += 1
+        for j in range(c, K):
+            idx[r, k, j] = k
+    return idx, d2o
+
+
+@njit(**_OPTS)
+def _cell_range(keys, key):
+    lo = np.searchsorted(keys, key, side="left")
+    hi = np.searchsorted(keys, key, side="right")
+    return lo, hi
+
+
+@njit(parallel=True, **_OPTS)
+def cells_query(x, order, sorted_keys, cell_of, strides, K, R2, mode, counts):
+    """Cell-list search in one run: cells of side >= R, each node scans the 3^M cells around its own.
+
+    x (N, M) positions; order: node ids sorted by cell key; sorted_keys: keys in that order;
+    cell_of (N, M) integer cell coordinates; strides (M,) for key = sum_m cell_m * strides_m.
+    mode 0: K nearest within R (by (d2, index)); mode 1: all within R (K = capacity, in index order).
+    counts (N,) is filled with the number found (mode 1 first call with K = 0 only counts).
+    """
+    N, M = x.shape
+    idx = np.empty((N, max(K, 1)), np.int64)
+    d2o = np.full((N, max(K, 1)), np.inf)
+    n_off = 3 ** M
+    for k in prange(N):
+        best_d = np.full(max(K, 1), np.inf)
+        best_i = np.full(max(K, 1), k)
+        c = 0
+        for o in range(n_off):
+            key = 0
+            rem = o
+            for m in range(M):
+                key += (cell_of[k, m] + (rem % 3) - 1) * strides[m]
+                rem //= 3
+            lo, hi = _cell_range(sorted_keys, key)
+            for p in range(lo, hi):
+                l = order[p]
+                if l == k:
+                    continue
+                s = 0.0
+                for m in range(M):
+                    dx = x[l, m] - x[k, m]
+                    s += dx * dx
+                if s <= R2:
+                    if mode == 0:
+                        _insert(best_d, best_i, s, l, K)
+                    else:
+                        if c < K:
+                            best_i_ = c
+                            idx[k, best_i_] = l
+                            d2o[k, best_i_] = s
+                        c += 1
+        if mode == 0:
+            for j in range(K):
+                idx[k, j] = best_i[j]
+                d2o[k, j] = best_d[j]
+        else:
+            counts[k] = c
+            # index order (canonical), insertion sort on the few found
+            n = min(c, K)
+            for a in range(1, n):
+                vi = idx[k, a]
+                vd = d2o[k, a]
+                b = a - 1
+                while b >= 0 and idx[k, b] > vi:
+                    idx[k, b + 1] = idx[k, b]
+                    d2o[k, b + 1] = d2o[k, b]
+                    b -= 1
+                idx[k, b + 1] = vi
+                d2o[k, b + 1] = vd
+            for j in range(n, K):
+                idx[k, j] = k
+    return idx[:, :K], d2o[:, :K]
