@@ -6,8 +6,8 @@ import pytest
 import diffswarm
 from diffswarm import presets
 from diffswarm.config import Config
-from diffswarm.engine import NoiseStream, initial_state, run_generators, step
 from diffswarm.algorithms import ALGORITHMS
+from diffswarm.engine import Batch, NoiseStream, initial_state, run_generators, step
 from diffswarm.network.stepsize import StepContext, distance
 
 
@@ -49,7 +49,7 @@ def test_step_size_never_leaves_bounds():
     state, noise = initial_state(cfg, gens), NoiseStream(gens, 50, 2, 300)
     lo, hi = np.inf, -np.inf
     for i in range(300):
-        state, st = step(state, i, noise.next(), cfg, ALGORITHMS["proposed"])
+        state, st = step(state, i, noise.next(), cfg, Batch((ALGORITHMS["proposed"],), 6))
         lo, hi = min(lo, st.mu.min()), max(hi, st.mu.max())
     assert cfg.stepsize.mu_min <= lo and hi <= cfg.stepsize.mu_max
     assert lo == cfg.stepsize.mu_min and hi == cfg.stepsize.mu_max  # both clips are reached

@@ -1,12 +1,12 @@
 """The mobile engine: owns the loop over iterations and the state; the stages own the mathematics.
 
-One iteration is model.md section 2.2, steps 1-9, for all Monte Carlo runs and all nodes at once
-(arrays (R, N, ...)). Randomness: run j draws only from ``Generator(PCG64(SeedSequence(seed,
+One iteration is model.md section 2.2, steps 1-9, for all algorithms, Monte Carlo runs and nodes at
+once: the batch axis holds (algorithm, run) rows, arrays are (A*R, N, ...). Randomness: run j draws only from ``Generator(PCG64(SeedSequence(seed,
 spawn_key=(j,))))``, which is child j of ``SeedSequence(seed).spawn(...)``; the draws are, in this
 order, x_{k,0} (N x M uniform), v_{k,0} (N x M normal), then M standard normals per node per
-iteration (drawn in blocks). Every algorithm of a comparison restarts from the same generators, so
-they share initial geometry and noise (common random numbers), and a run's result is the same bit
-for bit whichever runs share its batch or chunk.
+iteration (drawn in blocks). Each draw is used by every algorithm of the comparison, so they share
+initial geometry and noise (common random numbers), and a run's result is the same bit for bit
+whichever runs or algorithms share its batch or chunk.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .algorithms import ALGORITHMS, Algorithm
+from .algorithms import ALGORITHMS
 from .config import Config
 from .errors import SimulationDiverged
 from .network import neighbors as nb
@@ -24,6 +24,7 @@ from .network.diffusion import adapt_identity, combine
 from .network.motion import velocity
 from .network.sensing import MEASUREMENT_MODELS
 from .network.stepsize import STEP_SIZE_POLICIES, StepContext
+from .network.vec import norm, sq_norm
 from .network.weights import combination_weights
 
 #: per-run scalar curves recorded at every iteration
@@ -58,7 +59,7 @@ def initial_state(cfg: Config, gens) -> State:
     N, M = cfg.network.nodes, cfg.network.dim
     x = np.stack([cfg.network.region * g.random((N, M)) for g in gens])
     v = np.stack([g.standard_normal((N, M)) for g in gens])
-    v *= cfg.network.initial_speed / np.sqrt((v * v).sum(-1, keepdims=True))
+    v *= cfg.network.initial_speed / norm(v)[..., None]
     R = len(gens)
     return State(x=x, v=v, w=np.zeros((R, N, M)), vg=v.copy(), mu=np.full((R, N), cfg.stepsize.mu0), sig2=np.zeros((R, N)))
 
@@ -80,6 +81,29 @@ class NoiseStream:
         return z
 
 
+@dataclass(frozen=True)
+class Batch:
+    """Rows of the batch axis: algorithm a, run r at row a*R + r. Per-row algorithm flags."""
+
+    algorithms: tuple  # Algorithm objects
+    R: int  # runs per algorithm
+
+    @property
+    def rows(self) -> int:
+        return len(self.algorithms) * self.R
+
+    def segments(self):
+        for a, alg in enumerate(self.algorithms):
+            yield alg, slice(a * self.R, (a + 1) * self.R)
+
+    def flag(self, name: str) -> np.ndarray:
+        return np.repeat([getattr(alg, name) for alg in self.algorithms], self.R)
+
+    def tile(self, a: np.ndarray) -> np.ndarray:
+        """Per-run array (R, ...) -> per-row (A*R, ...): every algorithm sees the same draws."""
+        return np.concatenate([a] * len(self.algorithms)) if len(self.algorithms) > 1 else a
+
+
 @dataclass
 class Step:
     """What one iteration produced besides the new state (for the recorders)."""
@@ -91,12 +115,15 @@ class Step:
     mu: np.ndarray  # mu_{k,i}
 
 
-def step(state: State, i: int, z: np.ndarray, cfg: Config, alg: Algorithm) -> tuple[State, Step]:
-    """One iteration of model.md section 2.2 for every run and node."""
+def step(state: State, i: int, z: np.ndarray, cfg: Config, batch: Batch, hint: nb.Table | None = None) -> tuple[State, Step]:
+    """One iteration of model.md section 2.2 for every row (algorithm x run) and node.
+
+    ``hint``: the previous iteration's geometric table (speeds up the neighbour search only).
+    """
     model = MEASUREMENT_MODELS[cfg.sensing.model]
     w_o = np.asarray(cfg.w_o)
     x, v, w = state.x, state.v, state.w
-    R, N, M = x.shape
+    B, N, M = x.shape
     # 1-2 sense at x_{k,i}, a-priori error at the node's own data
     obs = model.observe(x, w_o, z, cfg.sensing.kappa, cfg.sensing.sigma_theta, cfg.sensing.eps)
     e2 = model.error2(obs, w)
@@ -104,23 +131,26 @@ def step(state: State, i: int, z: np.ndarray, cfg: Config, alg: Algorithm) -> tu
     eta = cfg.selective.eta
     sig2 = e2 if i == 0 else eta * state.sig2 + (1.0 - eta) * e2
     rank_var = obs.sig2_true if cfg.selective.oracle_variance else sig2
-    # 4 neighbourhoods: geometric G (spacing, always) and combining N
+    # 4 neighbourhoods: geometric G (spacing, always) and combining N (per algorithm)
     nbr = cfg.neighbors
-    geom = nb.geometric(x, nbr.rule, nbr.radius, nbr.n_nn, nbr.backend)
-    if not alg.cooperative:
-        table = nb.Table.empty(R, N)
-    elif alg.selective:
-        table = nb.selective(geom.table, rank_var)
-    else:
+    geom = nb.geometric(x, nbr.rule, nbr.radius, nbr.n_nn, nbr.backend, hint)
+    coop, sel = batch.flag("cooperative"), batch.flag("selective")
+    if coop.all() and not sel.any():
         table = geom.table
-    # 5 step size
-    mu = STEP_SIZE_POLICIES[alg.step_size](state.mu, StepContext(e2=e2, w=w, x=x, dn=obs.dn), cfg)
+    else:
+        keep = coop[:, None, None] & (~sel[:, None, None] | (geom.table.gather(rank_var) <= rank_var[:, :, None]))
+        table = geom.table.restrict(keep)
+    # 5 step size, each algorithm's policy on its rows
+    mu = np.empty_like(state.mu)
+    for alg, rows in batch.segments():
+        ctx = StepContext(e2=e2[rows], w=w[rows], x=x[rows], dn=obs.dn[rows])
+        mu[rows] = STEP_SIZE_POLICIES[alg.step_size](state.mu[rows], ctx, cfg)
     # 6-7 adapt and combine, for w and for v^g
     a_self, a_nbr = combination_weights(cfg.diffusion.combination, table, mu * mu * rank_var)
     if cfg.diffusion.share_data:
         c_self, c_nbr = a_self, a_nbr
     else:
-        c_self, c_nbr = np.ones((R, N)), np.zeros(table.shape)
+        c_self, c_nbr = np.ones((B, N)), np.zeros(table.shape)
     psi = model.adapt(w, obs, table, c_self, c_nbr, mu)
     s = adapt_identity(state.vg, v, table, c_self, c_nbr, cfg.diffusion.delta)
     w_new = combine(psi, table, a_self, a_nbr)
@@ -132,8 +162,8 @@ def step(state: State, i: int, z: np.ndarray, cfg: Config, alg: Algorithm) -> tu
     return new, Step(geom=geom, combine_table=table, w_new=w_new, vg_new=vg_new, mu=mu)
 
 
-def record(state: State, st: Step, cfg: Config, alg: Algorithm) -> dict[str, np.ndarray]:
-    """Per-run metrics of iteration i (model.md 1.5, 2.2 step 9): each an array (R,).
+def record(state: State, st: Step, cfg: Config, batch: Batch) -> dict[str, np.ndarray]:
+    """Per-row metrics of iteration i (model.md 1.5, 2.2 step 9): each an array (A*R,).
 
     Positions and velocities are those at time i (x_{k,i}, v_{k,i}); estimates are w_{k,i}, v^g_{k,i}.
     """
@@ -145,59 +175,65 @@ def record(state: State, st: Step, cfg: Config, alg: Algorithm) -> dict[str, np.
     dd = vbar[:, None, :] - state.v
     links = st.combine_table.count.sum(axis=1).astype(float)
     per_link = 2 * M + (MEASUREMENT_MODELS[cfg.sensing.model].data_scalars(M) + M if cfg.diffusion.share_data else 0)
-    messages = links * per_link
-    if alg.selective and alg.cooperative:
-        messages = messages + st.geom.table.count.sum(axis=1)  # sigma^2-hat to every geometric neighbour
-    cdist = np.sqrt(((state.x.mean(axis=1) - w_o) ** 2).sum(-1))
-    min_sep = st.geom.dist.reshape(st.geom.dist.shape[0], -1).min(axis=1) if st.geom.dist.shape[2] else np.full(len(links), np.inf)
+    # the selective rule still sends sigma^2-hat to every geometric neighbour
+    messages = links * per_link + (batch.flag("selective") & batch.flag("cooperative")) * st.geom.table.count.sum(axis=1)
+    c = state.x.mean(axis=1) - w_o
+    dist = st.geom.dist.reshape(st.geom.dist.shape[0], -1)
+    min_sep = dist.min(axis=1) if dist.shape[1] else np.full(len(links), np.inf)
     return {
-        "msd": (err * err).sum(-1).mean(axis=1),
+        "msd": sq_norm(err).mean(axis=1),
         "step_size": st.mu.mean(axis=1),
         "neighbors": st.combine_table.count.mean(axis=1),
         "messages": messages,
-        "centroid_distance": cdist,
-        "centroid_speed": np.sqrt((vbar * vbar).sum(-1)),
-        "mean_speed": np.sqrt((state.v * state.v).sum(-1)).mean(axis=1),
+        "centroid_distance": norm(c),
+        "centroid_speed": norm(vbar),
+        "mean_speed": norm(state.v).mean(axis=1),
         "min_separation": np.where(np.isfinite(min_sep), min_sep, np.nan),
-        "velocity_mse": (dv * dv).sum(-1).mean(axis=1),
-        "disagreement": (dd * dd).sum(-1).mean(axis=1),
+        "velocity_mse": sq_norm(dv).mean(axis=1),
+        "disagreement": sq_norm(dd).mean(axis=1),
     }
 
 
-def _finite(state: State) -> np.ndarray:
-    ok = np.ones(state.x.shape[0], bool)
-    for a in (state.x, state.v, state.w, state.vg):
-        ok &= np.isfinite(a).reshape(a.shape[0], -1).all(axis=1)
+#: a NaN or inf in w, v, v^g or x of any node makes one of these non-finite (means of squares and norms)
+_GUARDS = ("msd", "mean_speed", "velocity_mse", "centroid_distance")
+
+
+def _finite(metrics: dict) -> np.ndarray:
+    ok = np.isfinite(metrics[_GUARDS[0]])
+    for name in _GUARDS[1:]:
+        ok &= np.isfinite(metrics[name])
     return ok
 
 
-def run_algorithm(cfg: Config, alg: Algorithm, run_ids, out: dict, a: int, runs_slice: slice,
-                  snapshots: dict, snap_out=None, progress=None):
-    """Simulate ``alg`` for the runs ``run_ids``, writing curves into out[name][a, runs_slice, :].
+def run_batch(cfg: Config, algorithms, run_ids, out: dict, runs_slice: slice, snapshots: dict, snap_out=None, progress=None):
+    """Simulate all ``algorithms`` for the runs ``run_ids`` in one batch; curves go to out[name][:, runs_slice, :].
 
     Raises SimulationDiverged (after recording what was finite) when the state turns non-finite.
     """
+    batch = Batch(tuple(ALGORITHMS[a] for a in algorithms), len(run_ids))
+    A, R = len(algorithms), len(run_ids)
     gens = run_generators(cfg.simulation.seed, run_ids)
-    state = initial_state(cfg, gens)
+    st0 = initial_state(cfg, gens)
+    state = State(**{f: batch.tile(getattr(st0, f)) for f in ("x", "v", "w", "vg", "mu", "sig2")})
     noise = NoiseStream(gens, cfg.network.nodes, cfg.network.dim, cfg.simulation.iterations)
+    hint = None
     for i in range(cfg.simulation.iterations):
-        z = noise.next()
+        z = batch.tile(noise.next())
         with np.errstate(over="ignore", invalid="ignore"):
-            new, st = step(state, i, z, cfg, alg)
-        with np.errstate(over="ignore", invalid="ignore"):
-            metrics = record(state, st, cfg, alg)
-        ok = _finite(new) & np.isfinite(metrics["msd"])
+            new, st = step(state, i, z, cfg, batch, hint)
+            metrics = record(state, st, cfg, batch)
+        ok = _finite(metrics)
         if not ok.all():
-            bad = [int(run_ids[j]) for j in np.flatnonzero(~ok)]
-            raise SimulationDiverged(
-                f"algorithm {alg.name!r}: state became non-finite at iteration {i} in run(s) "
-                f"{', '.join(map(str, bad[:5]))}{' ...' if len(bad) > 5 else ''}", iteration=i)
+            bad = np.flatnonzero(~ok)
+            where = ", ".join(f"{algorithms[b // R]!r} run {run_ids[b % R]}" for b in bad[:5])
+            raise SimulationDiverged(f"state became non-finite at iteration {i} ({where}{' ...' if len(bad) > 5 else ''})",
+                                     iteration=i)
         for name, values in metrics.items():
-            out[name][a, runs_slice, i] = values
+            out[name][:, runs_slice, i] = values.reshape(A, R)
         if snap_out is not None and i in snapshots:
-            snap_out[0][a, snapshots[i]] = state.x[0]
-            snap_out[1][a, snapshots[i]] = state.v[0]
-        state = new
+            snap_out[0][:, snapshots[i]] = state.x[::R]
+            snap_out[1][:, snapshots[i]] = state.v[::R]
+        state, hint = new, st.geom.table
         if progress is not None:
             progress.update(1)
 
@@ -214,24 +250,21 @@ def simulate_curves(cfg: Config, algorithms, run_ids, chunk_runs: int | None = N
     snaps = {s: j for j, s in enumerate(cfg.simulation.snapshots)}
     pos = np.full((A, len(snaps), N, M), np.nan)
     vel = np.full((A, len(snaps), N, M), np.nan)
-    chunk = chunk_runs or default_chunk(cfg, R)
+    chunk = chunk_runs or default_chunk(cfg, R, A)
     for start in range(0, R, chunk):
         sl = slice(start, min(R, start + chunk))
-        for a, name in enumerate(algorithms):
-            try:
-                run_algorithm(cfg, ALGORITHMS[name], run_ids[sl], curves, a, sl, snaps,
-                              (pos, vel) if start == 0 else None, progress)
-            except SimulationDiverged as exc:
-                return curves, pos, vel, exc
+        try:
+            run_batch(cfg, algorithms, run_ids[sl], curves, sl, snaps, (pos, vel) if start == 0 else None, progress)
+        except SimulationDiverged as exc:
+            return curves, pos, vel, exc
     return curves, pos, vel, None
 
 
-def default_chunk(cfg: Config, R: int) -> int:
-    """Runs per batch: all of them unless the (R, N, N) distances or (R, N, K, M) tables get large."""
+def default_chunk(cfg: Config, R: int, A: int = 1) -> int:
+    """Runs per batch: all of them unless the (A*R, N, K, M) work arrays get large (~64 MB each)."""
     N = cfg.network.nodes
-    dense = cfg.neighbors.backend == "dense" or (cfg.neighbors.backend == "auto" and N <= nb.DENSE_MAX_NODES)
-    width = N if dense else (cfg.neighbors.n_nn if cfg.neighbors.rule == "nearest" else 32) * cfg.network.dim * 4
-    return int(max(1, min(R, 8_000_000 // max(1, N * width))))
+    K = cfg.neighbors.n_nn if cfg.neighbors.rule == "nearest" else 32
+    return int(max(1, min(R, 8_000_000 // max(1, A * N * K * cfg.network.dim))))
 
 
 def run_mean(values: np.ndarray, axis: int) -> np.ndarray:

@@ -54,7 +54,7 @@ def simulate(config: Config | None = None, algorithms: Sequence[str] | None = No
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(algs) * cfg.simulation.iterations * _n_chunks(cfg, run_ids, chunk_runs),
+        bar = tqdm(total=cfg.simulation.iterations * _n_chunks(cfg, run_ids, chunk_runs, len(algs)),
                    desc="diffswarm", unit="it", delay=1.0, leave=False)
     try:
         curves, pos, vel, diverged = simulate_curves(cfg, algs, run_ids, chunk_runs, bar)
@@ -69,10 +69,10 @@ def simulate(config: Config | None = None, algorithms: Sequence[str] | None = No
     return ds
 
 
-def _n_chunks(cfg, run_ids, chunk_runs):
+def _n_chunks(cfg, run_ids, chunk_runs, A):
     from .engine import default_chunk
 
-    c = chunk_runs or default_chunk(cfg, len(run_ids))
+    c = chunk_runs or default_chunk(cfg, len(run_ids), A)
     return -(-len(run_ids) // c)
 
 

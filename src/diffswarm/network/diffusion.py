@@ -12,6 +12,7 @@ import numpy as np
 
 from . import kernels
 from .neighbors import _rows
+from .vec import dot
 
 
 def adapt_lms(w, u, d, table, c_self, c_nbr, mu):
@@ -22,7 +23,7 @@ def adapt_lms(w, u, d, table, c_self, c_nbr, mu):
     R, N, M = w.shape
     fi, fv = table.flat()
     nbr = kernels.lms_sum(_rows(w), _rows(u), _rows(d), fi, fv, _rows(c_nbr).reshape(R * N, -1)).reshape(R, N, M)
-    e_own = d - (u * w).sum(-1)
+    e_own = d - dot(u, w)
     return w + mu[..., None] * ((c_self * e_own)[..., None] * u + nbr)
 
 

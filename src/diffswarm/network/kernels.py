@@ -83,21 +83,19 @@ def spring_sum(x, idx, valid, r, scalar, mode):
     B, K = idx.shape
     M = x.shape[1]
     out = np.zeros((B, M))
-    diff = np.empty(M)
     for b in prange(B):
-        diff = np.empty(M)
         for j in range(K):
             if valid[b, j]:
                 l = idx[b, j]
                 s = 0.0
                 for m in range(M):
-                    diff[m] = x[l, m] - x[b, m]
-                    s += diff[m] * diff[m]
+                    dx = x[l, m] - x[b, m]
+                    s += dx * dx
                 dist = np.sqrt(s)
                 if dist > 0:
                     coef = (dist - r) if mode == 0 else -(scalar[l] - scalar[b])
                     for m in range(M):
-                        out[b, m] += coef * (diff[m] / dist)
+                        out[b, m] += coef * ((x[l, m] - x[b, m]) / dist)
     return out
 
 
@@ -120,30 +118,52 @@ def _insert(best_d, best_i, d2, l, K):
 
 
 @njit(parallel=True, **_OPTS)
-def dense_nearest(x, K, R2):
+def dense_nearest(x, K, R2, hint):
     """For each run and node, the K nearest others with squared distance <= R2 (O(N^2) per run).
 
-    x (R, N, M) -> idx (R, N, K) node indices, d2 (R, N, K) (+inf on unused slots)."""
+    x (R, N, M) -> idx (R, N, K) node indices, d2 (R, N, K) (+inf on unused slots).
+    ``hint`` (R, N, Kh), e.g. last iteration's neighbours (Kh may be 0), only prunes: when K
+    distinct hinted nodes lie within R, the largest of their d2 bounds the K-th smallest, and only
+    candidates under that bound are ranked. The result is the same for any hint, since
+    (d2, index) orders the candidates uniquely.
+    """
     R, N, M = x.shape
+    Kh = hint.shape[2]
     idx = np.empty((R, N, K), np.int64)
     d2o = np.empty((R, N, K))
-    for t in prange(R * N):
-        r = t // N
-        k = t - r * N
-        best_d = np.full(K, np.inf)
-        best_i = np.full(K, k)
-        for l in range(N):
-            if l == k:
-                continue
-            s = 0.0
-            for m in range(M):
-                dx = x[r, l, m] - x[r, k, m]
-                s += dx * dx
-            if s <= R2:
-                _insert(best_d, best_i, s, l, K)
-        for j in range(K):
-            idx[r, k, j] = best_i[j]
-            d2o[r, k, j] = best_d[j]
+    for r in prange(R):  # scratch per run: heap allocation per node would dominate
+        best_d = np.empty(K)
+        best_i = np.empty(K, np.int64)
+        row = np.empty(N)
+        for k in range(N):
+            for l in range(N):
+                s = 0.0
+                for m in range(M):
+                    dx = x[r, l, m] - x[r, k, m]
+                    s += dx * dx
+                row[l] = s
+            row[k] = np.inf
+            tau = R2
+            if Kh >= K:
+                t = 0.0
+                n_ok = 0
+                for h in range(Kh):
+                    l = hint[r, k, h]
+                    if l != k and row[l] <= R2:
+                        n_ok += 1
+                        t = max(t, row[l])
+                if n_ok >= K:
+                    tau = t
+            for j in range(K):
+                best_d[j] = np.inf
+                best_i[j] = k
+            for l in range(N):
+                s = row[l]
+                if s <= tau and (s < best_d[K - 1] or (s == best_d[K - 1] and l < best_i[K - 1])):
+                    _insert(best_d, best_i, s, l, K)
+            for j in range(K):
+                idx[r, k, j] = best_i[j]
+                d2o[r, k, j] = best_d[j]
     return idx, d2o
 
 
@@ -209,55 +229,59 @@ def cells_query(x, order, sorted_keys, cell_of, strides, K, R2, mode, counts):
     counts (N,) is filled with the number found (mode 1 first call with K = 0 only counts).
     """
     N, M = x.shape
-    idx = np.empty((N, max(K, 1)), np.int64)
-    d2o = np.full((N, max(K, 1)), np.inf)
+    Kc = max(K, 1)
+    idx = np.empty((N, Kc), np.int64)
+    d2o = np.full((N, Kc), np.inf)
     n_off = 3 ** M
-    for k in prange(N):
-        best_d = np.full(max(K, 1), np.inf)
-        best_i = np.full(max(K, 1), k)
-        c = 0
-        for o in range(n_off):
-            key = 0
-            rem = o
-            for m in range(M):
-                key += (cell_of[k, m] + (rem % 3) - 1) * strides[m]
-                rem //= 3
-            lo, hi = _cell_range(sorted_keys, key)
-            for p in range(lo, hi):
-                l = order[p]
-                if l == k:
-                    continue
-                s = 0.0
+    n_blocks = min(N, 256)
+    for blk in prange(n_blocks):  # scratch per block of nodes, not per node
+        best_d = np.empty(Kc)
+        best_i = np.empty(Kc, np.int64)
+        for k in range(blk * N // n_blocks, (blk + 1) * N // n_blocks):
+            best_d[:] = np.inf
+            best_i[:] = k
+            c = 0
+            for o in range(n_off):
+                key = 0
+                rem = o
                 for m in range(M):
-                    dx = x[l, m] - x[k, m]
-                    s += dx * dx
-                if s <= R2:
-                    if mode == 0:
-                        _insert(best_d, best_i, s, l, K)
-                    else:
-                        if c < K:
-                            best_i_ = c
-                            idx[k, best_i_] = l
-                            d2o[k, best_i_] = s
-                        c += 1
-        if mode == 0:
-            for j in range(K):
-                idx[k, j] = best_i[j]
-                d2o[k, j] = best_d[j]
-        else:
-            counts[k] = c
-            # index order (canonical), insertion sort on the few found
-            n = min(c, K)
-            for a in range(1, n):
-                vi = idx[k, a]
-                vd = d2o[k, a]
-                b = a - 1
-                while b >= 0 and idx[k, b] > vi:
-                    idx[k, b + 1] = idx[k, b]
-                    d2o[k, b + 1] = d2o[k, b]
-                    b -= 1
-                idx[k, b + 1] = vi
-                d2o[k, b + 1] = vd
-            for j in range(n, K):
-                idx[k, j] = k
+                    key += (cell_of[k, m] + (rem % 3) - 1) * strides[m]
+                    rem //= 3
+                lo, hi = _cell_range(sorted_keys, key)
+                for p in range(lo, hi):
+                    l = order[p]
+                    if l == k:
+                        continue
+                    s = 0.0
+                    for m in range(M):
+                        dx = x[l, m] - x[k, m]
+                        s += dx * dx
+                    if s <= R2:
+                        if mode == 0:
+                            if s < best_d[K - 1] or (s == best_d[K - 1] and l < best_i[K - 1]):
+                                _insert(best_d, best_i, s, l, K)
+                        else:
+                            if c < K:
+                                idx[k, c] = l
+                                d2o[k, c] = s
+                            c += 1
+            if mode == 0:
+                for j in range(K):
+                    idx[k, j] = best_i[j]
+                    d2o[k, j] = best_d[j]
+            else:
+                counts[k] = c
+                n = min(c, K)
+                for a in range(1, n):  # index order (canonical): insertion sort on the few found
+                    vi = idx[k, a]
+                    vd = d2o[k, a]
+                    b = a - 1
+                    while b >= 0 and idx[k, b] > vi:
+                        idx[k, b + 1] = idx[k, b]
+                        d2o[k, b + 1] = d2o[k, b]
+                        b -= 1
+                    idx[k, b + 1] = vi
+                    d2o[k, b + 1] = vd
+                for j in range(n, K):
+                    idx[k, j] = k
     return idx[:, :K], d2o[:, :K]

@@ -12,15 +12,12 @@ import numpy as np
 
 from . import kernels
 from .neighbors import _rows
-
-
-def _norm(y):
-    return np.sqrt((y * y).sum(-1))
+from .vec import norm
 
 
 def pull(y, h: str, s_h: float):
     """h(y): 'unit' y/||y|| (seed); 'saturated' y if ||y|| <= s_h else s_h y/||y||. h(0) := 0."""
-    n = _norm(y)
+    n = norm(y)
     safe = np.where(n > 0, n, 1.0)
     if h == "unit":
         scale = np.where(n > 0, 1.0 / safe, 0.0)

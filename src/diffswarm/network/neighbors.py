@@ -50,7 +50,13 @@ class Table:
     @cached_property
     def count(self) -> np.ndarray:
         """|N_k| - 1, the number of *other* nodes in each neighbourhood, shape (R, N)."""
-        return self.valid.sum(axis=-1)
+        K = self.valid.shape[-1]
+        if K == 0:
+            return np.zeros(self.valid.shape[:2], np.int64)
+        c = self.valid[..., 0].astype(np.int64)
+        for j in range(1, K):  # a short last axis reduces slowly in numpy; add the K slot planes
+            c += self.valid[..., j]
+        return c
 
     @cached_property
     def flat_idx(self) -> np.ndarray:
@@ -106,8 +112,12 @@ def choose_backend(N: int, backend: str = "auto") -> str:
     return backend
 
 
-def geometric(x: np.ndarray, rule: str, radius: float, n_nn: int, backend: str = "auto") -> Geometry:
-    """The geometric neighbourhoods G_{k,i}\\{k} of positions ``x`` (R, N, M)."""
+def geometric(x: np.ndarray, rule: str, radius: float, n_nn: int, backend: str = "auto", hint: Table | None = None) -> Geometry:
+    """The geometric neighbourhoods G_{k,i}\\{k} of positions ``x`` (R, N, M).
+
+    ``hint``, e.g. the previous iteration's table, only speeds up the dense nearest search; the
+    result does not depend on it.
+    """
     R, N, _ = x.shape
     if rule not in ("nearest", "radius"):
         raise ValueError(f"unknown neighbour rule {rule!r}")
@@ -116,7 +126,8 @@ def geometric(x: np.ndarray, rule: str, radius: float, n_nn: int, backend: str =
     R2 = radius * radius
     if backend == "dense":
         if rule == "nearest":
-            idx, d2 = kernels.dense_nearest(x, min(n_nn, N - 1), R2)
+            h = hint.idx if hint is not None and hint.idx.shape[:2] == (R, N) else np.zeros((R, N, 0), np.int64)
+            idx, d2 = kernels.dense_nearest(x, min(n_nn, N - 1), R2, h)
         else:
             K = int(kernels.dense_radius_count(x, R2).max()) if N > 1 else 0
             idx, d2 = kernels.dense_radius_fill(x, R2, K)

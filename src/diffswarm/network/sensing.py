@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .diffusion import adapt_identity, adapt_lms
+from .vec import dot, norm, sq_norm
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,7 @@ class RangeDirection:
     @staticmethod
     def observe(x, w_o, z, kappa, sigma_theta, eps) -> Observation:
         r = w_o - x
-        rho = np.sqrt((r * r).sum(-1))
+        rho = norm(r)
         ok = rho >= eps  # direction undefined at the target: that node skips its adapt term
         safe = np.where(ok, rho, 1.0)
         u = r / safe[..., None]
@@ -51,13 +52,13 @@ class RangeDirection:
             u = _perturb_direction(u, sigma_theta * z[..., 1:])
         u = np.where(ok[..., None], u, 0.0)
         dn = rho + np.sqrt(kappa) * rho * z[..., 0]
-        d = np.where(ok, dn + (u * x).sum(-1), 0.0)
+        d = np.where(ok, dn + dot(u, x), 0.0)
         return Observation(rho=rho, dn=dn, sig2_true=kappa * rho * rho, u=u, d=d)
 
     @staticmethod
     def error2(obs: Observation, w):
         """e_k(i)^2 = (d_k(i) - u_{k,i} w_{k,i-1})^2   (model.md E3)."""
-        e = obs.d - (obs.u * w).sum(-1)
+        e = obs.d - dot(obs.u, w)
         return e * e
 
     @staticmethod
@@ -77,17 +78,16 @@ class NoisyPosition:
     @staticmethod
     def observe(x, w_o, z, kappa, sigma_theta, eps) -> Observation:
         r = w_o - x
-        rho = np.sqrt((r * r).sum(-1))
+        rho = norm(r)
         q = w_o + (np.sqrt(kappa) * rho)[..., None] * z
         dq = q - x
         M = x.shape[-1]
-        return Observation(rho=rho, dn=np.sqrt((dq * dq).sum(-1)), sig2_true=M * kappa * rho * rho, q=q)
+        return Observation(rho=rho, dn=norm(dq), sig2_true=M * kappa * rho * rho, q=q)
 
     @staticmethod
     def error2(obs: Observation, w):
         """||q_{k,i} - w_{k,i-1}||^2."""
-        e = obs.q - w
-        return (e * e).sum(-1)
+        return sq_norm(obs.q - w)
 
     @staticmethod
     def adapt(w, obs, table, c_self, c_nbr, mu):

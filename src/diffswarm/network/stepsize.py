@@ -11,6 +11,8 @@ from typing import Callable
 
 import numpy as np
 
+from .vec import sq_norm
+
 
 @dataclass(frozen=True)
 class StepContext:
@@ -47,8 +49,7 @@ def distance(mu_prev, ctx: StepContext, cfg):
     """
     p = cfg.stepsize
     if p.far_test == "estimate":
-        y = ctx.w - ctx.x
-        far = (y * y).sum(-1) > p.s
+        far = sq_norm(ctx.w - ctx.x) > p.s
     else:
         far = ctx.dn * ctx.dn > p.s
     grow = np.minimum(p.alpha * mu_prev, p.mu_max)

@@ -1,0 +1,27 @@
+"""Row-vector helpers over the last (coordinate) axis of length M = 2 or 3.
+
+numpy reduces a short last axis slowly (per-row overhead); summing the M coordinate planes is
+several times faster and gives the same result bit for bit as a sequential sum.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """sum_m a[..., m] b[..., m]."""
+    out = a[..., 0] * b[..., 0]
+    for m in range(1, a.shape[-1]):
+        out += a[..., m] * b[..., m]
+    return out
+
+
+def sq_norm(a: np.ndarray) -> np.ndarray:
+    """||a||^2 over the last axis."""
+    return dot(a, a)
+
+
+def norm(a: np.ndarray) -> np.ndarray:
+    """||a|| over the last axis."""
+    return np.sqrt(dot(a, a))
