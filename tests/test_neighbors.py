@@ -97,3 +97,17 @@ def test_weighted_sum_is_bit_stable_under_padding(rng):
     wpad = np.concatenate([wts, np.full((2, 60, 5), np.nan)], 2)
     assert np.array_equal(g.table.weighted_sum(vals, wts), pad.weighted_sum(vals, wpad))
     assert K > 0
+
+
+@pytest.mark.parametrize("backend", ["dense", "cells"])
+@pytest.mark.parametrize("M", [2, 3])
+def test_hint_prunes_but_never_changes_the_table(backend, M, rng):
+    """A stale, a wrong and a missing hint all give the table of the exact search."""
+    x = rng.random((2, 300, M)) * 15
+    prev = nb.geometric(x, "nearest", 3.0, 4, backend).table
+    moved = x + rng.normal(0, 0.4, x.shape)
+    exact = nb.geometric(moved, "nearest", 3.0, 4, backend)
+    wrong = nb.Table(rng.integers(0, 300, prev.idx.shape), prev.valid)
+    for hint in (prev, wrong, None):
+        g = nb.geometric(moved, "nearest", 3.0, 4, backend, hint)
+        assert np.array_equal(g.table.idx, exact.table.idx) and np.array_equal(g.dist, exact.dist)

@@ -213,58 +213,125 @@ def dense_radius_fill(x, R2, K):
 
 
 @njit(**_OPTS)
-def _cell_range(keys, key):
-    lo = np.searchsorted(keys, key, side="left")
-    hi = np.searchsorted(keys, key, side="right")
-    return lo, hi
+def cell_grid(x, origin, side, pad, ext, strides):
+    """Bin positions into cells: cell_m = floor((x_m - origin_m)/side) + pad, key = cell . strides,
+    then a stable counting sort. Returns (order, start, xs, cells): order (N,) node ids by key,
+    start (n_cells + 1,) first sorted position of each key, xs and cells in sorted order."""
+    N, M = x.shape
+    n_cells = 1
+    for m in range(M):
+        n_cells *= ext[m]
+    cell = np.empty((N, M), np.int64)
+    key = np.empty(N, np.int64)
+    start = np.zeros(n_cells + 1, np.int64)
+    for i in range(N):
+        kk = 0
+        for m in range(M):
+            c = int(np.floor((x[i, m] - origin[m]) / side)) + pad
+            cell[i, m] = c
+            kk += c * strides[m]
+        key[i] = kk
+        start[kk + 1] += 1
+    for c in range(n_cells):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(N, np.int64)
+    xs = np.empty((N, M))
+    cells = np.empty((N, M), np.int64)
+    for i in range(N):
+        p = fill[key[i]]
+        fill[key[i]] += 1
+        order[p] = i
+        for m in range(M):
+            xs[p, m] = x[i, m]
+            cells[p, m] = cell[i, m]
+    return order, start, xs, cells
 
 
 @njit(parallel=True, **_OPTS)
-def cells_query(x, order, sorted_keys, cell_of, strides, K, R2, mode, counts):
-    """Cell-list search in one run: cells of side >= R, each node scans the 3^M cells around its own.
+def cells_query(xs, order, cell, start, strides, origin, side, K, R2, mode, hint):
+    """Cell-list search in one run.
 
-    x (N, M) positions; order: node ids sorted by cell key; sorted_keys: keys in that order;
-    cell_of (N, M) integer cell coordinates; strides (M,) for key = sum_m cell_m * strides_m.
-    mode 0: K nearest within R (by (d2, index)); mode 1: all within R (K = capacity, in index order).
-    counts (N,) is filled with the number found (mode 1 first call with K = 0 only counts).
+    xs (N, M): positions sorted by cell key; order (N,): node id of each sorted position; cell
+    (N, M): integer cell coordinates of each sorted position (the grid is padded by ``pad`` cells on
+    every side); start (n_cells + 1,): first sorted position of each cell key
+    key = sum_m cell_m strides_m; origin (M,) and side: cell_m = floor((x_m - origin_m)/side) + pad.
+    Each node scans only the cells that meet its search ball: radius R, or, in mode 0 with a
+    ``hint`` (N, Kh) of node ids, the largest hinted distance when K distinct hinted nodes lie
+    within R (a bound on the K-th nearest, as in :func:`dense_nearest`).
+    mode 0: the K nearest within R by (d2, index); mode 1: all within R in index order (K is the
+    capacity; K = 0 only counts). Returns idx (N, K), d2 (N, K) by node id, and counts (N,).
     """
-    N, M = x.shape
+    N, M = xs.shape
     Kc = max(K, 1)
+    Kh = hint.shape[1]
+    pos = np.empty(N, np.int64)  # sorted position of each node id
+    for p in range(N):
+        pos[order[p]] = p
     idx = np.empty((N, Kc), np.int64)
     d2o = np.full((N, Kc), np.inf)
-    n_off = 3 ** M
+    counts = np.zeros(N, np.int64)
     n_blocks = min(N, 256)
     for blk in prange(n_blocks):  # scratch per block of nodes, not per node
         best_d = np.empty(Kc)
         best_i = np.empty(Kc, np.int64)
-        for k in range(blk * N // n_blocks, (blk + 1) * N // n_blocks):
-            best_d[:] = np.inf
-            best_i[:] = k
+        lo = np.empty(3, np.int64)
+        hi = np.zeros(3, np.int64)
+        st = np.zeros(3, np.int64)
+        for p in range(blk * N // n_blocks, (blk + 1) * N // n_blocks):
+            k = order[p]
+            tau = R2
+            if mode == 0 and Kh >= K:
+                t = 0.0
+                n_ok = 0
+                for h in range(Kh):
+                    q = pos[hint[k, h]]
+                    if q != p:
+                        s = 0.0
+                        for m in range(M):
+                            dx = xs[q, m] - xs[p, m]
+                            s += dx * dx
+                        if s <= R2:
+                            n_ok += 1
+                            t = max(t, s)
+                if n_ok >= K:
+                    tau = t
+            reach = np.sqrt(tau) / side
+            for m in range(3):  # the box of cells meeting the search ball (a third axis of size 1 in 2-D)
+                if m < M:
+                    frac = (xs[p, m] - origin[m]) / side
+                    lo[m] = cell[p, m] + int(np.floor(frac - reach)) - int(np.floor(frac))
+                    hi[m] = cell[p, m] + int(np.floor(frac + reach)) - int(np.floor(frac))
+                    st[m] = strides[m]
+                else:
+                    lo[m] = 0
+                    hi[m] = 0
+                    st[m] = 0
+            for j in range(Kc):
+                best_d[j] = np.inf
+                best_i[j] = k
             c = 0
-            for o in range(n_off):
-                key = 0
-                rem = o
-                for m in range(M):
-                    key += (cell_of[k, m] + (rem % 3) - 1) * strides[m]
-                    rem //= 3
-                lo, hi = _cell_range(sorted_keys, key)
-                for p in range(lo, hi):
-                    l = order[p]
-                    if l == k:
-                        continue
-                    s = 0.0
-                    for m in range(M):
-                        dx = x[l, m] - x[k, m]
-                        s += dx * dx
-                    if s <= R2:
-                        if mode == 0:
-                            if s < best_d[K - 1] or (s == best_d[K - 1] and l < best_i[K - 1]):
-                                _insert(best_d, best_i, s, l, K)
-                        else:
-                            if c < K:
-                                idx[k, c] = l
-                                d2o[k, c] = s
-                            c += 1
+            for c0 in range(lo[0], hi[0] + 1):
+                for c1 in range(lo[1], hi[1] + 1):
+                    for c2 in range(lo[2], hi[2] + 1):
+                        key = c0 * st[0] + c1 * st[1] + c2 * st[2]
+                        for q in range(start[key], start[key + 1]):
+                            if q == p:
+                                continue
+                            s = 0.0
+                            for m in range(M):
+                                dx = xs[q, m] - xs[p, m]
+                                s += dx * dx
+                            if s <= tau:
+                                l = order[q]
+                                if mode == 0:
+                                    if s < best_d[K - 1] or (s == best_d[K - 1] and l < best_i[K - 1]):
+                                        _insert(best_d, best_i, s, l, K)
+                                else:
+                                    if c < K:
+                                        idx[k, c] = l
+                                        d2o[k, c] = s
+                                    c += 1
             if mode == 0:
                 for j in range(K):
                     idx[k, j] = best_i[j]
@@ -284,4 +351,4 @@ def cells_query(x, order, sorted_keys, cell_of, strides, K, R2, mode, counts):
                     d2o[k, b + 1] = vd
                 for j in range(n, K):
                     idx[k, j] = k
-    return idx[:, :K], d2o[:, :K]
+    return idx[:, :K], d2o[:, :K], counts

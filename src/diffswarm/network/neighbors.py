@@ -115,8 +115,8 @@ def choose_backend(N: int, backend: str = "auto") -> str:
 def geometric(x: np.ndarray, rule: str, radius: float, n_nn: int, backend: str = "auto", hint: Table | None = None) -> Geometry:
     """The geometric neighbourhoods G_{k,i}\\{k} of positions ``x`` (R, N, M).
 
-    ``hint``, e.g. the previous iteration's table, only speeds up the dense nearest search; the
-    result does not depend on it.
+    ``hint``, e.g. the previous iteration's table, only speeds up the nearest search (dense and
+    cells); the result does not depend on it.
     """
     R, N, _ = x.shape
     if rule not in ("nearest", "radius"):
@@ -132,8 +132,11 @@ def geometric(x: np.ndarray, rule: str, radius: float, n_nn: int, backend: str =
             K = int(kernels.dense_radius_count(x, R2).max()) if N > 1 else 0
             idx, d2 = kernels.dense_radius_fill(x, R2, K)
     else:
-        one = _cells if backend == "cells" else _kdtree
-        parts = [one(x[r], rule, radius, n_nn) for r in range(R)]
+        h = hint.idx if hint is not None and hint.idx.shape[:2] == (R, N) else None
+        if backend == "cells":
+            parts = [_cells(x[r], rule, radius, n_nn, None if h is None else h[r]) for r in range(R)]
+        else:
+            parts = [_kdtree(x[r], rule, radius, n_nn) for r in range(R)]
         K = max(p[0].shape[1] for p in parts)
         idx = np.stack([_pad(p[0], K, np.arange(N)[:, None]) for p in parts])
         d2 = np.stack([_pad(p[1], K, np.inf) for p in parts])
@@ -150,26 +153,38 @@ def selective(table: Table, sig2: np.ndarray) -> Table:
 # per-run backends for large N: (N, M) -> idx (N, K), d2 (N, K) (+inf on unused slots)
 
 
-def _cells(x, rule, radius, n_nn):
-    """Cell lists of side R (numba kernel); no N x N array, linear in N."""
+CELLS_PER_RADIUS = 2  # cell side R/2: a node scans only the cells that meet its search ball
+
+
+def _cells(x, rule, radius, n_nn, hint=None):
+    """Cell lists (compiled kernel); no N x N array, linear in N.
+
+    A swarm spread over far more cells than it has nodes (a few escaped far away) is handed to the
+    k-d tree instead, which needs no grid.
+    """
     N, M = x.shape
-    if N == 0:
-        return np.zeros((0, 0), np.int64), np.zeros((0, 0))
-    cell = np.floor((x - x.min(axis=0)) / radius).astype(np.int64) + 1  # +1: the -1 neighbour stays >= 0
-    ext = cell.max(axis=0) + 2
-    if np.prod(ext.astype(float)) > 2.0**62:  # a swarm spread over ~1e18 cells: the tree copes better
+    if N <= 1:
+        return np.zeros((N, 0), np.int64), np.zeros((N, 0))
+    side = radius / CELLS_PER_RADIUS
+    pad = CELLS_PER_RADIUS + 1
+    origin = x.min(axis=0)
+    ext = np.floor((x.max(axis=0) - origin) / side).astype(np.int64) + 2 * pad + 1  # the padding cells stay empty
+    if np.prod(ext.astype(float)) > 8.0 * N + 4096:
         return _kdtree(x, rule, radius, n_nn)
     strides = np.ones(M, np.int64)
     for m in range(M - 2, -1, -1):
         strides[m] = strides[m + 1] * ext[m + 1]
-    key = cell @ strides
-    order = np.argsort(key, kind="stable")
-    args = (x, order, key[order], cell, strides)
-    counts = np.zeros(N, np.int64)
+    order, start, xs, cells = kernels.cell_grid(x, origin, side, pad, ext, strides)
+    args = (xs, order, cells, start, strides, origin, side)
+    R2 = radius * radius
     if rule == "nearest":
-        return kernels.cells_query(*args, min(n_nn, N - 1), radius * radius, 0, counts)
-    kernels.cells_query(*args, 0, radius * radius, 1, counts)
-    return kernels.cells_query(*args, int(counts.max()), radius * radius, 1, counts)
+        h = hint if hint is not None and hint.shape[0] == N else np.zeros((N, 0), np.int64)
+        idx, d2, _ = kernels.cells_query(*args, min(n_nn, N - 1), R2, 0, h)
+        return idx, d2
+    none = np.zeros((N, 0), np.int64)
+    _, _, counts = kernels.cells_query(*args, 0, R2, 1, none)
+    idx, d2, _ = kernels.cells_query(*args, int(counts.max()), R2, 1, none)
+    return idx, d2
 
 
 def _kdtree(x, rule, radius, n_nn):
