@@ -21,10 +21,11 @@ from .config import Config
 from .errors import SimulationDiverged
 from .network import neighbors as nb
 from .network.diffusion import adapt_identity, combine
-from .network.motion import velocity
+from .network.motion import move
 from .network.sensing import MEASUREMENT_MODELS
 from .network.stepsize import STEP_SIZE_POLICIES, StepContext
-from .network.vec import norm, sq_norm
+from .network import kernels
+from .network.vec import norm
 from .network.weights import combination_weights
 
 #: per-run scalar curves recorded at every iteration
@@ -156,8 +157,7 @@ def step(state: State, i: int, z: np.ndarray, cfg: Config, batch: Batch, hint: n
     w_new = combine(psi, table, a_self, a_nbr)
     vg_new = combine(s, table, a_self, a_nbr)
     # 8 move, from w_{k,i}, v^g_{k,i} and the positions x_{k,i}
-    v_new = velocity(w_new, x, vg_new, geom, rank_var, cfg.motion)
-    x_new = x + cfg.motion.dt * v_new
+    v_new, x_new = move(w_new, x, vg_new, geom, rank_var, cfg.motion)
     new = State(x=x_new, v=v_new, w=w_new, vg=vg_new, mu=mu, sig2=sig2)
     return new, Step(geom=geom, combine_table=table, w_new=w_new, vg_new=vg_new, mu=mu)
 
@@ -167,30 +167,19 @@ def record(state: State, st: Step, cfg: Config, batch: Batch) -> dict[str, np.nd
 
     Positions and velocities are those at time i (x_{k,i}, v_{k,i}); estimates are w_{k,i}, v^g_{k,i}.
     """
-    w_o = np.asarray(cfg.w_o)
     M = state.x.shape[-1]
-    err = w_o - st.w_new
-    vbar = state.v.mean(axis=1)
-    dv = vbar[:, None, :] - st.vg_new
-    dd = vbar[:, None, :] - state.v
-    links = st.combine_table.count.sum(axis=1).astype(float)
+    B = state.x.shape[0]
+    m = kernels.row_metrics(st.w_new, np.asarray(cfg.w_o, float), state.x, state.v, st.vg_new, st.mu,
+                            st.combine_table.count.astype(float), st.geom.dist.reshape(B, -1))
     per_link = 2 * M + (MEASUREMENT_MODELS[cfg.sensing.model].data_scalars(M) + M if cfg.diffusion.share_data else 0)
     # the selective rule still sends sigma^2-hat to every geometric neighbour
-    messages = links * per_link + (batch.flag("selective") & batch.flag("cooperative")) * st.geom.table.count.sum(axis=1)
-    c = state.x.mean(axis=1) - w_o
-    dist = st.geom.dist.reshape(st.geom.dist.shape[0], -1)
-    min_sep = dist.min(axis=1) if dist.shape[1] else np.full(len(links), np.inf)
+    sel = batch.flag("selective") & batch.flag("cooperative")
+    messages = m[:, 3] * per_link + sel * st.geom.table.count.sum(axis=1)
     return {
-        "msd": sq_norm(err).mean(axis=1),
-        "step_size": st.mu.mean(axis=1),
-        "neighbors": st.combine_table.count.mean(axis=1),
-        "messages": messages,
-        "centroid_distance": norm(c),
-        "centroid_speed": norm(vbar),
-        "mean_speed": norm(state.v).mean(axis=1),
-        "min_separation": np.where(np.isfinite(min_sep), min_sep, np.nan),
-        "velocity_mse": sq_norm(dv).mean(axis=1),
-        "disagreement": sq_norm(dd).mean(axis=1),
+        "msd": m[:, 0], "step_size": m[:, 1], "neighbors": m[:, 2], "messages": messages,
+        "centroid_distance": m[:, 4], "centroid_speed": m[:, 5], "mean_speed": m[:, 6],
+        "min_separation": np.where(np.isfinite(m[:, 7]), m[:, 7], np.nan),
+        "velocity_mse": m[:, 8], "disagreement": m[:, 9],
     }
 
 

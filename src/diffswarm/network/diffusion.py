@@ -12,7 +12,6 @@ import numpy as np
 
 from . import kernels
 from .neighbors import _rows
-from .vec import dot
 
 
 def adapt_lms(w, u, d, table, c_self, c_nbr, mu):
@@ -22,9 +21,8 @@ def adapt_lms(w, u, d, table, c_self, c_nbr, mu):
     """
     R, N, M = w.shape
     fi, fv = table.flat()
-    nbr = kernels.lms_sum(_rows(w), _rows(u), _rows(d), fi, fv, _rows(c_nbr).reshape(R * N, -1)).reshape(R, N, M)
-    e_own = d - dot(u, w)
-    return w + mu[..., None] * ((c_self * e_own)[..., None] * u + nbr)
+    out = kernels.adapt_lms_rows(_rows(w), _rows(u), _rows(d), fi, fv, _rows(c_self), _rows(c_nbr).reshape(R * N, -1), _rows(mu))
+    return out.reshape(R, N, M)
 
 
 def adapt_identity(w, q, table, c_self, c_nbr, mu):
@@ -33,11 +31,14 @@ def adapt_identity(w, q, table, c_self, c_nbr, mu):
     For the centre-of-gravity velocity, w = v^g_{k,i-1}, q = v_{l,i} and mu = delta (model.md 1.3).
     """
     R, N, M = w.shape
+    mu = np.broadcast_to(np.asarray(mu, float), (R, N))
     fi, fv = table.flat()
-    nbr = kernels.difference_sum(_rows(q), _rows(w), fi, fv, _rows(c_nbr).reshape(R * N, -1)).reshape(R, N, M)
-    return w + np.asarray(mu)[..., None] * (c_self[..., None] * (q - w) + nbr)
+    out = kernels.adapt_identity_rows(_rows(w), _rows(q), fi, fv, _rows(c_self), _rows(c_nbr).reshape(R * N, -1), _rows(mu))
+    return out.reshape(R, N, M)
 
 
 def combine(psi, table, a_self, a_nbr):
     """w_k = sum_{l in N_k} a_lk psi_l  (A left-stochastic: column k is node k's weights)."""
-    return a_self[..., None] * psi + table.weighted_sum(psi, a_nbr)
+    R, N, M = psi.shape
+    fi, fv = table.flat()
+    return kernels.combine_rows(_rows(psi), fi, fv, _rows(a_self), _rows(a_nbr).reshape(R * N, -1)).reshape(R, N, M)

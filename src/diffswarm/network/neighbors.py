@@ -72,8 +72,8 @@ class Table:
         """sum_j weights[r, k, j] values[r, idx[r, k, j]] for values (R, N, M): shape (R, N, M)."""
         R, N, M = values.shape
         fi, fv = self.flat()
-        out = kernels.weighted_sum(_rows(values), fi, fv, np.ascontiguousarray(weights, float).reshape(R * N, -1))
-        return out.reshape(R, N, M)
+        zero = np.zeros(R * N)
+        return kernels.combine_rows(_rows(values), fi, fv, zero, _rows(weights).reshape(R * N, -1)).reshape(R, N, M)
 
     def gather(self, values: np.ndarray) -> np.ndarray:
         """values[r, l, ...] for every table slot: shape (R, N, K, ...)."""

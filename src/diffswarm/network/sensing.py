@@ -5,7 +5,8 @@ A model turns positions x_{k,i} and a block of standard normals z (R, N, M) into
 rule that uses its data. Both models draw exactly M standard normals per node per iteration, so two
 configs that differ only in sigma_theta (or the model) see the same noise stream.
 
-- ``range`` (the seed): r_k = w° - x_k, rho_k = ||r_k||, u_k = r_k^T / rho_k (angle noise
+- ``range`` (the seed; compiled in :func:`diffswarm.network.kernels.range_observe`):
+  r_k = w° - x_k, rho_k = ||r_k||, u_k = r_k^T / rho_k (angle noise
   sigma_theta on the azimuth [and elevation]), d^n_k = rho_k + sqrt(kappa) rho_k z_0,
   d_k = d^n_k + u_k x_k = u_k w° + n_k.  sigma^2_k(i) = kappa rho_k^2.
 - ``position`` (Tu & Sayed 2011): q_k = w° + eta_k, eta_k ~ N(0, kappa rho_k^2 I_M).
@@ -19,6 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .diffusion import adapt_identity, adapt_lms
+from . import kernels
+from .neighbors import _rows
 from .vec import dot, norm, sq_norm
 
 
@@ -43,17 +46,10 @@ class RangeDirection:
 
     @staticmethod
     def observe(x, w_o, z, kappa, sigma_theta, eps) -> Observation:
-        r = w_o - x
-        rho = norm(r)
-        ok = rho >= eps  # direction undefined at the target: that node skips its adapt term
-        safe = np.where(ok, rho, 1.0)
-        u = r / safe[..., None]
-        if sigma_theta > 0:
-            u = _perturb_direction(u, sigma_theta * z[..., 1:])
-        u = np.where(ok[..., None], u, 0.0)
-        dn = rho + np.sqrt(kappa) * rho * z[..., 0]
-        d = np.where(ok, dn + dot(u, x), 0.0)
-        return Observation(rho=rho, dn=dn, sig2_true=kappa * rho * rho, u=u, d=d)
+        R, N, M = x.shape
+        u, d, dn, rho = kernels.range_observe(_rows(x), np.asarray(w_o, float), _rows(z), np.sqrt(kappa), sigma_theta, eps)
+        rho = rho.reshape(R, N)
+        return Observation(rho=rho, dn=dn.reshape(R, N), sig2_true=kappa * rho * rho, u=u.reshape(R, N, M), d=d.reshape(R, N))
 
     @staticmethod
     def error2(obs: Observation, w):
@@ -95,13 +91,3 @@ class NoisyPosition:
 
 
 MEASUREMENT_MODELS = {m.name: m for m in (RangeDirection, NoisyPosition)}
-
-
-def _perturb_direction(u, dang):
-    """Add angle noise: 2-D theta += dang[..., 0]; 3-D azimuth and elevation (seed eq. for u)."""
-    if u.shape[-1] == 2:
-        th = np.arctan2(u[..., 1], u[..., 0]) + dang[..., 0]
-        return np.stack([np.cos(th), np.sin(th)], -1)
-    th = np.arctan2(u[..., 1], u[..., 0]) + dang[..., 0]
-    ph = np.arcsin(np.clip(u[..., 2], -1.0, 1.0)) + dang[..., 1]
-    return np.stack([np.cos(th) * np.cos(ph), np.sin(th) * np.cos(ph), np.sin(ph)], -1)

@@ -1,0 +1,185 @@
+"""diffswarm benchmarks: one command, a printed table, a JSON file.
+
+    python benchmarks/run.py                 # everything (a few minutes on 2 cores)
+    python benchmarks/run.py --only a,c      # a subset
+    python benchmarks/run.py --json benchmarks/results.json
+
+(a) the numerical work of `diffswarm reproduce`: 2 algorithms x 50 runs x 400 iterations x 50 nodes.
+(b) time per iteration and peak RSS of one run at N = 1e3 .. 1e6, 2-D and 3-D, both neighbour
+    rules, at the paper's swarm density (50 nodes in [0, 10]^M); each case in a fresh process.
+(c) the work of (a) by the naive per-node reference (benchmarks/naive_reference.py). Runs are
+    independent and cost the same, so by default it times --naive-runs runs of each algorithm and
+    scales linearly to 50 (say --naive-runs 50 to time all of it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+TARGETS = {"a_seconds": 1.0, "n1e5_it_per_s": 10.0, "n1e6_it_per_s": 1.0, "n1e6_rss_mb": 2048.0, "c_speedup": 200.0}
+
+
+def machine() -> dict:
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numba
+    import numpy
+    import scipy
+
+    import diffswarm
+
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "numpy": numpy.__version__,
+            "scipy": scipy.__version__, "numba": numba.__version__, "diffswarm": diffswarm.__version__,
+            "numba_threads": numba.get_num_threads()}
+
+
+def bench_a(repeats: int = 3) -> dict:
+    import diffswarm
+
+    cfg = diffswarm.presets.paper()
+    diffswarm.simulate(cfg, runs=2, iterations=3)  # compile / load the kernels
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        diffswarm.simulate(cfg, algorithms=["atc", "proposed"], runs=50, iterations=400)
+        times.append(time.perf_counter() - t)
+    return {"best_s": min(times), "median_s": sorted(times)[len(times) // 2], "repeats": repeats}
+
+
+def _scaled_config(N: int, M: int, rule: str, iterations: int):
+    import diffswarm
+
+    side = 10.0 * (N / 50) ** (1 / M)  # the paper's density: 50 nodes in [0, 10]^M
+    return diffswarm.presets.paper().replace(**{
+        "network.nodes": N, "network.dim": M, "network.region": side, "neighbors.rule": rule,
+        "simulation.iterations": iterations, "simulation.snapshots": [], "simulation.algorithms": ["atc"]})
+
+
+def case_b(N: int, M: int, rule: str) -> dict:
+    """In a fresh process: seconds per iteration (difference of a long and a short run) and peak RSS."""
+    import resource
+
+    import diffswarm
+
+    diffswarm.simulate(_scaled_config(200, M, rule, 3), runs=1)  # load the compiled kernels
+    long_T = 8 if N >= 10**6 else (12 if N >= 10**5 else 40)
+    t = {}
+    for T in (3, long_T):
+        t0 = time.perf_counter()
+        diffswarm.simulate(_scaled_config(N, M, rule, T), runs=1)
+        t[T] = time.perf_counter() - t0
+    per_it = max(t[long_T] - t[3], 1e-9) / (long_T - 3)
+    return {"N": N, "M": M, "rule": rule, "s_per_it": per_it, "it_per_s": 1 / per_it,
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def bench_b(sizes, dims, rules) -> list[dict]:
+    out = []
+    for rule in rules:
+        for M in dims:
+            for N in sizes:
+                code = f"import json, run; print(json.dumps(run.case_b({N}, {M}, {rule!r})))"
+                r = subprocess.run([sys.executable, "-c", code], cwd=HERE, capture_output=True, text=True)
+                if r.returncode != 0:
+                    out.append({"N": N, "M": M, "rule": rule, "error": r.stderr.strip().splitlines()[-1:]})
+                else:
+                    out.append(json.loads(r.stdout.strip().splitlines()[-1]))
+                print(f"  (b) N={N:>8} M={M} {rule:<8} done", file=sys.stderr)
+    # growth: exponent of time per iteration between successive sizes (1 = linear)
+    for row in out:
+        prev = [p for p in out if p["M"] == row["M"] and p["rule"] == row["rule"] and p["N"] == row["N"] // 10 and "s_per_it" in p]
+        if prev and "s_per_it" in row:
+            row["growth_exponent"] = math.log10(row["s_per_it"] / prev[0]["s_per_it"])
+            row["vs_NlogN"] = (row["s_per_it"] / prev[0]["s_per_it"]) / (10 * math.log(row["N"]) / math.log(row["N"] // 10))
+    return out
+
+
+def bench_c(naive_runs: int, engine_seconds: float | None) -> dict:
+    import diffswarm
+    from diffswarm.engine import run_generators
+    from naive_reference import naive_run
+
+    cfg = diffswarm.presets.paper()
+    t = time.perf_counter()
+    for alg in ("atc", "proposed"):
+        for j in range(naive_runs):
+            naive_run(cfg, alg, run_generators(cfg.simulation.seed, [j])[0])
+    measured = time.perf_counter() - t
+    full = measured * 50 / naive_runs
+    if engine_seconds is None:
+        engine_seconds = bench_a(1)["best_s"]
+    return {"naive_runs_timed": naive_runs, "naive_measured_s": measured, "naive_full_s": full,
+            "extrapolated": naive_runs != 50, "engine_s": engine_seconds, "speedup": full / engine_seconds}
+
+
+def table(res: dict) -> str:
+    lines = [f"machine: {res['machine']['cpu']}, {res['machine']['cores']} cores, Python {res['machine']['python']}, "
+             f"numpy {res['machine']['numpy']}, numba {res['machine']['numba']}", ""]
+    if "a" in res:
+        a = res["a"]
+        ok = "met" if a["best_s"] <= TARGETS["a_seconds"] else "MISSED"
+        lines += ["(a) reproduce workload, 2 algorithms x 50 runs x 400 iterations x 50 nodes",
+                  f"    best {a['best_s']:.3f} s, median {a['median_s']:.3f} s of {a['repeats']}   target <= 1.0 s: {ok}", ""]
+    if "b" in res:
+        lines += ["(b) one run, time per iteration and peak RSS (paper density)",
+                  "    | N | M | rule | s / iteration | iterations / s | peak RSS (MB) | growth exponent vs N/10 |",
+                  "    |---|---|---|---|---|---|---|"]
+        for r in res["b"]:
+            if "error" in r:
+                lines.append(f"    | {r['N']:.0e} | {r['M']} | {r['rule']} | failed: {r['error']} | | | |")
+                continue
+            g = f"{r['growth_exponent']:.2f}" if "growth_exponent" in r else ""
+            lines.append(f"    | {r['N']:.0e} | {r['M']} | {r['rule']} | {r['s_per_it']:.4f} | {r['it_per_s']:.1f} | "
+                         f"{r['peak_rss_mb']:.0f} | {g} |")
+        lines.append("    targets: N = 1e5 >= 10 it/s; N = 1e6 >= 1 it/s with RSS < 2048 MB; growth <= N log N (exponent ~1)")
+        lines.append("")
+    if "c" in res:
+        c = res["c"]
+        how = f"timed {c['naive_runs_timed']} runs per algorithm, scaled to 50" if c["extrapolated"] else "timed in full"
+        ok = "met" if c["speedup"] >= TARGETS["c_speedup"] else "MISSED"
+        lines += ["(c) naive per-node reference on the work of (a)",
+                  f"    naive {c['naive_full_s']:.1f} s ({how}); engine {c['engine_s']:.3f} s; "
+                  f"speed-up {c['speedup']:.0f}x   target >= 200x: {ok}", ""]
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--only", default="a,b,c", help="comma-separated subset of a,b,c")
+    p.add_argument("--sizes", default="1e3,1e4,1e5,1e6")
+    p.add_argument("--naive-runs", type=int, default=5)
+    p.add_argument("--json", default=str(HERE / "results.json"), help="where to write the results")
+    args = p.parse_args(argv)
+    which = set(args.only.split(","))
+    res = {"machine": machine(), "date": time.strftime("%Y-%m-%d")}
+    if "a" in which:
+        res["a"] = bench_a()
+    if "b" in which:
+        sizes = [int(float(s)) for s in args.sizes.split(",")]
+        res["b"] = bench_b(sizes, (2, 3), ("nearest", "radius"))
+    if "c" in which:
+        res["c"] = bench_c(args.naive_runs, res.get("a", {}).get("best_s"))
+    Path(args.json).write_text(json.dumps(res, indent=2))
+    print(table(res))
+    print(f"\n(written to {args.json})")
+
+
+if __name__ == "__main__":
+    main()
