@@ -83,10 +83,12 @@ def case_b(N: int, M: int, rule: str) -> dict:
     t = {}
     for T in (3, long_T):
         t0 = time.perf_counter()
-        diffswarm.simulate(_scaled_config(N, M, rule, T), runs=1)
+        ds = diffswarm.simulate(_scaled_config(N, M, rule, T), runs=1)
         t[T] = time.perf_counter() - t0
     per_it = max(t[long_T] - t[3], 1e-9) / (long_T - 3)
+    nbrs = ds.neighbors.values[0]
     return {"N": N, "M": M, "rule": rule, "s_per_it": per_it, "it_per_s": 1 / per_it,
+            "neighbors_first": float(nbrs[0]), "neighbors_last": float(nbrs[-1]),
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
@@ -139,15 +141,15 @@ def table(res: dict) -> str:
                   f"    best {a['best_s']:.3f} s, median {a['median_s']:.3f} s of {a['repeats']}   target <= 1.0 s: {ok}", ""]
     if "b" in res:
         lines += ["(b) one run, time per iteration and peak RSS (paper density)",
-                  "    | N | M | rule | s / iteration | iterations / s | peak RSS (MB) | growth exponent vs N/10 |",
-                  "    |---|---|---|---|---|---|---|"]
+                  "    | N | M | rule | s / iteration | iterations / s | peak RSS (MB) | growth exponent vs N/10 | mean neighbours first -> last iteration |",
+                  "    |---|---|---|---|---|---|---|---|"]
         for r in res["b"]:
             if "error" in r:
-                lines.append(f"    | {r['N']:.0e} | {r['M']} | {r['rule']} | failed: {r['error']} | | | |")
+                lines.append(f"    | {r['N']:.0e} | {r['M']} | {r['rule']} | failed: {r['error']} | | | | |")
                 continue
             g = f"{r['growth_exponent']:.2f}" if "growth_exponent" in r else ""
             lines.append(f"    | {r['N']:.0e} | {r['M']} | {r['rule']} | {r['s_per_it']:.4f} | {r['it_per_s']:.1f} | "
-                         f"{r['peak_rss_mb']:.0f} | {g} |")
+                         f"{r['peak_rss_mb']:.0f} | {g} | {r['neighbors_first']:.1f} -> {r['neighbors_last']:.1f} |")
         lines.append("    targets: N = 1e5 >= 10 it/s; N = 1e6 >= 1 it/s with RSS < 2048 MB; growth <= N log N (exponent ~1)")
         lines.append("")
     if "c" in res:

@@ -75,7 +75,10 @@ class NoiseStream:
 
     def next(self) -> np.ndarray:
         if self._buf is None or self._pos == self._buf.shape[1]:
-            self._buf = np.stack([g.standard_normal((self.block, self.N, self.M)) for g in self.gens])
+            if self._buf is None:
+                self._buf = np.empty((len(self.gens), self.block, self.N, self.M))
+            for g, buf in zip(self.gens, self._buf):
+                g.standard_normal(out=buf)
             self._pos = 0
         z = self._buf[:, self._pos]
         self._pos += 1
@@ -98,7 +101,11 @@ class Batch:
             yield alg, slice(a * self.R, (a + 1) * self.R)
 
     def flag(self, name: str) -> np.ndarray:
-        return np.repeat([getattr(alg, name) for alg in self.algorithms], self.R)
+        """Per-row value of an Algorithm attribute (cached: called every iteration)."""
+        cache = self.__dict__.setdefault("_flags", {})
+        if name not in cache:
+            cache[name] = np.repeat([getattr(alg, name) for alg in self.algorithms], self.R)
+        return cache[name]
 
     def tile(self, a: np.ndarray) -> np.ndarray:
         """Per-run array (R, ...) -> per-row (A*R, ...): every algorithm sees the same draws."""
@@ -222,7 +229,8 @@ def run_batch(cfg: Config, algorithms, run_ids, out: dict, runs_slice: slice, sn
         if snap_out is not None and i in snapshots:
             snap_out[0][:, snapshots[i]] = state.x[::R]
             snap_out[1][:, snapshots[i]] = state.v[::R]
-        state, hint = new, st.geom.table
+        state = new
+        hint = st.geom.table if cfg.neighbors.rule == "nearest" else None  # only the nearest search uses it
         if progress is not None:
             progress.update(1)
 

@@ -137,11 +137,15 @@ def geometric(x: np.ndarray, rule: str, radius: float, n_nn: int, backend: str =
             parts = [_cells(x[r], rule, radius, n_nn, None if h is None else h[r]) for r in range(R)]
         else:
             parts = [_kdtree(x[r], rule, radius, n_nn) for r in range(R)]
-        K = max(p[0].shape[1] for p in parts)
-        idx = np.stack([_pad(p[0], K, np.arange(N)[:, None]) for p in parts])
-        d2 = np.stack([_pad(p[1], K, np.inf) for p in parts])
+        if R == 1:  # no stacking copy for a single (large) run
+            idx, d2 = parts[0][0][None], parts[0][1][None]
+        else:
+            K = max(p[0].shape[1] for p in parts)
+            idx = np.stack([_pad(p[0], K, np.arange(N)[:, None]) for p in parts])
+            d2 = np.stack([_pad(p[1], K, np.inf) for p in parts])
+        del parts
     valid = np.isfinite(d2)
-    return Geometry(Table(idx, valid), np.sqrt(d2))
+    return Geometry(Table(idx, valid), np.sqrt(d2, out=d2))  # d2 becomes the distances, in place
 
 
 def selective(table: Table, sig2: np.ndarray) -> Table:
