@@ -79,7 +79,7 @@ def case_b(N: int, M: int, rule: str) -> dict:
     import diffswarm
 
     diffswarm.simulate(_scaled_config(200, M, rule, 3), runs=1)  # load the compiled kernels
-    long_T = 8 if N >= 10**6 else (12 if N >= 10**5 else 40)
+    long_T = 7 if N >= 10**6 else (12 if N >= 10**5 else 40)
     t = {}
     for T in (3, long_T):
         t0 = time.perf_counter()

@@ -27,8 +27,9 @@ def test_3d_default_target():
 @pytest.mark.parametrize("preset", list(presets.PRESETS))
 def test_toml_round_trip(preset):
     c = presets.PRESETS[preset]()
-    assert Config.from_toml(c.to_toml()) == c
-    assert Config.from_toml(c.to_toml(comments=True)) == c
+    kind = type(c)
+    assert kind.from_toml(c.to_toml()) == c
+    assert kind.from_toml(c.to_toml(comments=True)) == c
 
 
 @pytest.mark.parametrize("text, message", [

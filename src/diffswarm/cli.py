@@ -48,6 +48,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("config", help="scenario file (start from `diffswarm config --preset paper`)")
     common(run, "diffswarm-output")
 
+    st = sub.add_parser("static", help="a static network from a TOML file: simulation and theory")
+    st.add_argument("config", help="scenario file (start from `diffswarm config --preset static`)")
+    common(st, "diffswarm-static")
+
     cp = sub.add_parser("config", help="print a complete, commented config")
     cp.add_argument("--preset", default="paper", help="one of: " + ", ".join(presets.PRESETS))
     return p
@@ -86,6 +90,30 @@ def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool) -> int:
     return status
 
 
+STATIC_OUTPUTS = ("results.nc", "fig_static_msd.png", "summary.md")
+
+
+def _run_static(path: str, out: Path, force: bool, quiet: bool) -> int:
+    from . import results
+    from .static import StaticConfig, simulate_static, static_figure, static_summary
+
+    cfg = load_config(path, StaticConfig)
+    _prepare_out(out, STATIC_OUTPUTS, force)
+    status = 0
+    try:
+        ds = simulate_static(cfg, base_dir=Path(path).resolve().parent)
+    except SimulationDiverged as exc:
+        ds, status = exc.partial, 3
+        print(f"diffswarm: error: {exc}; results up to iteration {exc.iteration - 1} written to {out / 'results.nc'}",
+              file=sys.stderr)
+    results.save(ds, out / "results.nc", force=force)
+    (out / "summary.md").write_text(static_summary(ds), encoding="utf-8")
+    static_figure(ds, out / "fig_static_msd.png")
+    if status == 0 and not quiet:
+        print(f"wrote {', '.join(STATIC_OUTPUTS)} to {out}/", file=sys.stderr)
+    return status
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -112,6 +140,8 @@ def main(argv=None) -> int:
             return _run_mobile(cfg, Path(args.out), args.force, args.quiet)
         if args.command == "run":
             return _run_mobile(load_config(args.config), Path(args.out), args.force, args.quiet)
+        if args.command == "static":
+            return _run_static(args.config, Path(args.out), args.force, args.quiet)
     except DiffswarmError as exc:
         print(f"diffswarm: error: {exc}", file=sys.stderr)
         return 2

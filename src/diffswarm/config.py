@@ -100,6 +100,18 @@ class Bool:
         return value
 
 
+class Text:
+    """A string."""
+
+    def describe(self) -> str:
+        return "must be a string"
+
+    def __call__(self, value, path):
+        if not isinstance(value, str):
+            raise ConfigError(path, f"{self.describe()}, got {value!r}")
+        return value
+
+
 class ListOf:
     """A list whose items each satisfy ``item``; ``min_len`` bounds its length."""
 
@@ -259,33 +271,14 @@ SECTIONS = (NetworkSection, TargetSection, SensingSection, NeighborsSection, Dif
             StepSizeSection, SelectiveSection, MotionSection, SimulationSection)
 
 
-@dataclass(frozen=True)
-class Config:
-    """A complete mobile scenario. Build it with defaults, from a dict or TOML, or from a preset."""
+class Scenario:
+    """Base of a complete scenario: a frozen dataclass whose fields are sections."""
 
-    network: NetworkSection = field(default_factory=NetworkSection)
-    target: TargetSection = field(default_factory=TargetSection)
-    sensing: SensingSection = field(default_factory=SensingSection)
-    neighbors: NeighborsSection = field(default_factory=NeighborsSection)
-    diffusion: DiffusionSection = field(default_factory=DiffusionSection)
-    stepsize: StepSizeSection = field(default_factory=StepSizeSection)
-    selective: SelectiveSection = field(default_factory=SelectiveSection)
-    motion: MotionSection = field(default_factory=MotionSection)
-    simulation: SimulationSection = field(default_factory=SimulationSection)
+    @classmethod
+    def section_types(cls) -> dict:
+        return {f.name: f.default_factory for f in fields(cls)}
 
-    def __post_init__(self):
-        pos = self.target.position
-        if len(pos) == 0:
-            object.__setattr__(self, "target", TargetSection(position=(120.0,) * self.network.dim))
-        elif len(pos) != self.network.dim:
-            raise ConfigError("target.position", f"must have network.dim = {self.network.dim} coordinates, got {len(pos)}")
-
-    @property
-    def w_o(self) -> tuple:
-        """The target w° as a tuple of M floats."""
-        return self.target.position
-
-    def replace(self, **changes) -> "Config":
+    def replace(self, **changes) -> "Scenario":
         """A copy with some fields changed, addressed as ``"section.field"`` or plain section names.
 
         >>> cfg.replace(**{"motion.xi1": 0.5, "simulation.runs": 10})
@@ -304,18 +297,16 @@ class Config:
                 if k not in valid:
                     raise ConfigError(f"{sec}.{k}", _unknown(k, valid, "key", prefix=f"{sec}."))
             new[sec] = dataclasses.replace(cur, **kv)
-        if "network" in new and "target" not in new and len(self.target.position) != new["network"].dim:
-            new["target"] = TargetSection()
-        return dataclasses.replace(self, **new)
+        return dataclasses.replace(self, **self._follow(new))
 
     # -- dict / TOML -------------------------------------------------------------------------
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Config":
+    def from_dict(cls, data: dict) -> "Scenario":
         """Validate a nested dict (as read from TOML); unknown sections and keys are errors."""
         if not isinstance(data, dict):
             raise ConfigError("", f"a config must be a table of sections, got {type(data).__name__}")
-        secs = {s.name: s for s in SECTIONS}
+        secs = cls.section_types()
         kwargs = {}
         for sec_name, body in data.items():
             if sec_name not in secs:
@@ -331,7 +322,7 @@ class Config:
         return cls(**kwargs)
 
     @classmethod
-    def from_toml(cls, text: str) -> "Config":
+    def from_toml(cls, text: str) -> "Scenario":
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -362,9 +353,45 @@ class Config:
                 out.append(line)
         return "\n".join(out) + "\n"
 
+    def _follow(self, new: dict) -> dict:
+        """Sections to reset when others change (override)."""
+        return new
 
-def load_config(path: str | Path) -> Config:
-    """Read and validate a TOML scenario file."""
+
+@dataclass(frozen=True)
+class Config(Scenario):
+    """A complete mobile scenario. Build it with defaults, from a dict or TOML, or from a preset."""
+
+    network: NetworkSection = field(default_factory=NetworkSection)
+    target: TargetSection = field(default_factory=TargetSection)
+    sensing: SensingSection = field(default_factory=SensingSection)
+    neighbors: NeighborsSection = field(default_factory=NeighborsSection)
+    diffusion: DiffusionSection = field(default_factory=DiffusionSection)
+    stepsize: StepSizeSection = field(default_factory=StepSizeSection)
+    selective: SelectiveSection = field(default_factory=SelectiveSection)
+    motion: MotionSection = field(default_factory=MotionSection)
+    simulation: SimulationSection = field(default_factory=SimulationSection)
+
+    def __post_init__(self):
+        pos = self.target.position
+        if len(pos) == 0:
+            object.__setattr__(self, "target", TargetSection(position=(120.0,) * self.network.dim))
+        elif len(pos) != self.network.dim:
+            raise ConfigError("target.position", f"must have network.dim = {self.network.dim} coordinates, got {len(pos)}")
+
+    def _follow(self, new):
+        if "network" in new and "target" not in new and len(self.target.position) != new["network"].dim:
+            new["target"] = TargetSection()  # a default target follows the dimension
+        return new
+
+    @property
+    def w_o(self) -> tuple:
+        """The target w° as a tuple of M floats."""
+        return self.target.position
+
+def load_config(path: str | Path, kind: type = None) -> Scenario:
+    """Read and validate a TOML scenario file (a mobile :class:`Config` unless ``kind`` says otherwise)."""
+    kind = kind or Config
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -373,7 +400,7 @@ def load_config(path: str | Path) -> Config:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError("", f"cannot read config file {p}: {exc}") from None
     try:
-        return Config.from_toml(text)
+        return kind.from_toml(text)
     except ConfigError as exc:
         raise ConfigError("", f"{p}: {exc}") from None
 

@@ -89,10 +89,12 @@ def fig_maneuvers(ds, path):
             v = ds.velocities.sel(algorithm=a).values[j][:, :2]
             st = _STYLE.get(a, dict(color=None, marker="."))
             hollow = a != "atc"
+            line_marker = st["marker"] in ("x", "+")  # unfilled markers take one colour
+            colours = dict(color=st["color"]) if line_marker else dict(
+                facecolors="none" if hollow else st["color"], edgecolors=st["color"])
             for target_ax, size in ((ax, 14), (inset, 22)):
                 target_ax.scatter(x[:, 0], x[:, 1], s=size, marker=st["marker"], lw=0.8,
-                                  facecolors="none" if hollow else st["color"], edgecolors=st["color"],
-                                  label=_label(a) if target_ax is ax else None)
+                                  label=_label(a) if target_ax is ax else None, **colours)
             speed = np.linalg.norm(v, axis=1, keepdims=True)
             head = np.divide(v, speed, out=np.zeros_like(v), where=speed > 0)  # moving direction only
             inset.quiver(x[:, 0], x[:, 1], head[:, 0], head[:, 1], color=st["color"], angles="xy",

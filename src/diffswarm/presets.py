@@ -30,4 +30,12 @@ def tu_sayed() -> Config:
     })
 
 
-PRESETS = {"paper": paper, "paper-3d": paper_3d, "tu-sayed": tu_sayed}
+def static():
+    """A static network (model.md 3, 5.4): connected random geometric graph of 10 nodes, M = 2,
+    Gaussian regressors, sigma_v^2 = 0.1, Metropolis A, C = I, mu = 0.05; all four strategies."""
+    from .static import StaticConfig
+
+    return StaticConfig().replace(**{"strategy.mu": [0.05], "simulation.iterations": 1500, "simulation.steady_fraction": 0.5})
+
+
+PRESETS = {"paper": paper, "paper-3d": paper_3d, "tu-sayed": tu_sayed, "static": static}

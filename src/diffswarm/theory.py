@@ -1,0 +1,389 @@
+"""MSD theory for diffusion LMS (model.md section 3), on plain arrays.
+
+Conventions (model.md 3.0): data d_k(i) = u_{k,i} w° + v_k(i); LMS step w <- w + mu u^T (d - u w);
+A and C are N x N with column k holding node k's weights (A left-stochastic); the error is
+w~ = w° - w, stacked as col{w~_k}; network MSD = (1/N) sum_k E||w~_k||^2.
+
+- :func:`single_node` — the exact closed forms of 3.1 (Gaussian, sphere, identity regressors).
+- :func:`first_order_msd` — tier 1, the small-mu closed form of 3.3.
+- :func:`lyapunov_msd` — tier 2, W = B W B^T + Q (exact for deterministic regressors and the q-form).
+- :func:`exact_msd` — tier 3, the exact second-moment recursion for iid Gaussian (or sphere)
+  regressors R_l = sigma_{u,l}^2 I, with its transient and steady state.
+- :func:`mean_error` — the exact mean recursion (3.4); :func:`check_stability` — spectral radii.
+- :func:`velocity_fixed_point` — the centre-of-gravity velocity diffusion's limit (3.5).
+
+Strategies: "atc" (adapt then combine), "cta" (combine then adapt); non-cooperative LMS is
+A = C = I, and centralised LMS is A = I, C = 11^T/N (every node runs the same average-gradient
+update, so every node holds the centralised estimate).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .errors import DiffswarmError
+
+
+class UnstableError(DiffswarmError):
+    """The error recursion is not (mean or mean-square) stable: a spectral radius is >= 1."""
+
+
+# ----------------------------------------------------------------------------------------------
+# 3.1 single node
+
+
+@dataclass(frozen=True)
+class SingleNode:
+    rho: float  # MSD_i = rho MSD_{i-1} + b
+    b: float
+    msd: float  # steady state
+    mean_factor: float  # E w~_i = mean_factor E w~_{i-1}
+
+    def transient(self, msd_initial: float, iterations: int) -> np.ndarray:
+        """MSD_i = rho^{i+1}(||w~_{-1}||^2 - MSD_inf) + MSD_inf, i = 0..iterations-1."""
+        i = np.arange(iterations)
+        return self.rho ** (i + 1) * (msd_initial - self.msd) + self.msd
+
+
+def single_node(mu: float, M: int, sigma_v2: float, regressor: str = "gaussian", sigma_u2: float = 1.0) -> SingleNode:
+    """Exact single-node LMS (model.md 3.1): Gaussian R = sigma_u^2 I, unit sphere R = I/M, or identity (q-form).
+
+    For 'identity', sigma_v2 is the noise variance per coordinate (Tr C_eta = M sigma_v2).
+    """
+    if regressor == "gaussian":
+        rho = 1 - 2 * mu * sigma_u2 + mu**2 * (M + 2) * sigma_u2**2
+        b = mu**2 * M * sigma_u2 * sigma_v2
+        mean = 1 - mu * sigma_u2
+    elif regressor == "sphere":
+        rho, b, mean = 1 - mu * (2 - mu) / M, mu**2 * sigma_v2, 1 - mu / M
+    elif regressor == "identity":
+        rho, b, mean = (1 - mu) ** 2, mu**2 * M * sigma_v2, 1 - mu
+    else:
+        raise ValueError(f"unknown regressor {regressor!r}")
+    if not rho < 1:
+        raise UnstableError(f"single-node LMS is mean-square unstable: rho = {rho:.4g} >= 1 (mu = {mu:g})")
+    return SingleNode(rho=rho, b=b, msd=b / (1 - rho), mean_factor=mean)
+
+
+# ----------------------------------------------------------------------------------------------
+# helpers
+
+
+def perron_vector(A: np.ndarray) -> np.ndarray:
+    """p with A p = p, 1^T p = 1 (A left-stochastic and primitive)."""
+    vals, vecs = np.linalg.eig(np.asarray(A, float))
+    p = np.real(vecs[:, np.argmin(np.abs(vals - 1))])
+    return p / p.sum()
+
+
+def _vec(x, N, name):
+    x = np.asarray(x, float)
+    x = np.full(N, float(x)) if x.ndim == 0 else x
+    if x.shape != (N,):
+        raise ValueError(f"{name} must be a scalar or have one value per node ({N}), got shape {x.shape}")
+    return x
+
+
+def _regressor_moments(sigma_u2, M, regressor):
+    """Per-node sigma_{u,l}^2 (R_l = sigma^2 I) for the isotropic regressor models."""
+    if regressor == "sphere":
+        return np.full_like(sigma_u2, 1.0 / M)
+    if regressor == "identity":
+        return np.ones_like(sigma_u2)
+    return sigma_u2
+
+
+# ----------------------------------------------------------------------------------------------
+# 3.3 tier 1
+
+
+def first_order_msd(A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2) -> float:
+    """Tier 1 (small mu): MSD ~ 1/2 Tr[(sum_l q_l R_l)^{-1} (sum_l q_l^2 sigma_l^2 R_l)], q = C diag(mu) p.
+
+    With R_l = sigma_{u,l}^2 I: MSD ~ (M/2) sum_l q_l^2 sigma_{v,l}^2 sigma_{u,l}^2 / sum_l q_l sigma_{u,l}^2.
+    """
+    A = np.asarray(A, float)
+    N = A.shape[0]
+    mu, sv, su = _vec(mu, N, "mu"), _vec(sigma_v2, N, "sigma_v2"), _vec(sigma_u2, N, "sigma_u2")
+    q = np.asarray(C, float) @ (mu * perron_vector(A))
+    return 0.5 * M * np.sum(q**2 * sv * su) / np.sum(q * su)
+
+
+# ----------------------------------------------------------------------------------------------
+# tier 2 and the mean recursion: block matrices
+
+
+def _blocks(A, C, mu, R, sigma_v2):
+    """(calA, calM, calR, calG) of model.md 3.3 tier 2 for R (N, M, M) regressor covariances."""
+    A, C = np.asarray(A, float), np.asarray(C, float)
+    N, M = A.shape[0], R.shape[1]
+    I = np.eye(M)
+    calA = np.kron(A, I)
+    calM = np.kron(np.diag(mu), I)
+    Rbar = np.einsum("lk,lab->kab", C, R)  # sum_l c_lk R_l
+    calR = scipy.linalg.block_diag(*Rbar)
+    G = np.einsum("lk,lm,l,lab->kmab", C, C, sigma_v2, R)  # sum_l c_lk c_lm sigma_l^2 R_l
+    calG = G.transpose(0, 2, 1, 3).reshape(N * M, N * M)
+    return calA, calM, calR, calG
+
+
+def error_recursion(A, C, mu, R, sigma_v2, strategy: str = "atc"):
+    """(B, Q) of the mean-regressor recursion W_i = B W_{i-1} B^T + Q (tier 2).
+
+    ATC: B = calA^T (I - calM calR), Q = calA^T calM calG calM calA;  CTA: B = (I - calM calR) calA^T, Q = calM calG calM.
+    """
+    R = np.asarray(R, float)
+    N = R.shape[0]
+    calA, calM, calR, calG = _blocks(A, C, _vec(mu, N, "mu"), R, _vec(sigma_v2, N, "sigma_v2"))
+    I = np.eye(calA.shape[0])
+    if strategy == "atc":
+        return calA.T @ (I - calM @ calR), calA.T @ calM @ calG @ calM @ calA
+    if strategy == "cta":
+        return (I - calM @ calR) @ calA.T, calM @ calG @ calM
+    raise ValueError(f"unknown strategy {strategy!r}")
+
+
+def isotropic(sigma_u2, M: int) -> np.ndarray:
+    """R_l = sigma_{u,l}^2 I_M as an (N, M, M) array."""
+    return np.asarray(sigma_u2, float)[:, None, None] * np.eye(M)
+
+
+@dataclass(frozen=True)
+class MSDResult:
+    network: float  # steady-state network MSD
+    per_node: np.ndarray  # steady-state MSD_k
+    transient: np.ndarray | None = None  # network MSD_i, i = 0..iterations-1 (when asked)
+
+
+def lyapunov_msd(A, C, mu, R, sigma_v2, strategy: str = "atc", iterations: int | None = None, w_o=None, change=None) -> MSDResult:
+    """Tier 2: steady state W = B W B^T + Q (scipy's discrete Lyapunov solver) and, if asked, the
+    transient from W_{-1} = (1 1^T) kron w° w°^T (w_{k,-1} = 0), with an optional jump
+    ``change = (i, w_new)`` of w° (the mean recursion runs alongside). Exact when the regressors
+    are deterministic (R_l = u_l^T u_l) and in the q-form; close to exact for Gaussian data at small mu."""
+    B, Q = error_recursion(A, C, mu, R, sigma_v2, strategy)
+    _check_radius(B, "mean")
+    N, M = np.asarray(R).shape[:2]
+    W = scipy.linalg.solve_discrete_lyapunov(B, Q)
+    per_node = np.array([np.trace(W[k * M:(k + 1) * M, k * M:(k + 1) * M]) for k in range(N)])
+    trans = None
+    if iterations is not None:
+        w_o = np.asarray(w_o, float)
+        m = np.tile(w_o, N)
+        Wi = np.outer(m, m)
+        trans = np.empty(iterations)
+        for i in range(iterations):
+            if change is not None and i == change[0]:
+                dlt = np.tile(np.asarray(change[1], float) - w_o, N)
+                Wi = Wi + np.outer(dlt, m) + np.outer(m, dlt) + np.outer(dlt, dlt)
+                m = m + dlt
+            Wi = B @ Wi @ B.T + Q
+            m = B @ m
+            trans[i] = np.trace(Wi) / N
+    return MSDResult(network=float(np.trace(W) / N), per_node=per_node, transient=trans)
+
+
+def error_recursion_radius(A, C, mu, R, strategy: str = "atc") -> float:
+    """Spectral radius of the tier-2 error recursion B; UnstableError if >= 1."""
+    B, _ = error_recursion(A, C, mu, R, np.zeros(np.asarray(R).shape[0]), strategy)
+    return _check_radius(B, "mean")
+
+
+def mean_error(A, C, mu, R, w_o, iterations: int, strategy: str = "atc") -> np.ndarray:
+    """E w~_{k,i} (exact, model.md 3.4), shape (iterations, N, M), for w_{k,-1} = 0."""
+    R = np.asarray(R, float)
+    N, M = R.shape[:2]
+    calA, calM, calR, _ = _blocks(A, C, _vec(mu, N, "mu"), R, np.zeros(N))
+    I = np.eye(N * M)
+    B = calA.T @ (I - calM @ calR) if strategy == "atc" else (I - calM @ calR) @ calA.T
+    m = np.tile(np.asarray(w_o, float), N)
+    out = np.empty((iterations, N, M))
+    for i in range(iterations):
+        m = B @ m
+        out[i] = m.reshape(N, M)
+    return out
+
+
+def _check_radius(B, what):
+    r = float(np.max(np.abs(np.linalg.eigvals(B))))
+    if r >= 1:
+        raise UnstableError(f"the {what} error recursion is unstable: spectral radius {r:.6g} >= 1; reduce the step sizes")
+    return r
+
+
+# ----------------------------------------------------------------------------------------------
+# tier 3: exact second moments for iid isotropic regressors
+
+
+class ExactRecursion:
+    """W_i = T(W_{i-1}) for W = E[w~ w~^T] stored as blocks (N, N, M, M) (model.md 3.3 tier 3).
+
+    ATC: W_i = calA^T [ X - calM calR X - X calR calM + calM E(calR_i X calR_i) calM + calM calG calM ] calA, X = W_{i-1}
+    CTA: the bracket evaluated at X = calA^T W_{i-1} calA, without the outer calA^T . calA.
+    E(calR_i X calR_i)_km = r_k r_m X_km + sum_l c_lk c_lm beta_l(X_km), r_k = sum_l c_lk sigma_{u,l}^2,
+    beta_l(X) = sigma_{u,l}^4 (X^T + Tr(X) I) (Gaussian) or (X + X^T + Tr(X) I)/(M(M+2)) - X/M^2 (sphere).
+    """
+
+    def __init__(self, A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", strategy: str = "atc"):
+        A, C = np.asarray(A, float), np.asarray(C, float)
+        N = A.shape[0]
+        self.A, self.C, self.N, self.M = A, C, N, M
+        self.mu = _vec(mu, N, "mu")
+        self.sv = _vec(sigma_v2, N, "sigma_v2")
+        if regressor not in ("gaussian", "sphere"):
+            raise ValueError(f"exact recursion: regressor must be 'gaussian' or 'sphere', got {regressor!r}")
+        self.su = _regressor_moments(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
+        self.regressor, self.strategy = regressor, strategy
+        self.r = C.T @ self.su  # r_k
+        cc = C[:, :, None] * C[:, None, :]  # (l, k, m): c_lk c_lm
+        if regressor == "gaussian":
+            self.S = np.einsum("lkm,l->km", cc, self.su**2)
+        else:
+            self.S = cc.sum(axis=0)
+        G = np.einsum("lkm,l,l->km", cc, self.sv, self.su)  # noise: sum_l c_lk c_lm sigma_v^2 sigma_u^2 (R_l = sigma_u^2 I)
+        self.noise = (self.mu[:, None] * self.mu[None, :] * G)[:, :, None, None] * np.eye(M)
+
+    def _combine(self, X):
+        """calA^T X calA on blocks: (calA^T X calA)_km = sum_{l,n} a_lk a_nm X_ln."""
+        return np.einsum("lk,nm,lnab->kmab", self.A, self.A, X, optimize=True)
+
+    def _bracket(self, X):
+        mu, r, M = self.mu, self.r, self.M
+        Xt = X.swapaxes(2, 3)
+        tr = np.trace(X, axis1=2, axis2=3)[:, :, None, None] * np.eye(M)
+        if self.regressor == "gaussian":
+            beta = self.S[:, :, None, None] * (Xt + tr)
+        else:
+            beta = self.S[:, :, None, None] * ((X + Xt + tr) / (M * (M + 2)) - X / M**2)
+        mr = mu * r
+        ERXR = (r[:, None] * r[None, :])[:, :, None, None] * X + beta
+        return (X - (mr[:, None] + mr[None, :])[:, :, None, None] * X
+                + (mu[:, None] * mu[None, :])[:, :, None, None] * ERXR + self.noise)
+
+    def __call__(self, W):
+        if self.strategy == "atc":
+            return self._combine(self._bracket(W))
+        if self.strategy == "cta":
+            return self._bracket(self._combine(W))
+        raise ValueError(f"unknown strategy {self.strategy!r}")
+
+    def linear(self, W):
+        """The homogeneous part T(W) - T(0)."""
+        return self(W) - self(np.zeros_like(W))
+
+    def initial(self, w_o):
+        """W_{-1} for w_{k,-1} = 0: every block w° w°^T."""
+        w_o = np.asarray(w_o, float)
+        return np.broadcast_to(np.outer(w_o, w_o), (self.N, self.N, self.M, self.M)).copy()
+
+    def radius(self, iters: int = 300) -> float:
+        """Spectral radius of the mean-square operator (dense for small N M, power iteration otherwise)."""
+        n = self.N * self.M
+        if n <= 24:
+            T = np.empty((n * n, n * n))
+            for j in range(n * n):
+                e = np.zeros(n * n)
+                e[j] = 1.0
+                T[:, j] = _flat(self.linear(_blocks_of(e, self.N, self.M)))
+            return float(np.max(np.abs(np.linalg.eigvals(T))))
+        W = np.random.default_rng(0).standard_normal((self.N, self.N, self.M, self.M))
+        lam = 0.0
+        for _ in range(iters):
+            W = self.linear(W)
+            lam = np.linalg.norm(W)
+            W /= lam
+        return float(lam)
+
+    def steady(self, tol: float = 1e-13, max_iter: int = 2_000_000) -> np.ndarray:
+        """The fixed point W = T(W): a direct solve for small N M, else iteration to relative change < tol."""
+        n = self.N * self.M
+        rad = self.radius()
+        if rad >= 1:
+            raise UnstableError(f"the mean-square error recursion is unstable: spectral radius {rad:.6g} >= 1; reduce the step sizes")
+        if n <= 24:
+            T = np.empty((n * n, n * n))
+            for j in range(n * n):
+                e = np.zeros(n * n)
+                e[j] = 1.0
+                T[:, j] = _flat(self.linear(_blocks_of(e, self.N, self.M)))
+            const = _flat(self(np.zeros((self.N, self.N, self.M, self.M))))
+            return _blocks_of(np.linalg.solve(np.eye(n * n) - T, const), self.N, self.M)
+        W = self(np.zeros((self.N, self.N, self.M, self.M)))
+        for _ in range(max_iter):
+            Wn = self(W)
+            if np.linalg.norm(Wn - W) <= tol * np.linalg.norm(Wn):
+                return Wn
+            W = Wn
+        raise UnstableError("the exact recursion did not converge")
+
+
+def _flat(W):
+    N, _, M, _ = W.shape
+    return W.transpose(0, 2, 1, 3).reshape(-1)
+
+
+def _blocks_of(x, N, M):
+    return x.reshape(N, M, N, M).transpose(0, 2, 1, 3)
+
+
+def exact_msd(A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", strategy: str = "atc",
+              iterations: int | None = None, w_o=None, change=None) -> MSDResult:
+    """Tier 3: exact network MSD for iid Gaussian (R = sigma_u^2 I) or unit-sphere regressors.
+
+    ``iterations`` with ``w_o`` adds the transient from w_{k,-1} = 0. ``change = (i, w_new)``
+    models a jump of w° at iteration i (tracking); the steady state is then that of the new w°
+    (the same: it does not depend on w°). The mean recursion runs alongside, since the jump adds
+    1 kron delta to E w~ and the matching cross terms to W.
+    """
+    rec = ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy)
+    Wss = rec.steady()
+    per_node = np.trace(Wss[np.arange(rec.N), np.arange(rec.N)], axis1=1, axis2=2)
+    trans = None
+    if iterations is not None:
+        w_o = np.asarray(w_o, float)
+        mean_B = (1 - rec.mu * rec.r)  # mean recursion factors per node (R isotropic)
+        W = rec.initial(w_o)
+        m = np.tile(w_o, (rec.N, 1))
+        trans = np.empty(iterations)
+        for i in range(iterations):
+            if change is not None and i == change[0]:
+                delta = np.asarray(change[1], float) - w_o
+                m_new = m + delta
+                W = W + np.einsum("ka,mb->kmab", np.broadcast_to(delta, m.shape), m) + \
+                    np.einsum("ka,mb->kmab", m, np.broadcast_to(delta, m.shape)) + \
+                    np.broadcast_to(np.outer(delta, delta), W.shape)
+                m = m_new
+            W = rec(W)
+            if strategy == "atc":
+                m = rec.A.T @ (mean_B[:, None] * m)
+            else:
+                m = mean_B[:, None] * (rec.A.T @ m)
+            trans[i] = np.trace(W[np.arange(rec.N), np.arange(rec.N)], axis1=1, axis2=2).mean()
+    return MSDResult(network=float(per_node.mean()), per_node=per_node, transient=trans)
+
+
+def check_stability(A, C, mu, sigma_v2=1.0, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", strategy: str = "atc") -> dict:
+    """Spectral radii of the mean and mean-square error recursions; UnstableError if either is >= 1."""
+    N = np.asarray(A).shape[0]
+    su = _regressor_moments(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
+    B, _ = error_recursion(A, C, mu, isotropic(su, M), sigma_v2, strategy)
+    mean = _check_radius(B, "mean")
+    ms = ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy).radius()
+    if ms >= 1:
+        raise UnstableError(f"the mean-square error recursion is unstable: spectral radius {ms:.6g} >= 1; reduce the step sizes")
+    return {"mean": mean, "mean_square": ms}
+
+
+# ----------------------------------------------------------------------------------------------
+# 3.5
+
+
+def velocity_fixed_point(A, C, delta: float, V) -> np.ndarray:
+    """v^g_inf = delta (I - (1 - delta) A^T)^{-1} A^T C^T V for frozen velocities V (N x M), 0 < delta < 2.
+
+    The limit of s = (1 - delta) v^g + delta C^T V, v^g <- A^T s (left-stochastic C)."""
+    A, C, V = np.asarray(A, float), np.asarray(C, float), np.asarray(V, float)
+    N = A.shape[0]
+    return delta * np.linalg.solve(np.eye(N) - (1 - delta) * A.T, A.T @ C.T @ V)
