@@ -440,10 +440,11 @@ def static_figure(ds, path):
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for j, s in enumerate(ds.strategy.values):
         colour = f"C{j}"
-        ax.plot(ds.iteration, ds.msd_db.sel(strategy=s), color=colour, lw=1.2, label=f"{s} (simulated)")
+        ax.plot(ds.iteration, ds.msd_db.sel(strategy=s), color=colour, lw=1.0, alpha=0.45, label=f"{s} (simulated)")
         th = ds.msd_theory.sel(strategy=s).values
         if np.isfinite(th).any():
-            ax.plot(ds.iteration, 10 * np.log10(th), color=colour, ls="--", lw=1.4, label=f"{s} (theory)")
+            ax.plot(ds.iteration, 10 * np.log10(th), color="k", ls="--", lw=2.4, zorder=3)
+            ax.plot(ds.iteration, 10 * np.log10(th), color=colour, ls="--", lw=1.4, zorder=4, label=f"{s} (theory)")
     ax.set_xlabel("iteration i")
     ax.set_ylabel("network MSD (dB)")
     ax.set_title(f"Static network: simulation (solid) and exact theory (dashed), {ds.attrs['runs']} runs", fontsize=10)
