@@ -52,7 +52,7 @@ def test_vss_rule_branches():
 def test_step_size_never_leaves_bounds():
     cfg = presets.paper().replace(**{"simulation.iterations": 300, "simulation.snapshots": []})
     gens = run_generators(1, range(6))
-    state, noise = initial_state(cfg, gens), NoiseStream(gens, 50, 2, 300)
+    state, noise = initial_state(cfg, gens), NoiseStream(gens, (50, 2), 300)
     lo, hi = np.inf, -np.inf
     for i in range(300):
         state, st = step(state, i, noise.next(), cfg, Batch((ALGORITHMS["proposed"],), 6))

@@ -101,7 +101,7 @@ def _run_static(path: str, out: Path, force: bool, quiet: bool) -> int:
     _prepare_out(out, STATIC_OUTPUTS, force)
     status = 0
     try:
-        ds = simulate_static(cfg, base_dir=Path(path).resolve().parent)
+        ds = simulate_static(cfg, base_dir=Path(path).resolve().parent, progress=not quiet)
     except SimulationDiverged as exc:
         ds, status = exc.partial, 3
         print(f"diffswarm: error: {exc}; results up to iteration {exc.iteration - 1} written to {out / 'results.nc'}",

@@ -66,17 +66,19 @@ def initial_state(cfg: Config, gens) -> State:
 
 
 class NoiseStream:
-    """M standard normals per node and iteration, per run from its own generator, drawn in blocks."""
+    """Standard normals of a fixed shape per iteration (e.g. (N, M)), per run from its own
+    generator, drawn in blocks of iterations; the stream does not depend on the block size."""
 
-    def __init__(self, gens, N: int, M: int, iterations: int):
-        self.gens, self.N, self.M = gens, N, M
-        self.block = max(1, min(iterations, _DRAW_BLOCK_SCALARS // (N * M)))
+    def __init__(self, gens, shape: tuple, iterations: int):
+        per_it = int(np.prod(shape))
+        self.gens = gens
+        self.block_shape = (max(1, min(iterations, _DRAW_BLOCK_SCALARS // per_it)),) + tuple(shape)
         self._buf, self._pos = None, 0
 
     def next(self) -> np.ndarray:
         if self._buf is None or self._pos == self._buf.shape[1]:
             if self._buf is None:
-                self._buf = np.empty((len(self.gens), self.block, self.N, self.M))
+                self._buf = np.empty((len(self.gens),) + self.block_shape)
             for g, buf in zip(self.gens, self._buf):
                 g.standard_normal(out=buf)
             self._pos = 0
@@ -211,7 +213,7 @@ def run_batch(cfg: Config, algorithms, run_ids, out: dict, runs_slice: slice, sn
     gens = run_generators(cfg.simulation.seed, run_ids)
     st0 = initial_state(cfg, gens)
     state = State(**{f: batch.tile(getattr(st0, f)) for f in ("x", "v", "w", "vg", "mu", "sig2")})
-    noise = NoiseStream(gens, cfg.network.nodes, cfg.network.dim, cfg.simulation.iterations)
+    noise = NoiseStream(gens, (cfg.network.nodes, cfg.network.dim), cfg.simulation.iterations)
     hint = None
     for i in range(cfg.simulation.iterations):
         z = batch.tile(noise.next())

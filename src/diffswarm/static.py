@@ -26,7 +26,7 @@ import xarray as xr
 from . import theory
 from ._version import __version__
 from .config import Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
-from .engine import run_generators, run_mean
+from .engine import NoiseStream, run_generators, run_mean
 from .errors import ConfigError, SimulationDiverged
 from .network.diffusion import adapt_identity, adapt_lms, combine
 from .network.neighbors import Table
@@ -235,27 +235,8 @@ def _weights_of(Mx: np.ndarray, table: Table):
     return np.broadcast_to(np.diag(Mx), (R, N)).copy(), np.broadcast_to(a_nbr, (R, N, K)).copy()
 
 
-class _NoiseBlocks:
-    """N x (M + 1) standard normals per run and iteration, from each run's own generator."""
-
-    def __init__(self, gens, N, M, T):
-        self.gens, self.shape = gens, (min(T, max(1, (1 << 21) // (N * (M + 1)))), N, M + 1)
-        self.buf, self.pos = None, 0
-
-    def next(self):
-        if self.buf is None or self.pos == self.shape[0]:
-            if self.buf is None:
-                self.buf = np.empty((len(self.gens),) + self.shape)
-            for g, b in zip(self.gens, self.buf):
-                g.standard_normal(out=b)
-            self.pos = 0
-        z = self.buf[:, self.pos]
-        self.pos += 1
-        return z
-
-
 def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
-                    keep_runs: bool = False) -> xr.Dataset:
+                    keep_runs: bool = False, progress: bool = False) -> xr.Dataset:
     """Simulate a static network for each strategy; return MSD curves with theory where it applies.
 
     Variables: ``msd``, ``msd_db``, ``msd_se`` over (strategy, iteration); ``msd_theory`` (tier 3,
@@ -292,7 +273,7 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
             else:
                 theory.check_stability(A_s, C_s, mu_s, net.sigma_v2, net.sigma_u2, M, reg, strat)
     gens = run_generators(cfg.simulation.seed, range(R))
-    noise = _NoiseBlocks(gens, N, M, T)
+    noise = NoiseStream(gens, (N, M + 1), T)
     w = {s: np.zeros((R, N, M)) for s in names}
     gamma2 = np.zeros((R, N, tables.shape[2] + 1))  # adaptive rule: gamma^2_{lk}, self in slot 0
     msd = np.full((len(names), R, T), np.nan)
@@ -301,7 +282,14 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
     sqrt_sv = np.sqrt(net.sigma_v2)
     w_o = net.w_o
     diverged = None
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=T, desc="diffswarm static", unit="it", delay=1.0, leave=False)
     for i in range(T):
+        if bar is not None:
+            bar.update(1)
         if i == cfg.data.change_at:
             w_o = net.w_o_after
         z = noise.next()
@@ -347,6 +335,8 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
             diverged = SimulationDiverged(f"static network: the estimate became non-finite at iteration {i}", iteration=i)
             msd[:, :, i] = np.nan
             break
+    if bar is not None:
+        bar.close()
     ds = _dataset(cfg, net, names, msd, keep_runs, err_sum / R, err_sq / R)
     if diverged is not None:
         ds.attrs["diverged_at_iteration"] = diverged.iteration

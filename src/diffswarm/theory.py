@@ -278,16 +278,22 @@ class ExactRecursion:
         w_o = np.asarray(w_o, float)
         return np.broadcast_to(np.outer(w_o, w_o), (self.N, self.N, self.M, self.M)).copy()
 
+    _DENSE = 24  # N M up to this: build the (N M)^2 x (N M)^2 operator and use dense linear algebra
+
+    def dense_operator(self) -> np.ndarray:
+        """The homogeneous part of T as a matrix on vec(W) (columns: T applied to unit blocks)."""
+        n = self.N * self.M
+        T = np.empty((n * n, n * n))
+        for j in range(n * n):
+            e = np.zeros(n * n)
+            e[j] = 1.0
+            T[:, j] = _flat(self.linear(_blocks_of(e, self.N, self.M)))
+        return T
+
     def radius(self, iters: int = 300) -> float:
         """Spectral radius of the mean-square operator (dense for small N M, power iteration otherwise)."""
-        n = self.N * self.M
-        if n <= 24:
-            T = np.empty((n * n, n * n))
-            for j in range(n * n):
-                e = np.zeros(n * n)
-                e[j] = 1.0
-                T[:, j] = _flat(self.linear(_blocks_of(e, self.N, self.M)))
-            return float(np.max(np.abs(np.linalg.eigvals(T))))
+        if self.N * self.M <= self._DENSE:
+            return float(np.max(np.abs(np.linalg.eigvals(self.dense_operator()))))
         W = np.random.default_rng(0).standard_normal((self.N, self.N, self.M, self.M))
         lam = 0.0
         for _ in range(iters):
@@ -302,12 +308,8 @@ class ExactRecursion:
         rad = self.radius()
         if rad >= 1:
             raise UnstableError(f"the mean-square error recursion is unstable: spectral radius {rad:.6g} >= 1; reduce the step sizes")
-        if n <= 24:
-            T = np.empty((n * n, n * n))
-            for j in range(n * n):
-                e = np.zeros(n * n)
-                e[j] = 1.0
-                T[:, j] = _flat(self.linear(_blocks_of(e, self.N, self.M)))
+        if n <= self._DENSE:
+            T = self.dense_operator()
             const = _flat(self(np.zeros((self.N, self.N, self.M, self.M))))
             return _blocks_of(np.linalg.solve(np.eye(n * n) - T, const), self.N, self.M)
         W = self(np.zeros((self.N, self.N, self.M, self.M)))

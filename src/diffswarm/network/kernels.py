@@ -314,8 +314,12 @@ def dense_nearest(x, K, R2, hint):
 
 
 @njit(parallel=True, **_OPTS)
-def dense_radius_count(x, R2):
+def dense_radius(x, R2, K):
+    """All others within sqrt(R2), in index order: idx (R, N, K), d2 (R, N, K) (+inf on unused
+    slots) and the count found per node (R, N). K is the capacity; K = 0 only counts."""
     R, N, M = x.shape
+    idx = np.empty((R, N, K), np.int64)
+    d2o = np.full((R, N, K), np.inf)
     count = np.zeros((R, N), np.int64)
     for t in prange(R * N):
         r = t // N
@@ -328,34 +332,14 @@ def dense_radius_count(x, R2):
                     dx = x[r, l, m] - x[r, k, m]
                     s += dx * dx
                 if s <= R2:
+                    if c < K:
+                        idx[r, k, c] = l
+                        d2o[r, k, c] = s
                     c += 1
         count[r, k] = c
-    return count
-
-
-@njit(parallel=True, **_OPTS)
-def dense_radius_fill(x, R2, K):
-    """All others within sqrt(R2), in index order. -> idx (R, N, K), d2 (R, N, K)."""
-    R, N, M = x.shape
-    idx = np.empty((R, N, K), np.int64)
-    d2o = np.full((R, N, K), np.inf)
-    for t in prange(R * N):
-        r = t // N
-        k = t - r * N
-        c = 0
-        for l in range(N):
-            if l != k:
-                s = 0.0
-                for m in range(M):
-                    dx = x[r, l, m] - x[r, k, m]
-                    s += dx * dx
-                if s <= R2:
-                    idx[r, k, c] = l
-                    d2o[r, k, c] = s
-                    c += 1
-        for j in range(c, K):
+        for j in range(min(c, K), K):
             idx[r, k, j] = k
-    return idx, d2o
+    return idx, d2o, count
 
 
 @njit(**_OPTS)

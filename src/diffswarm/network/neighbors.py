@@ -129,8 +129,8 @@ def geometric(x: np.ndarray, rule: str, radius: float, n_nn: int, backend: str =
             h = hint.idx if hint is not None and hint.idx.shape[:2] == (R, N) else np.zeros((R, N, 0), np.int64)
             idx, d2 = kernels.dense_nearest(x, min(n_nn, N - 1), R2, h)
         else:
-            K = int(kernels.dense_radius_count(x, R2).max()) if N > 1 else 0
-            idx, d2 = kernels.dense_radius_fill(x, R2, K)
+            K = int(kernels.dense_radius(x, R2, 0)[2].max()) if N > 1 else 0
+            idx, d2, _ = kernels.dense_radius(x, R2, K)
     else:
         h = hint.idx if hint is not None and hint.idx.shape[:2] == (R, N) else None
         if backend == "cells":
