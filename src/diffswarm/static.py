@@ -292,41 +292,27 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
             bar.update(1)
         if i == cfg.data.change_at:
             w_o = net.w_o_after
-        z = noise.next()
-        if reg == "identity":
-            q = w_o + sqrt_sv[None, :, None] * z[..., :M]
-        else:
-            u = z[..., :M]
-            if reg == "sphere":
-                u = u / np.sqrt((u * u).sum(-1, keepdims=True))
-            else:
-                u = u * np.sqrt(net.sigma_u2)[None, :, None]
-            d = u @ w_o + sqrt_sv[None, :] * z[..., M]
-
-        def adapt(wk, table, cs, cn, m):
-            if reg == "identity":
-                return adapt_identity(wk, q, table, cs, cn, m)
-            return adapt_lms(wk, u, d, table, cs, cn, m)
-
+        data = _observe(reg, noise.next(), w_o, net, sqrt_sv, M)
         for j, s in enumerate(names):
             if s == "noncooperative":
-                w[s] = adapt(w[s], noco, ones, zeros0, mu)
+                w[s] = _adapt(reg, w[s], data, noco, ones, zeros0, mu)
             elif s == "centralized":
                 wc = w[s][:, :1]  # every node holds the same estimate: keep one
                 if reg == "identity":
-                    grad = (q - wc).mean(axis=1, keepdims=True)
+                    grad = (data[0] - wc).mean(axis=1, keepdims=True)
                 else:
+                    u, d = data
                     e = d - (u * wc).sum(-1)
                     grad = (e[..., None] * u).mean(axis=1, keepdims=True)
                 w[s] = np.broadcast_to(wc + net.mu.mean() * grad, (R, N, M)).copy()
             elif s == "atc":
-                psi = adapt(w[s], tables, c_self, c_nbr, mu)
+                psi = _adapt(reg, w[s], data, tables, c_self, c_nbr, mu)
                 if adaptive:
                     a_self, a_nbr = _adaptive_weights(gamma2, psi, w[s], tables, cfg.strategy.nu, i)
                 w[s] = combine(psi, tables, a_self, a_nbr)
             else:  # cta
                 phi = combine(w[s], tables, a_self, a_nbr)
-                w[s] = adapt(phi, tables, c_self, c_nbr, mu)
+                w[s] = _adapt(reg, phi, data, tables, c_self, c_nbr, mu)
             err = w_o - w[s]
             msd[j, :, i] = (err * err).sum(-1).mean(axis=1)
             err_sum[j, i] = err.sum(axis=0)
@@ -343,6 +329,26 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
         diverged.partial = ds
         raise diverged
     return ds
+
+
+def _observe(reg, z, w_o, net, sqrt_sv, M):
+    """This iteration's data from the normals z (R, N, M + 1): (q,) in the q-form, else (u, d) with
+    u Gaussian (scaled by sigma_u) or unit-sphere (normalised) and d = u w° + v."""
+    if reg == "identity":
+        return (w_o + sqrt_sv[None, :, None] * z[..., :M],)
+    u = z[..., :M]
+    if reg == "sphere":
+        u = u / np.sqrt((u * u).sum(-1, keepdims=True))
+    else:
+        u = u * np.sqrt(net.sigma_u2)[None, :, None]
+    return u, u @ w_o + sqrt_sv[None, :] * z[..., M]
+
+
+def _adapt(reg, w, data, table, c_self, c_nbr, mu):
+    """The adapt step of every strategy: identity regressor (q-form) or LMS over shared data."""
+    if reg == "identity":
+        return adapt_identity(w, data[0], table, c_self, c_nbr, mu)
+    return adapt_lms(w, data[0], data[1], table, c_self, c_nbr, mu)
 
 
 def _adaptive_weights(gamma2, psi, w_prev, table, nu, i):
