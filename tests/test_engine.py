@@ -68,7 +68,7 @@ def _per_run(ds):
     return {v: ds[v].values for v in ds.data_vars if v.endswith("_run")}
 
 
-@pytest.mark.parametrize("backend", ["dense", "kdtree"])
+@pytest.mark.parametrize("backend", ["dense", "cells", "kdtree"])
 @pytest.mark.parametrize("rule", ["nearest", "radius"])
 def test_batch_invariance(backend, rule):
     """Run j simulated alone equals run j among many, bit for bit (and whatever the chunking)."""
@@ -80,6 +80,10 @@ def test_batch_invariance(backend, rule):
     for name, values in _per_run(many).items():
         assert np.array_equal(values[:, 7:8], _per_run(alone)[name], equal_nan=True), name
         assert np.array_equal(values, _per_run(chunked)[name], equal_nan=True), name
+    if backend != "dense":  # and every backend gives the dense backend's numbers
+        ref = diffswarm.simulate(cfg.replace(**{"neighbors.backend": "dense"}), algorithms=algs, runs=[7], iterations=60,
+                                 keep_runs=True)
+        assert np.array_equal(ref.msd_run.values, alone.msd_run.values)
 
 
 def test_determinism_and_prefix():

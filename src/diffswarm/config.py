@@ -21,6 +21,7 @@ from typing import Any, ClassVar
 
 from .algorithms import ALGORITHMS
 from .errors import ConfigError
+from .network.neighbors import BACKENDS
 from .network.weights import COMBINATION_RULES
 
 # ----------------------------------------------------------------------------------------------
@@ -193,7 +194,8 @@ class NeighborsSection(Section):
     rule: str = param("nearest", Choice(("nearest", "radius")), "'nearest': the n_nn nearest others within radius; 'radius': all within radius")
     n_nn: int = param(4, Int(1), "n_nn, the cap on other nodes for rule 'nearest'")
     radius: float = param(6.0, Real(0, lo_open=True), "R, communication and sensing radius")
-    backend: str = param("auto", Choice(("auto", "dense", "kdtree")), "neighbour search: 'dense' pairwise, 'kdtree' (scipy cKDTree), 'auto' by size")
+    backend: str = param("auto", Choice(("auto",) + BACKENDS),
+                         "neighbour search: 'dense' pairwise, 'cells' (cell lists), 'kdtree' (scipy cKDTree); 'auto': dense up to 256 nodes, cells above")
 
 
 @dataclass(frozen=True)
