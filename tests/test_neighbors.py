@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from diffswarm.network import neighbors as nb
+from diffswarm.network.diffusion import combine
 
 
 def _sets(table, r):
@@ -86,17 +87,16 @@ def test_selective_structure(rng):
         assert a <= b  # the filter is applied after the 4-NN cap
 
 
-def test_weighted_sum_is_bit_stable_under_padding(rng):
-    """Unused slots are skipped, so padding a table never changes a sum by a bit."""
+def test_combine_is_bit_stable_under_padding(rng):
+    """Unused slots are skipped, so padding a table never changes a neighbourhood sum by a bit."""
     x = rng.random((2, 60, 2)) * 8
     g = nb.geometric(x, "radius", 3.0, 4, "dense")
-    vals, wts = rng.standard_normal((2, 60, 2)), rng.random(g.table.shape)
-    K = g.table.shape[2]
+    vals, wts, own = rng.standard_normal((2, 60, 2)), rng.random(g.table.shape), rng.random((2, 60))
+    assert g.table.shape[2] > 0
     pad = nb.Table(np.concatenate([g.table.idx, np.zeros((2, 60, 5), np.int64)], 2),
                    np.concatenate([g.table.valid, np.zeros((2, 60, 5), bool)], 2))
     wpad = np.concatenate([wts, np.full((2, 60, 5), np.nan)], 2)
-    assert np.array_equal(g.table.weighted_sum(vals, wts), pad.weighted_sum(vals, wpad))
-    assert K > 0
+    assert np.array_equal(combine(vals, g.table, own, wts), combine(vals, pad, own, wpad))
 
 
 @pytest.mark.parametrize("backend", ["dense", "cells"])

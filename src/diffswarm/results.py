@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 
 from ._version import __version__
+from .engine import run_mean
 from .errors import OutputExistsError
 
 CURVE_DOCS = {
@@ -36,8 +37,6 @@ CURVE_DOCS = {
 
 def mobile_dataset(curves, positions, velocities, cfg, algorithms, run_ids, keep_runs=False,
                    arrival_radius=10.0, diverged=None) -> xr.Dataset:
-    from .engine import run_mean
-
     T = cfg.simulation.iterations
     coords = {"algorithm": list(algorithms), "iteration": np.arange(T), "run": np.asarray(run_ids, dtype=np.int64),
               "snapshot": np.asarray(cfg.simulation.snapshots, dtype=np.int64), "dim": np.arange(cfg.network.dim)}

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import kernels
-from .neighbors import _rows
+from .vec import rows
 
 
 def adapt_lms(w, u, d, table, c_self, c_nbr, mu):
@@ -21,7 +21,7 @@ def adapt_lms(w, u, d, table, c_self, c_nbr, mu):
     """
     R, N, M = w.shape
     fi, fv = table.flat()
-    out = kernels.adapt_lms_rows(_rows(w), _rows(u), _rows(d), fi, fv, _rows(c_self), _rows(c_nbr).reshape(R * N, -1), _rows(mu))
+    out = kernels.adapt_lms_rows(rows(w), rows(u), rows(d), fi, fv, rows(c_self), rows(c_nbr).reshape(R * N, -1), rows(mu))
     return out.reshape(R, N, M)
 
 
@@ -33,7 +33,7 @@ def adapt_identity(w, q, table, c_self, c_nbr, mu):
     R, N, M = w.shape
     mu = np.broadcast_to(np.asarray(mu, float), (R, N))
     fi, fv = table.flat()
-    out = kernels.adapt_identity_rows(_rows(w), _rows(q), fi, fv, _rows(c_self), _rows(c_nbr).reshape(R * N, -1), _rows(mu))
+    out = kernels.adapt_identity_rows(rows(w), rows(q), fi, fv, rows(c_self), rows(c_nbr).reshape(R * N, -1), rows(mu))
     return out.reshape(R, N, M)
 
 
@@ -41,4 +41,4 @@ def combine(psi, table, a_self, a_nbr):
     """w_k = sum_{l in N_k} a_lk psi_l  (A left-stochastic: column k is node k's weights)."""
     R, N, M = psi.shape
     fi, fv = table.flat()
-    return kernels.combine_rows(_rows(psi), fi, fv, _rows(a_self), _rows(a_nbr).reshape(R * N, -1)).reshape(R, N, M)
+    return kernels.combine_rows(rows(psi), fi, fv, rows(a_self), rows(a_nbr).reshape(R * N, -1)).reshape(R, N, M)

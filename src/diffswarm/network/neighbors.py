@@ -30,12 +30,6 @@ from . import kernels
 DENSE_MAX_NODES = 256
 
 
-def _rows(a):
-    """(R, N, ...) -> contiguous (R*N, ...) float rows for the kernels."""
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    return a.reshape(a.shape[0] * a.shape[1], *a.shape[2:])
-
-
 @dataclass(frozen=True)
 class Table:
     """Padded neighbour table of shape (R, N, K); see the module docstring."""
@@ -67,13 +61,6 @@ class Table:
         """(flat_idx, valid) as (R*N, K) arrays for the compiled kernels."""
         R, N, K = self.idx.shape
         return self.flat_idx.reshape(R * N, K), self.valid.reshape(R * N, K)
-
-    def weighted_sum(self, values: np.ndarray, weights: np.ndarray) -> np.ndarray:
-        """sum_j weights[r, k, j] values[r, idx[r, k, j]] for values (R, N, M): shape (R, N, M)."""
-        R, N, M = values.shape
-        fi, fv = self.flat()
-        zero = np.zeros(R * N)
-        return kernels.combine_rows(_rows(values), fi, fv, zero, _rows(weights).reshape(R * N, -1)).reshape(R, N, M)
 
     def gather(self, values: np.ndarray) -> np.ndarray:
         """values[r, l, ...] for every table slot: shape (R, N, K, ...)."""

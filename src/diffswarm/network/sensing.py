@@ -21,8 +21,7 @@ import numpy as np
 
 from .diffusion import adapt_identity, adapt_lms
 from . import kernels
-from .neighbors import _rows
-from .vec import dot, norm, sq_norm
+from .vec import dot, norm, rows, sq_norm
 
 
 @dataclass(frozen=True)
@@ -47,7 +46,7 @@ class RangeDirection:
     @staticmethod
     def observe(x, w_o, z, kappa, sigma_theta, eps) -> Observation:
         R, N, M = x.shape
-        u, d, dn, rho = kernels.range_observe(_rows(x), np.asarray(w_o, float), _rows(z), np.sqrt(kappa), sigma_theta, eps)
+        u, d, dn, rho = kernels.range_observe(rows(x), np.asarray(w_o, float), rows(z), np.sqrt(kappa), sigma_theta, eps)
         rho = rho.reshape(R, N)
         return Observation(rho=rho, dn=dn.reshape(R, N), sig2_true=kappa * rho * rho, u=u.reshape(R, N, M), d=d.reshape(R, N))
 

@@ -1,4 +1,4 @@
-"""Row-vector helpers over the last (coordinate) axis of length M = 2 or 3.
+"""Array helpers: row vectors over the last (coordinate) axis of length M = 2 or 3, and flat rows.
 
 numpy reduces a short last axis slowly (per-row overhead); summing the M coordinate planes is
 several times faster and gives the same result bit for bit as a sequential sum.
@@ -25,3 +25,9 @@ def sq_norm(a: np.ndarray) -> np.ndarray:
 def norm(a: np.ndarray) -> np.ndarray:
     """||a|| over the last axis."""
     return np.sqrt(dot(a, a))
+
+
+def rows(a: np.ndarray) -> np.ndarray:
+    """(R, N, ...) -> contiguous float (R*N, ...): the flat rows the compiled kernels work on."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    return a.reshape(a.shape[0] * a.shape[1], *a.shape[2:])
