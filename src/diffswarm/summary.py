@@ -20,7 +20,7 @@ CHECKPOINTS = (10, 100, 200, 300)
 class Claim:
     name: str
     figure: str
-    verdict: str  # "HELD" | "PARTLY HELD" | "NOT HELD"
+    verdict: str  # "HELD" | "PARTLY HELD" | "NOT HELD" | "CANNOT TELL" (the run cannot decide it)
     detail: str
 
 
@@ -69,6 +69,9 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
         return []
     claims = []
     atc, prop = ds.sel(algorithm="atc"), ds.sel(algorithm="proposed")
+    R = ds.sizes["run"]
+    T = ds.sizes["iteration"]
+    arrived = np.isfinite(prop.arrival.values)
 
     # 1. Fig. 2: lower MSD
     parts, lower = [], 0
@@ -79,13 +82,14 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
         parts.append(f"i={i}: proposed {float(prop.msd_db[i]):.1f} dB vs ATC {float(atc.msd_db[i]):.1f} dB ({verdict})")
     n = len(parts)
     v = "HELD" if lower == n else ("PARTLY HELD" if lower else "NOT HELD")
-    claims.append(Claim("The proposed algorithm has lower MSD than ATC", "Fig. 2", v,
-                        f"lower at {lower} of {n} checkpoints; " + "; ".join(parts)))
+    head = f"lower at {lower} of {n} checkpoints; "
+    if R < 2:
+        v, head = "CANNOT TELL", "one run has no standard error to judge a difference by; "
+    claims.append(Claim("The proposed algorithm has lower MSD than ATC", "Fig. 2", v, head + "; ".join(parts)))
 
     # 2. Fig. 3: moves faster (arrives earlier)
     a_atc, a_prop = atc.arrival.values, prop.arrival.values
     both = np.isfinite(a_atc) & np.isfinite(a_prop)
-    T = ds.sizes["iteration"]
     transit = slice(min(20, T - 1), max(min(150, T), min(20, T - 1) + 1))
     sp_atc, sp_prop = float(atc.mean_speed[transit].mean()), float(prop.mean_speed[transit].mean())
     if both.sum() >= 2:
@@ -95,7 +99,8 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
         detail = (f"arrival (centroid within {ds.attrs.get('arrival_radius', 10):g} of w°): proposed {a_prop[both].mean():.1f} vs "
                   f"ATC {a_atc[both].mean():.1f}, paired difference {m:+.2f} ± {se:.2f} iterations over {d.size} runs")
     else:
-        v, detail = "NOT HELD", f"the swarms do not reach the target in at least 2 runs within {T} iterations"
+        v, detail = "CANNOT TELL", (f"both swarms reach the target in {int(both.sum())} of {R} runs within {T} iterations; "
+                                    "comparing arrival times needs at least 2")
     detail += f"; mean speed over i = {transit.start}..{transit.stop - 1}: proposed {sp_prop:.3f} vs ATC {sp_atc:.3f}"
     claims.append(Claim("The proposed swarm moves faster to the target", "Fig. 3", v,
                         detail + " (the speed is set by the motion law, not by mu: model.md E17)"))
@@ -128,6 +133,8 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
     else:
         rise, decay, decays, gradual = f"mu-bar never reaches mu_max (peak {mu.max():.3f})", f"ends at {mu[-1]:.3f}", False, False
     v = "HELD" if (gradual and decays) else ("PARTLY HELD" if decays or gradual else "NOT HELD")
+    if not arrived.any():
+        v, decay = "CANNOT TELL", f"the swarm does not reach the target within {T} iterations, so the decay near it is not observed"
     claims.append(Claim("The mean step size rises to mu_max, then decays near the target", "Fig. 4", v,
                         f"far_test = {p.far_test!r}: {rise}; {decay}"))
     return claims
@@ -146,7 +153,8 @@ def render(ds: xr.Dataset, cfg) -> str:
         lines += ["## The paper's claims in this run", ""]
         for c in claims:
             lines.append(f"- **{c.verdict}** ({c.figure}) {c.name}: {c.detail}.")
-        lines += ["", "Verdicts compare paired per-run differences against 2 standard errors. See docs/model.md E17-E18 for "
+        lines += ["", "Verdicts compare paired per-run differences against 2 standard errors; CANNOT TELL means this run "
+                  "(too few runs, or too few iterations to reach the target) cannot decide the claim. See docs/model.md E17-E18 for "
                   "why, under the resolved equations, the variable step cannot speed the swarm up and why the proposed "
                   "algorithm's MSD is higher for most of the run.", ""]
     return "\n".join(lines)
