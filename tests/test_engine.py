@@ -6,6 +6,7 @@ import pytest
 import diffswarm
 from diffswarm import presets
 from diffswarm.engine import initial_state, run_generators
+from diffswarm.network.weights import COMBINATION_RULES
 from naive_reference import naive_run
 
 
@@ -84,6 +85,15 @@ def test_batch_invariance(backend, rule):
         ref = diffswarm.simulate(cfg.replace(**{"neighbors.backend": "dense"}), algorithms=algs, runs=[7], iterations=60,
                                  keep_runs=True)
         assert np.array_equal(ref.msd_run.values, alone.msd_run.values)
+
+
+@pytest.mark.parametrize("rule", sorted(COMBINATION_RULES))
+def test_batch_invariance_every_combination_rule(rule):
+    """The radius rule pads tables to the batch's largest degree: no rule's weights may depend on it."""
+    cfg = presets.paper().replace(**{"neighbors.rule": "radius", "diffusion.combination": rule, "simulation.snapshots": []})
+    many = diffswarm.simulate(cfg, algorithms=["atc", "proposed"], runs=12, iterations=60, keep_runs=True)
+    alone = diffswarm.simulate(cfg, algorithms=["atc", "proposed"], runs=[7], iterations=60, keep_runs=True)
+    assert np.array_equal(many.msd_run.values[:, 7:8], alone.msd_run.values)
 
 
 def test_determinism_and_prefix():

@@ -26,6 +26,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import kernels
+from .vec import slot_sum
 
 DENSE_MAX_NODES = 256
 
@@ -44,13 +45,7 @@ class Table:
     @cached_property
     def count(self) -> np.ndarray:
         """|N_k| - 1, the number of *other* nodes in each neighbourhood, shape (R, N)."""
-        K = self.valid.shape[-1]
-        if K == 0:
-            return np.zeros(self.valid.shape[:2], np.int64)
-        c = self.valid[..., 0].astype(np.int64)
-        for j in range(1, K):  # a short last axis reduces slowly in numpy; add the K slot planes
-            c += self.valid[..., j]
-        return c
+        return slot_sum(self.valid.astype(np.int64))
 
     @cached_property
     def flat_idx(self) -> np.ndarray:

@@ -7,7 +7,9 @@ so every rule is **left-stochastic**: a_kk + sum_l a_lk = 1. n_k = |N_k| counts 
 ``var`` (R, N) is the per-node noise measure that variance-based rules use
 (gamma_l^2 = mu_l^2 sigma_l^2 Tr R_l, model.md section 4).
 
-A new rule is a function ``(table, var) -> (a_self, a_nbr)`` registered with :func:`rule`.
+A new rule is a function ``(table, var) -> (a_self, a_nbr)`` registered with :func:`rule`; sums over
+a neighbourhood use :func:`~diffswarm.network.vec.slot_sum`, so a run's weights do not depend on the
+padded width of its batch's table.
 Metropolis, maximum degree and Hastings are left-stochastic on any table (the diagonal fills each
 column) but have their stated Perron vectors only on symmetric neighbourhoods.
 """
@@ -18,6 +20,8 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+
+from .vec import slot_sum
 
 
 @dataclass(frozen=True)
@@ -58,12 +62,12 @@ def _degree(table):
 
 def _fill_diagonal(a_nbr, table):
     a_nbr = np.where(table.valid, a_nbr, 0.0)
-    return 1.0 - a_nbr.sum(-1), a_nbr
+    return 1.0 - slot_sum(a_nbr), a_nbr
 
 
 def _normalised(score_self, score_nbr, table):
     score_nbr = np.where(table.valid, score_nbr, 0.0)
-    total = score_self + score_nbr.sum(-1)
+    total = score_self + slot_sum(score_nbr)
     return score_self / total, score_nbr / total[..., None]
 
 
