@@ -54,9 +54,10 @@ def test_step_size_never_leaves_bounds():
     gens = run_generators(1, range(6))
     state, noise = initial_state(cfg, gens), NoiseStream(gens, (50, 2), 300)
     lo, hi = np.inf, -np.inf
+    batch = Batch((ALGORITHMS["proposed"],), 6)
     for i in range(300):
-        state, st = step(state, i, noise.next(), cfg, Batch((ALGORITHMS["proposed"],), 6))
-        lo, hi = min(lo, st.mu.min()), max(hi, st.mu.max())
+        state, _ = step(state, i, noise.next(), cfg, batch)
+        lo, hi = min(lo, state.mu.min()), max(hi, state.mu.max())
     assert cfg.stepsize.mu_min <= lo and hi <= cfg.stepsize.mu_max
     assert lo == cfg.stepsize.mu_min and hi == cfg.stepsize.mu_max  # both clips are reached
 

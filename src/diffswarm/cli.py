@@ -70,48 +70,50 @@ def _prepare_out(out: Path, names, force: bool) -> None:
     check_writable([out / n for n in names], force)
 
 
-def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool) -> int:
-    from . import plots, results, summary
-    from .mobile import simulate
+def _execute(out: Path, outputs, force: bool, quiet: bool, compute, write) -> int:
+    """Check the outputs, compute, and write; a diverged run writes what it computed and returns 3."""
+    from . import results
 
-    _prepare_out(out, MOBILE_OUTPUTS, force)
+    _prepare_out(out, outputs, force)
     status = 0
     try:
-        ds = simulate(cfg, keep_runs=True, progress=not quiet)
+        ds = compute()
     except SimulationDiverged as exc:
         ds, status = exc.partial, 3
         print(f"diffswarm: error: {exc}; results up to iteration {exc.iteration - 1} written to {out / 'results.nc'}",
               file=sys.stderr)
     results.save(ds, out / "results.nc", force=force)
-    (out / "summary.md").write_text(summary.render(ds, cfg), encoding="utf-8")
-    plots.paper_figures(ds, out)
+    write(ds)
     if status == 0 and not quiet:
-        print(f"wrote {', '.join(MOBILE_OUTPUTS)} to {out}/", file=sys.stderr)
+        print(f"wrote {', '.join(outputs)} to {out}/", file=sys.stderr)
     return status
+
+
+def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool) -> int:
+    from . import plots, summary
+    from .mobile import simulate
+
+    def write(ds):
+        (out / "summary.md").write_text(summary.render(ds, cfg), encoding="utf-8")
+        plots.paper_figures(ds, out)
+
+    return _execute(out, MOBILE_OUTPUTS, force, quiet, lambda: simulate(cfg, keep_runs=True, progress=not quiet), write)
 
 
 STATIC_OUTPUTS = ("results.nc", "fig_static_msd.png", "summary.md")
 
 
 def _run_static(path: str, out: Path, force: bool, quiet: bool) -> int:
-    from . import results
     from .static import StaticConfig, simulate_static, static_figure, static_summary
 
     cfg = load_config(path, StaticConfig)
-    _prepare_out(out, STATIC_OUTPUTS, force)
-    status = 0
-    try:
-        ds = simulate_static(cfg, base_dir=Path(path).resolve().parent, progress=not quiet)
-    except SimulationDiverged as exc:
-        ds, status = exc.partial, 3
-        print(f"diffswarm: error: {exc}; results up to iteration {exc.iteration - 1} written to {out / 'results.nc'}",
-              file=sys.stderr)
-    results.save(ds, out / "results.nc", force=force)
-    (out / "summary.md").write_text(static_summary(ds), encoding="utf-8")
-    static_figure(ds, out / "fig_static_msd.png")
-    if status == 0 and not quiet:
-        print(f"wrote {', '.join(STATIC_OUTPUTS)} to {out}/", file=sys.stderr)
-    return status
+
+    def write(ds):
+        (out / "summary.md").write_text(static_summary(ds), encoding="utf-8")
+        static_figure(ds, out / "fig_static_msd.png")
+
+    base = Path(path).resolve().parent
+    return _execute(out, STATIC_OUTPUTS, force, quiet, lambda: simulate_static(cfg, base_dir=base, progress=not quiet), write)
 
 
 def main(argv=None) -> int:

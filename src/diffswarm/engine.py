@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -94,20 +95,19 @@ class Batch:
     algorithms: tuple  # Algorithm objects
     R: int  # runs per algorithm
 
-    @property
-    def rows(self) -> int:
-        return len(self.algorithms) * self.R
-
     def segments(self):
         for a, alg in enumerate(self.algorithms):
             yield alg, slice(a * self.R, (a + 1) * self.R)
 
-    def flag(self, name: str) -> np.ndarray:
-        """Per-row value of an Algorithm attribute (cached: called every iteration)."""
-        cache = self.__dict__.setdefault("_flags", {})
-        if name not in cache:
-            cache[name] = np.repeat([getattr(alg, name) for alg in self.algorithms], self.R)
-        return cache[name]
+    @cached_property
+    def cooperative(self) -> np.ndarray:
+        """(A*R,) bool: the row's algorithm combines at all."""
+        return np.repeat([alg.cooperative for alg in self.algorithms], self.R)
+
+    @cached_property
+    def selective(self) -> np.ndarray:
+        """(A*R,) bool: the row's algorithm filters its neighbours by sigma^2-hat."""
+        return np.repeat([alg.selective and alg.cooperative for alg in self.algorithms], self.R)
 
     def tile(self, a: np.ndarray) -> np.ndarray:
         """Per-run array (R, ...) -> per-row (A*R, ...): every algorithm sees the same draws."""
@@ -116,13 +116,10 @@ class Batch:
 
 @dataclass
 class Step:
-    """What one iteration produced besides the new state (for the recorders)."""
+    """The neighbourhoods of one iteration (for the recorders and the next search's hint)."""
 
     geom: nb.Geometry  # geometric neighbourhoods G_{k,i}
     combine_table: nb.Table  # combining neighbourhoods N_{k,i}
-    w_new: np.ndarray  # w_{k,i}
-    vg_new: np.ndarray  # v^g_{k,i}
-    mu: np.ndarray  # mu_{k,i}
 
 
 def step(state: State, i: int, z: np.ndarray, cfg: Config, batch: Batch, hint: nb.Table | None = None) -> tuple[State, Step]:
@@ -144,12 +141,11 @@ def step(state: State, i: int, z: np.ndarray, cfg: Config, batch: Batch, hint: n
     # 4 neighbourhoods: geometric G (spacing, always) and combining N (per algorithm)
     nbr = cfg.neighbors
     geom = nb.geometric(x, nbr.rule, nbr.radius, nbr.n_nn, nbr.backend, hint)
-    coop, sel = batch.flag("cooperative"), batch.flag("selective")
-    if coop.all() and not sel.any():
-        table = geom.table
-    else:
-        keep = coop[:, None, None] & (~sel[:, None, None] | (geom.table.gather(rank_var) <= rank_var[:, :, None]))
-        table = geom.table.restrict(keep)
+    table = geom.table
+    if batch.selective.any():
+        table = nb.selective(table, rank_var, rows=batch.selective)
+    if not batch.cooperative.all():
+        table = table.restrict(batch.cooperative[:, None, None])
     # 5 step size, each algorithm's policy on its rows
     mu = np.empty_like(state.mu)
     for alg, rows in batch.segments():
@@ -168,22 +164,22 @@ def step(state: State, i: int, z: np.ndarray, cfg: Config, batch: Batch, hint: n
     # 8 move, from w_{k,i}, v^g_{k,i} and the positions x_{k,i}
     v_new, x_new = move(w_new, x, vg_new, geom, rank_var, cfg.motion)
     new = State(x=x_new, v=v_new, w=w_new, vg=vg_new, mu=mu, sig2=sig2)
-    return new, Step(geom=geom, combine_table=table, w_new=w_new, vg_new=vg_new, mu=mu)
+    return new, Step(geom=geom, combine_table=table)
 
 
-def record(state: State, st: Step, cfg: Config, batch: Batch) -> dict[str, np.ndarray]:
+def record(state: State, new: State, st: Step, cfg: Config, batch: Batch) -> dict[str, np.ndarray]:
     """Per-row metrics of iteration i (model.md 1.5, 2.2 step 9): each an array (A*R,).
 
-    Positions and velocities are those at time i (x_{k,i}, v_{k,i}); estimates are w_{k,i}, v^g_{k,i}.
+    Positions and velocities are those at time i (x_{k,i}, v_{k,i}, from ``state``); estimates are
+    w_{k,i}, v^g_{k,i} and mu_{k,i} (from ``new``).
     """
     M = state.x.shape[-1]
     B = state.x.shape[0]
-    m = kernels.row_metrics(st.w_new, np.asarray(cfg.w_o, float), state.x, state.v, st.vg_new, st.mu,
+    m = kernels.row_metrics(new.w, np.asarray(cfg.w_o, float), state.x, state.v, new.vg, new.mu,
                             st.combine_table.count.astype(float), st.geom.dist.reshape(B, -1))
     per_link = 2 * M + (MEASUREMENT_MODELS[cfg.sensing.model].data_scalars(M) + M if cfg.diffusion.share_data else 0)
     # the selective rule still sends sigma^2-hat to every geometric neighbour
-    sel = batch.flag("selective") & batch.flag("cooperative")
-    messages = m[:, 3] * per_link + sel * st.geom.table.count.sum(axis=1)
+    messages = m[:, 3] * per_link + batch.selective * st.geom.table.count.sum(axis=1)
     return {
         "msd": m[:, 0], "step_size": m[:, 1], "neighbors": m[:, 2], "messages": messages,
         "centroid_distance": m[:, 4], "centroid_speed": m[:, 5], "mean_speed": m[:, 6],
@@ -219,7 +215,7 @@ def run_batch(cfg: Config, algorithms, run_ids, out: dict, runs_slice: slice, sn
         z = batch.tile(noise.next())
         with np.errstate(over="ignore", invalid="ignore"):
             new, st = step(state, i, z, cfg, batch, hint)
-            metrics = record(state, st, cfg, batch)
+            metrics = record(state, new, st, cfg, batch)
         ok = _finite(metrics)
         if not ok.all():
             bad = np.flatnonzero(~ok)
@@ -271,3 +267,11 @@ def run_mean(values: np.ndarray, axis: int) -> np.ndarray:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         return np.nanmean(values, axis=axis)
+
+
+def run_se(values: np.ndarray, axis: int) -> np.ndarray:
+    """Standard error of :func:`run_mean` (NaN with fewer than two finite runs)."""
+    n = np.isfinite(values).sum(axis=axis)
+    with warnings.catch_warnings(), np.errstate(divide="ignore", invalid="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanstd(values, axis=axis, ddof=1) / np.sqrt(n)

@@ -11,14 +11,13 @@ Attributes carry the config as TOML, the seed, the run ids and the package versi
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
 from ._version import __version__
-from .engine import run_mean
+from .engine import run_mean, run_se
 from .errors import OutputExistsError
 
 CURVE_DOCS = {
@@ -45,13 +44,9 @@ def mobile_dataset(curves, positions, velocities, cfg, algorithms, run_ids, keep
         data[name] = (("algorithm", "iteration"), run_mean(values, axis=1), {"long_name": CURVE_DOCS[name]})
         if keep_runs:
             data[f"{name}_run"] = (("algorithm", "run", "iteration"), values, {"long_name": CURVE_DOCS[name] + " (per run)"})
-    msd = curves["msd"]
-    n = np.isfinite(msd).sum(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        se = np.nanstd(msd, axis=1, ddof=1) / np.sqrt(n) if msd.shape[1] > 1 else np.full(msd.shape[::2], np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
         data["msd_db"] = (("algorithm", "iteration"), 10 * np.log10(data["msd"][1]), {"long_name": "10 log10(msd)", "units": "dB"})
-    data["msd_se"] = (("algorithm", "iteration"), se, {"long_name": "standard error of msd over runs"})
+    data["msd_se"] = (("algorithm", "iteration"), run_se(curves["msd"], axis=1), {"long_name": "standard error of msd over runs"})
     inside = curves["centroid_distance"] <= arrival_radius
     first = np.where(inside.any(-1), inside.argmax(-1), -1).astype(float)
     first[first < 0] = np.nan

@@ -26,10 +26,11 @@ import xarray as xr
 from . import theory
 from ._version import __version__
 from .config import Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
-from .engine import NoiseStream, run_generators, run_mean
+from .engine import NoiseStream, run_generators, run_mean, run_se
 from .errors import ConfigError, SimulationDiverged
 from .network.diffusion import adapt_identity, adapt_lms, combine
 from .network.neighbors import Table
+from .network.vec import dot, norm, sq_norm
 from .network.weights import COMBINATION_RULES, as_matrix, combination_weights
 
 STRATEGIES = ("noncooperative", "atc", "cta", "centralized")
@@ -302,7 +303,7 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
                     grad = (data[0] - wc).mean(axis=1, keepdims=True)
                 else:
                     u, d = data
-                    e = d - (u * wc).sum(-1)
+                    e = d - dot(u, wc)
                     grad = (e[..., None] * u).mean(axis=1, keepdims=True)
                 w[s] = np.broadcast_to(wc + net.mu.mean() * grad, (R, N, M)).copy()
             elif s == "atc":
@@ -314,7 +315,7 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
                 phi = combine(w[s], tables, a_self, a_nbr)
                 w[s] = _adapt(reg, phi, data, tables, c_self, c_nbr, mu)
             err = w_o - w[s]
-            msd[j, :, i] = (err * err).sum(-1).mean(axis=1)
+            msd[j, :, i] = sq_norm(err).mean(axis=1)
             err_sum[j, i] = err.sum(axis=0)
             err_sq[j, i] = (err * err).sum(axis=0)
         if not np.isfinite(msd[:, :, i]).all():
@@ -338,7 +339,7 @@ def _observe(reg, z, w_o, net, sqrt_sv, M):
         return (w_o + sqrt_sv[None, :, None] * z[..., :M],)
     u = z[..., :M]
     if reg == "sphere":
-        u = u / np.sqrt((u * u).sum(-1, keepdims=True))
+        u = u / norm(u)[..., None]
     else:
         u = u * np.sqrt(net.sigma_u2)[None, :, None]
     return u, u @ w_o + sqrt_sv[None, :] * z[..., M]
@@ -354,8 +355,8 @@ def _adapt(reg, w, data, table, c_self, c_nbr, mu):
 def _adaptive_weights(gamma2, psi, w_prev, table, nu, i):
     """Adaptive relative variance (model.md 4): gamma^2_lk <- (1 - nu) gamma^2_lk + nu ||psi_l - w_{k,i-1}||^2,
     a_lk = gamma_lk^-2 / sum_m gamma_mk^-2 (self included, slot 0)."""
-    d_self = ((psi - w_prev) ** 2).sum(-1)
-    d_nbr = ((table.gather(psi) - w_prev[:, :, None, :]) ** 2).sum(-1)
+    d_self = sq_norm(psi - w_prev)
+    d_nbr = sq_norm(table.gather(psi) - w_prev[:, :, None, :])
     cur = np.concatenate([d_self[..., None], d_nbr], axis=-1)
     gamma2[...] = cur if i == 0 else (1 - nu) * gamma2 + nu * cur
     inv = 1.0 / np.maximum(gamma2, 1e-300)
@@ -397,9 +398,8 @@ def _dataset(cfg, net, names, msd, keep_runs, err_mean, err_sq_mean):
     tail = slice(int(T * (1 - cfg.simulation.steady_fraction)), T)
     mean = run_mean(msd, axis=1)
     per_run_tail = np.nanmean(msd[:, :, tail], axis=2)
-    with np.errstate(invalid="ignore"):
-        se = np.nanstd(msd, axis=1, ddof=1) / np.sqrt(R) if R > 1 else np.full(mean.shape, np.nan)
-        steady_se = per_run_tail.std(axis=1, ddof=1) / np.sqrt(R) if R > 1 else np.full(len(names), np.nan)
+    se = run_se(msd, axis=1)
+    steady_se = run_se(per_run_tail, axis=1)
     th = [_theory(cfg, net, s) if cfg.simulation.theory else (np.full(T, np.nan), np.nan, np.nan, np.nan) for s in names]
     N = net.N
     data = {

@@ -82,14 +82,14 @@ def adapt_lms_rows(w, u, d, idx, valid, c_self, c_nbr, mu):
 
 
 @njit(parallel=True, **_OPTS)
-def motion_rows(w, x, vg, idx, valid, sig2, xi1, xi2, xi3, xi_g, r, saturate, s_h, normalize, dt):
+def motion_rows(w, x, vg, idx, valid, dist, sig2, xi1, xi2, xi3, xi_g, r, saturate, s_h, normalize, dt):
     """The motion law for every row b (model.md 1.4, 2.2 step 8):
 
     v_b = xi1 h(w_b - x_b) + xi2 v^g_b + xi3 delta_b [+ xi_g g_b/||g_b||],   x_b <- x_b + dt v_b
     h(y) = y/||y|| (unit) or y if ||y|| <= s_h else s_h y/||y|| (saturated); h(0) = 0
     delta_b = sum_l (||x_l - x_b|| - r)(x_l - x_b)/||x_l - x_b||  (optionally / |G_b|)
     g_b = -sum_l (sig2_l - sig2_b)(x_l - x_b)/||x_l - x_b||;  coincident neighbours are skipped.
-    Returns (v_new, x_new)."""
+    ``dist`` (B, K) holds ||x_l - x_b|| from the neighbour search. Returns (v_new, x_new)."""
     B, K = idx.shape
     M = x.shape[1]
     v = np.empty((B, M))
@@ -117,15 +117,12 @@ def motion_rows(w, x, vg, idx, valid, sig2, xi1, xi2, xi3, xi_g, r, saturate, s_
             if valid[b, j]:
                 cnt += 1
                 l = idx[b, j]
-                s = 0.0
-                for m in range(M):
-                    dx = x[l, m] - x[b, m]
-                    s += dx * dx
-                dist = np.sqrt(s)
-                if dist > 0:
+                dl = dist[b, j]
+                if dl > 0:
                     for m in range(M):
-                        v[b, m] += (dist - r) * (x[l, m] - x[b, m]) / dist
-                        xn[b, m] += -(sig2[l] - sig2[b]) * (x[l, m] - x[b, m]) / dist
+                        v[b, m] += (dl - r) * (x[l, m] - x[b, m]) / dl
+                        if xi_g > 0:
+                            xn[b, m] += -(sig2[l] - sig2[b]) * (x[l, m] - x[b, m]) / dl
         scale = xi3 / max(cnt, 1) if normalize else xi3
         for m in range(M):
             gn += xn[b, m] * xn[b, m]

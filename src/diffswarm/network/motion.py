@@ -20,6 +20,7 @@ def move(w, x, vg, geom, sig2, m):
     """(v_{k,i+1}, x_{k,i+1}) from the new estimates w_{k,i}, v^g_{k,i} and positions x_{k,i}; ``m`` is config.motion."""
     R, N, M = x.shape
     fi, fv = geom.table.flat()
-    v, xn = kernels.motion_rows(rows(w), rows(x), rows(vg), fi, fv, rows(sig2), m.xi1, m.xi2, m.xi3, m.xi_g,
+    v, xn = kernels.motion_rows(rows(w), rows(x), rows(vg), fi, fv, geom.dist.reshape(R * N, -1), rows(sig2),
+                                m.xi1, m.xi2, m.xi3, m.xi_g,
                                 m.r, m.h == "saturated", m.s_h, m.normalize_spacing, m.dt)
     return v.reshape(R, N, M), xn.reshape(R, N, M)

@@ -12,7 +12,7 @@ Rules
 - :func:`selective`: N^sel_{k,i} = {k} ∪ {j in G_{k,i}\\{k} : sig2_j <= sig2_k}, applied after the cap.
 
 Backends (all give the same table; order: nearest rule by (distance, index), radius rule by index):
-``dense`` (pairwise scan per node, compiled; small N), ``cells`` (cell lists of side R, compiled,
+``dense`` (pairwise scan per node, compiled; small N), ``cells`` (cell lists of side R/2, compiled,
 linear in N) and ``kdtree`` (scipy cKDTree per run). None builds an N x N array. ``auto`` takes
 dense up to :data:`DENSE_MAX_NODES` nodes and cells above.
 """
@@ -26,7 +26,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import kernels
-from .vec import slot_sum
+from .vec import slot_sum, sq_norm
 
 DENSE_MAX_NODES = 256
 
@@ -106,15 +106,14 @@ def geometric(x: np.ndarray, rule: str, radius: float, n_nn: int, backend: str =
     backend = choose_backend(N, backend)
     x = np.ascontiguousarray(x, dtype=np.float64)
     R2 = radius * radius
+    h = hint.idx if hint is not None and hint.idx.shape[:2] == (R, N) else None
     if backend == "dense":
         if rule == "nearest":
-            h = hint.idx if hint is not None and hint.idx.shape[:2] == (R, N) else np.zeros((R, N, 0), np.int64)
-            idx, d2 = kernels.dense_nearest(x, min(n_nn, N - 1), R2, h)
+            idx, d2 = kernels.dense_nearest(x, min(n_nn, N - 1), R2, np.zeros((R, N, 0), np.int64) if h is None else h)
         else:
             K = int(kernels.dense_radius(x, R2, 0)[2].max()) if N > 1 else 0
             idx, d2, _ = kernels.dense_radius(x, R2, K)
     else:
-        h = hint.idx if hint is not None and hint.idx.shape[:2] == (R, N) else None
         if backend == "cells":
             parts = [_cells(x[r], rule, radius, n_nn, None if h is None else h[r]) for r in range(R)]
         else:
@@ -130,9 +129,13 @@ def geometric(x: np.ndarray, rule: str, radius: float, n_nn: int, backend: str =
     return Geometry(Table(idx, valid), np.sqrt(d2, out=d2))  # d2 becomes the distances, in place
 
 
-def selective(table: Table, sig2: np.ndarray) -> Table:
-    """Keep neighbour j of node k only where sig2_j <= sig2_k (seed eq. (nnei), model.md E12)."""
-    return table.restrict(table.gather(sig2) <= sig2[:, :, None])
+def selective(table: Table, sig2: np.ndarray, rows: np.ndarray | None = None) -> Table:
+    """Keep neighbour j of node k only where sig2_j <= sig2_k (seed eq. (nnei), model.md E12);
+    ``rows`` (R,) bool limits the filter to those rows (the others keep their whole table)."""
+    keep = table.gather(sig2) <= sig2[:, :, None]
+    if rows is not None:
+        keep |= ~rows[:, None, None]
+    return table.restrict(keep)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -190,7 +193,7 @@ def _kdtree(x, rule, radius, n_nn):
         keep = (ii < N) & (ii != own)
         ii = np.where(keep, ii, own)
         diff = x[ii] - x[:, None, :]
-        d2 = np.where(keep, (diff * diff).sum(-1), np.inf)
+        d2 = np.where(keep, sq_norm(diff), np.inf)
         order = _rank(d2, ii)[:, :K]
         idx = np.take_along_axis(ii, order, 1).astype(np.int64)
         d2 = np.take_along_axis(d2, order, 1)
@@ -210,7 +213,7 @@ def _kdtree(x, rule, radius, n_nn):
         idx[src, slot] = dst
         valid[src, slot] = True
     diff = x[idx] - x[:, None, :]  # exact d2, as the other backends compute it
-    d2 = np.where(valid, (diff * diff).sum(-1), np.inf)
+    d2 = np.where(valid, sq_norm(diff), np.inf)
     return idx, d2
 
 

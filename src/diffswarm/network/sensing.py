@@ -26,7 +26,6 @@ from .vec import dot, norm, rows, sq_norm
 
 @dataclass(frozen=True)
 class Observation:
-    rho: np.ndarray  # (R, N) true range ||w° - x_k||
     dn: np.ndarray  # (R, N) measured range (used by far_test = "range")
     sig2_true: np.ndarray  # (R, N) true noise variance sigma^2_k(i)
     u: np.ndarray | None = None  # (R, N, M) row regressors (range model)
@@ -48,7 +47,7 @@ class RangeDirection:
         R, N, M = x.shape
         u, d, dn, rho = kernels.range_observe(rows(x), np.asarray(w_o, float), rows(z), np.sqrt(kappa), sigma_theta, eps)
         rho = rho.reshape(R, N)
-        return Observation(rho=rho, dn=dn.reshape(R, N), sig2_true=kappa * rho * rho, u=u.reshape(R, N, M), d=d.reshape(R, N))
+        return Observation(dn=dn.reshape(R, N), sig2_true=kappa * rho * rho, u=u.reshape(R, N, M), d=d.reshape(R, N))
 
     @staticmethod
     def error2(obs: Observation, w):
@@ -77,7 +76,7 @@ class NoisyPosition:
         q = w_o + (np.sqrt(kappa) * rho)[..., None] * z
         dq = q - x
         M = x.shape[-1]
-        return Observation(rho=rho, dn=norm(dq), sig2_true=M * kappa * rho * rho, q=q)
+        return Observation(dn=norm(dq), sig2_true=M * kappa * rho * rho, q=q)
 
     @staticmethod
     def error2(obs: Observation, w):
