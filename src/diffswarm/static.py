@@ -216,12 +216,12 @@ def resolve(cfg, base_dir: Path | None = None) -> Network:
     if dat.change_at >= cfg.simulation.iterations:
         raise ConfigError("data.change_at", f"must be < simulation.iterations ({cfg.simulation.iterations}), got {dat.change_at}")
     table = table_of(adj)
-    eff_su = np.full(N, 1.0 / M) if dat.regressors == "sphere" else (np.ones(N) if dat.regressors == "identity" else su)
-    var = (mu**2 * sv * eff_su * M)[None]  # gamma_l^2 = mu_l^2 sigma_l^2 Tr R_l
+    su = theory.regressor_variances(su, M, dat.regressors)
+    var = (mu**2 * sv * su * M)[None]  # gamma_l^2 = mu_l^2 sigma_l^2 Tr R_l
     rule = st.combination if st.combination != ADAPTIVE_RULE else "uniform"  # the adaptive rule starts uniform
     A = as_matrix(*combination_weights(rule, table, var), table)
     C = np.eye(N) if st.data_sharing == "none" else as_matrix(*combination_weights(st.data_sharing, table, var), table)
-    return Network(adj, A, C, mu, eff_su if dat.regressors != "gaussian" else su, sv, w_o, after)
+    return Network(adj, A, C, mu, su, sv, w_o, after)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -87,8 +87,8 @@ def _vec(x, N, name):
     return x
 
 
-def _regressor_moments(sigma_u2, M, regressor):
-    """Per-node sigma_{u,l}^2 (R_l = sigma^2 I) for the isotropic regressor models."""
+def regressor_variances(sigma_u2, M: int, regressor: str) -> np.ndarray:
+    """Per-node sigma_{u,l}^2 with R_l = sigma_{u,l}^2 I: as given (Gaussian), 1/M (unit sphere), 1 (identity)."""
     if regressor == "sphere":
         return np.full_like(sigma_u2, 1.0 / M)
     if regressor == "identity":
@@ -234,7 +234,7 @@ class ExactRecursion:
         self.sv = _vec(sigma_v2, N, "sigma_v2")
         if regressor not in ("gaussian", "sphere"):
             raise ValueError(f"exact recursion: regressor must be 'gaussian' or 'sphere', got {regressor!r}")
-        self.su = _regressor_moments(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
+        self.su = regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
         self.regressor, self.strategy = regressor, strategy
         self.r = C.T @ self.su  # r_k
         cc = C[:, :, None] * C[:, None, :]  # (l, k, m): c_lk c_lm
@@ -369,7 +369,7 @@ def exact_msd(A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "ga
 def check_stability(A, C, mu, sigma_v2=1.0, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", strategy: str = "atc") -> dict:
     """Spectral radii of the mean and mean-square error recursions; UnstableError if either is >= 1."""
     N = np.asarray(A).shape[0]
-    su = _regressor_moments(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
+    su = regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
     B, _ = error_recursion(A, C, mu, isotropic(su, M), sigma_v2, strategy)
     mean = _check_radius(B, "mean")
     ms = ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy).radius()
