@@ -68,7 +68,7 @@ def _scaled_config(N: int, M: int, rule: str, iterations: int):
 
     side = 10.0 * (N / 50) ** (1 / M)  # the paper's density: 50 nodes in [0, 10]^M
     return diffswarm.presets.paper().replace(**{
-        "network.nodes": N, "network.dim": M, "network.region": side, "neighbors.rule": rule,
+        "network.nodes": N, "network.dim": M, "initial.size": side, "neighbors.rule": rule,
         "simulation.iterations": iterations, "simulation.snapshots": [], "simulation.algorithms": ["atc"]})
 
 
@@ -115,7 +115,7 @@ def bench_b(sizes, dims, rules) -> list[dict]:
 
 def bench_c(naive_runs: int, engine_seconds: float | None) -> dict:
     import diffswarm
-    from diffswarm.engine import run_generators
+    from diffswarm.core.rng import run_generators
     from naive_reference import naive_run
 
     cfg = diffswarm.presets.paper()

@@ -5,13 +5,13 @@ import dataclasses
 import pytest
 
 from diffswarm import Config, ConfigError, load_config, presets
-from diffswarm.config import SECTIONS
+from diffswarm.scenario.mobile import SECTIONS
 
 
 def test_defaults_are_model_md_table_2_1():
     c = presets.paper()
     assert (c.network.nodes, c.network.dim, c.w_o) == (50, 2, (120.0, 120.0))
-    assert (c.network.region, c.network.initial_speed, c.sensing.kappa) == (10.0, 1.0, 0.01)
+    assert (c.initial.size, c.initial.speed, c.initial.placement, c.initial.vg, c.sensing.kappa) == (10.0, 1.0, "box", "v0", 0.01)
     assert (c.motion.xi1, c.motion.xi2, c.motion.xi3, c.motion.dt, c.diffusion.delta) == (0.8, 0.5, 0.8, 0.5, 0.5)
     assert (c.motion.r, c.neighbors.radius, c.neighbors.n_nn, c.diffusion.mu) == (2.0, 6.0, 4, 0.5)
     s = c.stepsize

@@ -5,8 +5,9 @@ import pytest
 
 import diffswarm
 from diffswarm import presets
-from diffswarm.engine import initial_state, run_generators
-from diffswarm.network.weights import COMBINATION_RULES
+from diffswarm.core.rng import run_generators
+from diffswarm.mobile import initial_state, make_batch
+from diffswarm.stages.weights import COMBINATION_RULES
 from naive_reference import naive_run
 
 
@@ -26,9 +27,10 @@ def test_first_iteration_expected_msd_with_noise():
     cfg = presets.paper().replace(**{"network.nodes": 1, "simulation.snapshots": []})
     R = 4000
     ds = diffswarm.simulate(cfg, algorithms=["atc"], runs=R, iterations=1, keep_runs=True)
-    st = initial_state(cfg, run_generators(cfg.simulation.seed, range(R)))
+    cfg1 = cfg.replace(**{"simulation.algorithms": ["atc"]})
+    st = initial_state([cfg1], make_batch([cfg1], R), run_generators(cfg.simulation.seed, range(R)))
     w_o = np.array(cfg.w_o)
-    r = w_o - st.x[:, 0]
+    r = w_o - st["x"][:, 0]
     rho = np.linalg.norm(r, axis=1)
     u = r / rho[:, None]
     bias = np.sum((w_o - 0.5 * u * (u @ w_o)[:, None]) ** 2, axis=1)

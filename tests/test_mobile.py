@@ -5,10 +5,11 @@ import pytest
 
 import diffswarm
 from diffswarm import presets
-from diffswarm.config import Config
-from diffswarm.algorithms import ALGORITHMS
-from diffswarm.engine import Batch, NoiseStream, initial_state, run_generators, step
-from diffswarm.network.stepsize import StepContext, distance
+from diffswarm import engine, mobile
+from diffswarm.core.progress import bar
+from diffswarm.core.record import Curves
+from diffswarm.core.rng import NoiseStream, run_generators
+from diffswarm.stages.stepsize import StepContext, distance
 
 
 def test_sanity_item_10(paper_small):
@@ -40,24 +41,27 @@ def test_selective_degree_item_7(paper_small):
 
 def test_vss_rule_branches():
     """far: min(alpha mu, mu_max); near: clip(beta mu + gamma e^2, mu_min, mu_max) (model.md 5 item 8)."""
-    cfg = Config()
+    p = presets.paper().stepsize
     mu_prev = np.array([[0.5, 0.99, 0.5, 0.5, 0.05]])
     w = np.zeros((1, 5, 2))
     x = np.array([[[30.0, 0.0], [30.0, 0.0], [1.0, 1.0], [1.0, 1.0], [1.0, 1.0]]])  # first two far (900 > 400)
     e2 = np.array([[0.0, 0.0, 100.0, 1e6, 0.0]])
-    mu = distance(mu_prev, StepContext(e2=e2, w=w, x=x, dn=np.zeros((1, 5))), cfg)
+    mu = distance(mu_prev, StepContext(e2=e2, w=w, x=x, dn=np.zeros((1, 5))), alpha=p.alpha, beta=p.beta, gamma=p.gamma,
+                  mu_min=p.mu_min, mu_max=p.mu_max, s=p.s, far_test=p.far_test)
     np.testing.assert_allclose(mu[0], [0.525, 1.0, 0.85 * 0.5 + 0.1, 1.0, 0.05])
 
 
 def test_step_size_never_leaves_bounds():
-    cfg = presets.paper().replace(**{"simulation.iterations": 300, "simulation.snapshots": []})
+    """Every node's mu_{k,i}, watched by an observer of the engine."""
+    cfg = presets.paper().replace(**{"simulation.iterations": 300, "simulation.snapshots": [], "simulation.algorithms": ["proposed"]})
     gens = run_generators(1, range(6))
-    state, noise = initial_state(cfg, gens), NoiseStream(gens, (50, 2), 300)
-    lo, hi = np.inf, -np.inf
-    batch = Batch((ALGORITHMS["proposed"],), 6)
-    for i in range(300):
-        state, _ = step(state, i, noise.next(), cfg, batch)
-        lo, hi = min(lo, state.mu.min()), max(hi, state.mu.max())
+    batch = mobile.make_batch([cfg], 6)
+    ns, noise = mobile.initial_state([cfg], batch, gens), NoiseStream(gens, (50, 2), 300)
+    seen = []
+    comp = mobile.composition(cfg, batch, lambda ns, i: seen.append((ns["mu"].min(), ns["mu"].max())))
+    engine.run(comp, ns, noise.next, 300, Curves(mobile.METRICS, 1, 1, 6, 300), slice(None), 1, 1, str, bar(0, "", False))
+    lo, hi = min(s[0] for s in seen), max(s[1] for s in seen)
+    assert len(seen) == 300
     assert cfg.stepsize.mu_min <= lo and hi <= cfg.stepsize.mu_max
     assert lo == cfg.stepsize.mu_min and hi == cfg.stepsize.mu_max  # both clips are reached
 

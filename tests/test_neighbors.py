@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from diffswarm.network import neighbors as nb
-from diffswarm.network.diffusion import combine
+from diffswarm.stages import neighbors as nb
+from diffswarm.stages.diffusion import combine
 
 
 def _sets(table, r):

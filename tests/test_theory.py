@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from diffswarm import theory
-from diffswarm.static import random_geometric_graph, table_of
-from diffswarm.network.weights import as_matrix, combination_weights
+from diffswarm.stages.graph import random_geometric_graph, table_of
+from diffswarm.stages.weights import as_matrix, combination_weights
 
 
 def _A(adj, rule, var=None):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from diffswarm.network import neighbors as nb
-from diffswarm.network.weights import COMBINATION_RULES, as_matrix, combination_weights
+from diffswarm.stages import neighbors as nb
+from diffswarm.stages.weights import COMBINATION_RULES, as_matrix, combination_weights
 
 
 def _graph(rng, N=12):

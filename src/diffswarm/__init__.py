@@ -5,16 +5,19 @@
 >>> ds.msd_db.sel(algorithm="atc")
 """
 
-from . import presets, theory
+from . import theory
 from ._version import __version__
 from .algorithms import ALGORITHMS
-from .config import Config, load_config
+from .core.dataset import load as load_results
+from .core.dataset import save as save_results
 from .errors import ConfigError, DiffswarmError, OutputExistsError, SimulationDiverged
-from .mobile import simulate
-from .results import load as load_results
-from .static import StaticConfig, simulate_static
-from .results import save as save_results
+from .mobile import simulate, simulate_batch
+from .scenario import presets
+from .scenario.mobile import Config
+from .scenario.schema import load_config
+from .scenario.static import StaticConfig
+from .static import simulate_static
 
 __all__ = ["ALGORITHMS", "Config", "ConfigError", "DiffswarmError", "OutputExistsError", "SimulationDiverged",
            "StaticConfig", "__version__", "load_config", "load_results", "presets", "save_results", "simulate",
-           "simulate_static", "theory"]
+           "simulate_batch", "simulate_static", "theory"]

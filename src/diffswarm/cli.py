@@ -10,9 +10,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import presets
 from ._version import __version__
-from .config import Config, load_config
+from .scenario import overrides, presets
+from .scenario.mobile import Config
+from .scenario.schema import load_config
 from .errors import ConfigError, DiffswarmError, SimulationDiverged
 
 MOBILE_OUTPUTS = ("results.nc", "fig2_msd.png", "fig3_maneuvers.png", "fig4_step_size.png", "fig5_neighbors.png", "summary.md")
@@ -32,17 +33,21 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"diffswarm {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    def common(sp, default_out):
+    def common(sp, default_out, runs_default=None, iterations_default=None):
         sp.add_argument("--out", default=default_out, help=f"output folder (default: {default_out})")
         sp.add_argument("--force", action="store_true", help="overwrite existing outputs")
         sp.add_argument("--quiet", action="store_true", help="no progress bar")
+        theirs = "the scenario's"
+        sp.add_argument("--runs", type=int, default=runs_default, help=f"Monte Carlo runs (default {runs_default or theirs})")
+        sp.add_argument("--iterations", type=int, default=iterations_default,
+                        help=f"iterations (default {iterations_default or theirs}); later snapshots are dropped")
+        sp.add_argument("--seed", type=int, default=None, help="root seed (default: the scenario's)")
+        sp.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help="change one field (a TOML value), e.g. --set motion.xi1=0.5; repeatable")
 
     rp = sub.add_parser("reproduce", help="the seed paper's experiment: results.nc, Figs. 2-5, summary.md")
-    rp.add_argument("--runs", type=int, default=50, help="Monte Carlo runs (default 50)")
-    rp.add_argument("--iterations", type=int, default=400, help="iterations (default 400)")
-    rp.add_argument("--seed", type=int, default=None, help="root seed (default: the preset's, 2016)")
     rp.add_argument("--ablations", action="store_true", help="also run vss, selective and noncooperative")
-    common(rp, "reproduction")
+    common(rp, "reproduction", 50, 400)
 
     run = sub.add_parser("run", help="any scenario from a TOML file")
     run.add_argument("config", help="scenario file (start from `diffswarm config --preset paper`)")
@@ -58,7 +63,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _prepare_out(out: Path, names, force: bool) -> None:
-    from .results import check_writable
+    from .core.dataset import check_writable
 
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -72,7 +77,7 @@ def _prepare_out(out: Path, names, force: bool) -> None:
 
 def _execute(out: Path, outputs, force: bool, quiet: bool, compute, write) -> int:
     """Check the outputs, compute, and write; a diverged run writes what it computed and returns 3."""
-    from . import results
+    from .core import dataset as results
 
     _prepare_out(out, outputs, force)
     status = 0
@@ -89,7 +94,19 @@ def _execute(out: Path, outputs, force: bool, quiet: bool, compute, write) -> in
     return status
 
 
-def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool) -> int:
+def _overridden(cfg, args, **kw):
+    """The scenario after --runs, --iterations, --seed and --set (errors name the option)."""
+    try:
+        return overrides.apply(cfg, runs=args.runs, iterations=args.iterations, seed=args.seed, sets=args.set, **kw)[0]
+    except ConfigError as exc:
+        opt = {"simulation.runs": "--runs", "simulation.iterations": "--iterations", "simulation.seed": "--seed",
+               "runs": "--runs", "iterations": "--iterations"}.get(exc.path)
+        if opt is None or getattr(args, opt[2:]) is None:
+            raise
+        raise UsageError(f"{opt}: {str(exc).split(': ', 1)[1]}") from None
+
+
+def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool, base_dir: Path | None = None) -> int:
     from . import plots, summary
     from .mobile import simulate
 
@@ -97,16 +114,21 @@ def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool) -> int:
         (out / "summary.md").write_text(summary.render(ds, cfg), encoding="utf-8")
         plots.paper_figures(ds, out)
 
-    return _execute(out, MOBILE_OUTPUTS, force, quiet, lambda: simulate(cfg, keep_runs=True, progress=not quiet), write)
+    return _execute(out, MOBILE_OUTPUTS, force, quiet,
+                    lambda: simulate(cfg, keep_runs=True, progress=not quiet, base_dir=base_dir), write)
 
 
 STATIC_OUTPUTS = ("results.nc", "fig_static_msd.png", "summary.md")
 
 
-def _run_static(path: str, out: Path, force: bool, quiet: bool) -> int:
-    from .static import StaticConfig, simulate_static, static_figure, static_summary
+def _run_static(path: str, args) -> int:
+    from .plots import static_figure
+    from .scenario.static import StaticConfig
+    from .static import simulate_static
+    from .summary import static_summary
 
-    cfg = load_config(path, StaticConfig)
+    cfg = _overridden(load_config(path, StaticConfig), args)
+    out, force, quiet = Path(args.out), args.force, args.quiet
 
     def write(ds):
         (out / "summary.md").write_text(static_summary(ds), encoding="utf-8")
@@ -126,24 +148,13 @@ def main(argv=None) -> int:
             return 0
         if args.command == "reproduce":
             algs = ["atc", "proposed"] + (["vss", "selective", "noncooperative"] if args.ablations else [])
-            cfg = presets.paper()
-            changes = {"simulation.algorithms": algs}
-            for name in ("runs", "iterations", "seed"):
-                val = getattr(args, name)
-                if val is not None:
-                    changes[f"simulation.{name}"] = val
-            if args.iterations is not None:
-                changes["simulation.snapshots"] = [s for s in cfg.simulation.snapshots if s < args.iterations]
-            try:
-                cfg = cfg.replace(**changes)
-            except ConfigError as exc:  # name the option, not the config path
-                opt = exc.path.split(".")[-1]
-                raise UsageError(f"--{opt}: {str(exc).split(': ', 1)[1]}") from None
+            cfg = _overridden(presets.paper(), args, algorithms=algs)
             return _run_mobile(cfg, Path(args.out), args.force, args.quiet)
         if args.command == "run":
-            return _run_mobile(load_config(args.config), Path(args.out), args.force, args.quiet)
+            cfg = _overridden(load_config(args.config), args)
+            return _run_mobile(cfg, Path(args.out), args.force, args.quiet, Path(args.config).resolve().parent)
         if args.command == "static":
-            return _run_static(args.config, Path(args.out), args.force, args.quiet)
+            return _run_static(args.config, args)
     except DiffswarmError as exc:
         print(f"diffswarm: error: {exc}", file=sys.stderr)
         return 2

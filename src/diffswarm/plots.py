@@ -124,6 +124,28 @@ def fig_maneuvers(ds, path):
     return Path(path)
 
 
+def static_figure(ds, path):
+    """A static network: simulated MSD (solid) against the exact theory (dashed), per strategy."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for j, s in enumerate(ds.strategy.values):
+        colour = f"C{j}"
+        ax.plot(ds.iteration, ds.msd_db.sel(strategy=s), color=colour, lw=1.0, alpha=0.45, label=f"{s} (simulated)")
+        th = ds.msd_theory.sel(strategy=s).values
+        if np.isfinite(th).any():
+            ax.plot(ds.iteration, 10 * np.log10(th), color="k", ls="--", lw=2.4, zorder=3)
+            ax.plot(ds.iteration, 10 * np.log10(th), color=colour, ls="--", lw=1.4, zorder=4, label=f"{s} (theory)")
+    ax.set_xlabel("iteration i")
+    ax.set_ylabel("network MSD (dB)")
+    ax.set_title(f"Static network: simulation (solid) and exact theory (dashed), {ds.attrs['runs']} runs", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+
 FIGURES = {"fig2_msd.png": fig_msd, "fig3_maneuvers.png": fig_maneuvers, "fig4_step_size.png": fig_step_size,
            "fig5_neighbors.png": fig_neighbors}
 

@@ -1,174 +1,39 @@
-"""Static diffusion networks (model.md sections 3, 4): N nodes on a fixed graph estimating w°.
+"""Static diffusion networks (model.md sections 3, 4): the composition of the shared stages on a
+fixed graph, ``simulate_static()``, and the theory that goes with it.
 
-Data d_k(i) = u_{k,i} w° + v_k(i) with M taps; regressors iid Gaussian (R_u = sigma_{u,k}^2 I),
-uniform on the unit sphere, or the identity (q-form: q_k = w° + eta_k, Cov eta = sigma_{v,k}^2 I);
-per-node noise variances and step sizes; an optional jump of w° at a given iteration (tracking).
+A static network is the mobile loop without motion, with fixed-graph neighbourhoods
+(:mod:`~diffswarm.stages.graph`) and regression data (:class:`~diffswarm.stages.sensing.Regression`):
 
-Strategies, batched over Monte Carlo runs with the stages of the mobile engine:
-- ``noncooperative``: psi_k = w_k + mu_k u_k^T (d_k - u_k w_k), no combination;
-- ``atc``: psi_k = w_k + mu_k sum_l c_lk u_l^T (d_l - u_l w_k), then w_k = sum_l a_lk psi_l;
-- ``cta``: phi_k = sum_l a_lk w_l, then w_k = phi_k + mu_k sum_l c_lk u_l^T (d_l - u_l phi_k);
-- ``centralized``: w <- w + (mu-bar/N) sum_l u_l^T (d_l - u_l w), the reference (A = I, C = 11^T/N).
+    target (w° or a jump of w°) -> faults -> measure -> combining neighbourhoods -> step sizes
+    -> diffuse (non-cooperative, ATC, CTA or centralised; fixed A and C, or adaptive A)
 
+and records the network MSD and the run mean of each node's error (for the mean recursion).
 Run j draws from child j of SeedSequence(seed): per iteration N x (M + 1) standard normals (the
 regressors, then the noise), shared by every strategy (common random numbers).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
 
 import numpy as np
 import xarray as xr
 
-from . import theory
-from ._version import __version__
-from .config import Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
-from .engine import NoiseStream, run_generators, run_mean, run_se
+from . import engine, theory
+from .algorithms import ALGORITHMS
+from .core import progress as progress_bar
+from .core.batch import Batch
+from .core.dataset import attributes, curve_variables
+from .core.record import Curves, estimate_msd
+from .core.rng import NoiseStream, run_generators
+from .core.stats import accumulate_rows, run_se
 from .errors import ConfigError, SimulationDiverged
-from .network.diffusion import adapt_identity, adapt_lms, combine
-from .network.neighbors import Table
-from .network.vec import dot, norm, sq_norm
-from .network.weights import COMBINATION_RULES, as_matrix, combination_weights
-
-STRATEGIES = ("noncooperative", "atc", "cta", "centralized")
-ADAPTIVE_RULE = "adaptive_relative_variance"
-
-
-@dataclass(frozen=True)
-class GraphSection(Section):
-    name: ClassVar[str] = "graph"
-    doc: ClassVar[str] = "The fixed graph: a connected random geometric graph from a seed, or your adjacency matrix."
-    kind: str = param("geometric", Choice(("geometric", "adjacency")), "'geometric': nodes uniform in the unit square, linked within radius; 'adjacency': given below")
-    nodes: int = param(10, Int(1), "N (kind 'geometric')")
-    radius: float = param(0.5, Real(0, lo_open=True), "link radius in the unit square (kind 'geometric')")
-    seed: int = param(1, Int(0), "graph seed; redrawn (seed, attempt) until connected")
-    adjacency: tuple = param([], ListOf(ListOf(Real())), "inline N x N 0/1 matrix (kind 'adjacency'), symmetric")
-    adjacency_file: str = param("", Text(), ".npy or .csv file with the N x N matrix (kind 'adjacency'); relative to the config file")
-
-
-@dataclass(frozen=True)
-class DataSection(Section):
-    name: ClassVar[str] = "data"
-    doc: ClassVar[str] = "Regression data d_k(i) = u_{k,i} w° + v_k(i) (model.md 3.0)."
-    taps: int = param(2, Int(1), "M, the length of w°")
-    regressors: str = param("gaussian", Choice(("gaussian", "sphere", "identity")), "'gaussian' (R = sigma_u^2 I), 'sphere' (unit norm, R = I/M) or 'identity' (q-form)")
-    sigma_u2: tuple = param([1.0], ListOf(Real(0, lo_open=True), min_len=1), "sigma_{u,k}^2: one value or one per node (gaussian)")
-    sigma_v2: tuple = param([0.1], ListOf(Real(0), min_len=1), "sigma_{v,k}^2: one value or one per node")
-    w_o: tuple = param([], ListOf(Real()), "w°; [] means all ones / sqrt(M)")
-    change_at: int = param(-1, Int(-1), "iteration at which w° jumps to w_o_after (-1: never)")
-    w_o_after: tuple = param([], ListOf(Real()), "w° after the jump; [] means -w°")
-
-
-@dataclass(frozen=True)
-class StrategySection(Section):
-    name: ClassVar[str] = "strategy"
-    doc: ClassVar[str] = "Strategies and their weights (model.md 3.3, 4)."
-    names: tuple = param(list(STRATEGIES), ListOf(Choice(STRATEGIES), min_len=1), "any of " + ", ".join(STRATEGIES))
-    mu: tuple = param([0.01], ListOf(Real(0, lo_open=True), min_len=1), "step sizes mu_k: one value or one per node")
-    combination: str = param("metropolis", Choice(tuple(COMBINATION_RULES) + (ADAPTIVE_RULE,)), "A's rule")
-    data_sharing: str = param("none", Choice(("none",) + tuple(COMBINATION_RULES)), "C: 'none' (C = I) or a rule for C")
-    nu: float = param(0.1, Real(0, 1, lo_open=True), "nu, the forgetting factor of the adaptive relative-variance rule")
-
-
-@dataclass(frozen=True)
-class StaticSimulationSection(Section):
-    name: ClassVar[str] = "simulation"
-    doc: ClassVar[str] = "What to run."
-    runs: int = param(50, Int(1), "Monte Carlo runs (run j uses child j of SeedSequence(seed))")
-    iterations: int = param(2000, Int(1), "iterations i = 0 .. T-1")
-    seed: int = param(1, Int(0), "root seed of the data")
-    steady_fraction: float = param(0.25, Real(0, 1, lo_open=True), "the simulated steady state averages the last fraction of the iterations")
-    theory: bool = param(True, Bool(), "compute the theory curves where they apply")
-
-
-@dataclass(frozen=True)
-class StaticConfig(Scenario):
-    """A static-network scenario (``diffswarm static``)."""
-
-    graph: GraphSection = field(default_factory=GraphSection)
-    data: DataSection = field(default_factory=DataSection)
-    strategy: StrategySection = field(default_factory=StrategySection)
-    simulation: StaticSimulationSection = field(default_factory=StaticSimulationSection)
-
-
-# ----------------------------------------------------------------------------------------------
-# graphs
-
-
-def random_geometric_graph(N: int, radius: float, seed: int, attempts: int = 1000) -> tuple[np.ndarray, np.ndarray]:
-    """(adjacency, positions) of a connected random geometric graph: nodes uniform in [0, 1]^2,
-    linked when within ``radius``; attempt a draws from SeedSequence(seed, spawn_key=(a,))."""
-    for a in range(attempts):
-        x = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(a,))).random((N, 2))
-        adj = np.linalg.norm(x[:, None] - x[None], axis=-1) <= radius
-        np.fill_diagonal(adj, False)
-        if connected(adj):
-            return adj, x
-    raise ConfigError("graph.radius", f"no connected graph of {N} nodes with radius {radius:g} in {attempts} attempts; use a larger radius")
-
-
-def connected(adj: np.ndarray) -> bool:
-    N = adj.shape[0]
-    seen = np.zeros(N, bool)
-    seen[0] = True
-    frontier = [0]
-    while frontier:
-        k = frontier.pop()
-        for l in np.flatnonzero(adj[k] & ~seen):
-            seen[l] = True
-            frontier.append(l)
-    return bool(seen.all())
-
-
-def load_adjacency(cfg, base_dir: Path | None = None) -> np.ndarray:
-    g = cfg.graph
-    if g.adjacency_file:
-        p = Path(g.adjacency_file)
-        if not p.is_absolute() and base_dir is not None:
-            p = base_dir / p
-        try:
-            adj = np.load(p) if p.suffix == ".npy" else np.loadtxt(p, delimiter=",")
-        except (OSError, ValueError) as exc:
-            raise ConfigError("graph.adjacency_file", f"cannot read {p}: {exc}") from None
-        where = "graph.adjacency_file"
-    elif g.adjacency:
-        try:
-            adj = np.array(g.adjacency, float)
-        except ValueError:
-            raise ConfigError("graph.adjacency", "rows must all have the same length") from None
-        where = "graph.adjacency"
-    else:
-        raise ConfigError("graph.adjacency", "kind 'adjacency' needs graph.adjacency or graph.adjacency_file")
-    if adj.ndim != 2 or adj.shape[0] != adj.shape[1]:
-        raise ConfigError(where, f"must be a square matrix, got shape {adj.shape}")
-    if not np.all((adj == 0) | (adj == 1)):
-        raise ConfigError(where, "entries must be 0 or 1")
-    if not np.array_equal(adj, adj.T):
-        raise ConfigError(where, "must be symmetric (an undirected graph)")
-    adj = adj.astype(bool)
-    np.fill_diagonal(adj, False)
-    if not connected(adj):
-        raise ConfigError(where, "the graph is not connected")
-    return adj
-
-
-def table_of(adj: np.ndarray, R: int = 1) -> Table:
-    """The neighbour table (index order) of an adjacency matrix, repeated for R runs."""
-    N = adj.shape[0]
-    K = int(adj.sum(1).max()) if N > 1 else 0
-    idx = np.repeat(np.arange(N)[:, None], K, axis=1)
-    valid = np.zeros((N, K), bool)
-    for k in range(N):
-        nb = np.flatnonzero(adj[k])
-        idx[k, :nb.size], valid[k, :nb.size] = nb, True
-    return Table(np.ascontiguousarray(np.broadcast_to(idx, (R, N, K))), np.ascontiguousarray(np.broadcast_to(valid, (R, N, K))))
-
-
-# ----------------------------------------------------------------------------------------------
-# the scenario, resolved
+from .scenario import overrides
+from .scenario.static import StaticConfig
+from .stages import diffusion, faults, neighbors, sensing, stepsize, target
+from .stages.graph import load_adjacency, random_geometric_graph, table_of
+from .stages.weights import ADAPTIVE_RULE, adaptive_memory, as_matrix, combination_weights, from_matrix, identity_weights
 
 
 @dataclass(frozen=True)
@@ -189,9 +54,9 @@ class Network:
         return self.A.shape[0]
 
 
-def resolve(cfg, base_dir: Path | None = None) -> Network:
+def resolve(cfg: StaticConfig, base_dir: Path | None = None) -> Network:
     g, dat, st = cfg.graph, cfg.data, cfg.strategy
-    adj = random_geometric_graph(g.nodes, g.radius, g.seed)[0] if g.kind == "geometric" else load_adjacency(cfg, base_dir)
+    adj = random_geometric_graph(g.nodes, g.radius, g.seed)[0] if g.kind == "geometric" else load_adjacency(g.adjacency, g.adjacency_file, base_dir)
     N, M = adj.shape[0], dat.taps
 
     def per_node(values, path):
@@ -213,8 +78,6 @@ def resolve(cfg, base_dir: Path | None = None) -> Network:
         after = np.asarray(dat.w_o_after, float) if dat.w_o_after else -w_o
         if after.size != M:
             raise ConfigError("data.w_o_after", f"must have data.taps = {M} entries, got {after.size}")
-    if dat.change_at >= cfg.simulation.iterations:
-        raise ConfigError("data.change_at", f"must be < simulation.iterations ({cfg.simulation.iterations}), got {dat.change_at}")
     table = table_of(adj)
     su = theory.regressor_variances(su, M, dat.regressors)
     var = (mu**2 * sv * su * M)[None]  # gamma_l^2 = mu_l^2 sigma_l^2 Tr R_l
@@ -225,144 +88,127 @@ def resolve(cfg, base_dir: Path | None = None) -> Network:
 
 
 # ----------------------------------------------------------------------------------------------
-# simulation
+# the composition
 
 
-def _weights_of(Mx: np.ndarray, table: Table):
-    """(self, neighbour) weights of a dense matrix on a table: column k of Mx is node k's weights."""
-    R, N, K = table.shape
-    k = np.arange(N)[:, None]
-    a_nbr = np.where(table.valid[0], Mx[table.idx[0], k], 0.0)
-    return np.broadcast_to(np.diag(Mx), (R, N)).copy(), np.broadcast_to(a_nbr, (R, N, K)).copy()
+def composition(cfg: StaticConfig, net: Network, batch: Batch, data: sensing.Regression, err_sum, err_sq, rows_of):
+    """The stages of a static network (see the module docstring)."""
+    B = batch.size
+    if cfg.data.change_at >= 0:
+        trajectory = (target.TRAJECTORIES["jump"], {"w_before": target.initial(net.w_o, B), "w_after": target.initial(net.w_o_after, B),
+                                                    "change_at": cfg.data.change_at})
+    else:
+        trajectory = (target.TRAJECTORIES["static"], {})
+    step_groups = [(stepsize.STEP_SIZE_POLICIES[name], rows, {"mu": batch.params["mu"][rows]})
+                   for name, rows in batch.groups(lambda a: a.step_size)]
+    stages = (
+        engine.stage(target.advance, fn=trajectory[0], params=trajectory[1]),
+        engine.stage(faults.availability, fn=faults.FAULT_MODELS["none"], B=B, N=net.N, params={}),
+        engine.stage(sensing.measure, data=data),
+        engine.stage(neighbors.combining_neighbourhoods, selective_rows=np.zeros(B, bool), cooperative_rows=batch.flag("cooperative")),
+        engine.stage(stepsize.step_sizes, groups=step_groups),
+        engine.stage(diffusion.diffuse, form=data.form, delta=None, nu=batch.params["nu"][:, None],
+                     groups=batch.groups(lambda a: a.order), adaptive=cfg.strategy.combination == ADAPTIVE_RULE),
+    )
+
+    def metrics(ns):
+        return {"msd": estimate_msd(ns["w"], ns["w_o"])}
+
+    def errors(ns, i):  # run sums of w~ and w~^2 per strategy, for the mean recursion (order-fixed)
+        err = ns["w_o"][:, None, :] - ns["w"]
+        for a, rows in enumerate(rows_of):
+            accumulate_rows(err_sum[a, i], err[rows], False)
+            accumulate_rows(err_sq[a, i], err[rows], True)
+
+    return engine.Composition(stages, metrics, ("msd",), observers=(errors,))
+
+
+def initial_state(cfg: StaticConfig, net: Network, batch: Batch) -> dict:
+    """w_{k,-1} = 0, mu = the per-node steps, the fixed graph and weights (per strategy: A and C,
+    or A = C = I for non-cooperative rows)."""
+    B, N, M = batch.size, net.N, cfg.data.taps
+    links = table_of(net.adjacency, B)
+    a_self, a_nbr = np.empty((B, N)), np.empty((B, N, links.shape[2]))
+    c_self, c_nbr = np.empty_like(a_self), np.empty_like(a_nbr)
+    for cooperative, rows in batch.groups(lambda a: a.cooperative):
+        sub = links.select(rows)
+        n = sub.shape[0]
+        a = from_matrix(net.A, sub, n) if cooperative else identity_weights(sub)
+        c = from_matrix(net.C, sub, n) if cooperative else identity_weights(sub)
+        a_self[rows], a_nbr[rows], c_self[rows], c_nbr[rows] = a[0], a[1], c[0], c[1]
+    memory = adaptive_memory(B, N) if cfg.strategy.combination == ADAPTIVE_RULE else None
+    return {"w": np.zeros((B, N, M)), "mu": batch.params["mu"].copy(), "sig2": np.zeros((B, N)), "x": None, "v": None,
+            "vg": None, "links": links, "a": (a_self, a_nbr), "c": (c_self, c_nbr), "memory": memory,
+            "w_o": target.initial(net.w_o, B), "rank_var": None, "e2": None}
+
+
+# ----------------------------------------------------------------------------------------------
+# the front door
 
 
 def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
-                    keep_runs: bool = False, progress: bool = False) -> xr.Dataset:
+                    keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None) -> xr.Dataset:
     """Simulate a static network for each strategy; return MSD curves with theory where it applies.
 
     Variables: ``msd``, ``msd_db``, ``msd_se`` over (strategy, iteration); ``msd_theory`` (tier 3,
     exact, Gaussian/sphere; tier 2 for the identity regressor); ``msd_steady`` (simulated, averaged
     over the last ``steady_fraction`` of iterations, with ``msd_steady_se``), ``msd_steady_theory``
-    (exact), ``msd_steady_first_order`` and ``msd_steady_lyapunov`` per strategy; ``A``, ``C``
-    (node_l, node_k) and ``adjacency``. Theory is NaN for the adaptive combination rule.
+    (exact), ``msd_steady_first_order`` and ``msd_steady_lyapunov`` per strategy; ``w_error`` and
+    ``w_error_se``; ``A``, ``C`` (node_l, node_k) and ``adjacency``. Theory is NaN for the adaptive
+    combination rule. Overrides as in :func:`diffswarm.simulate`.
     """
-    cfg = cfg if cfg is not None else StaticConfig()
-    changes = {}
-    if strategies is not None:
-        changes["strategy.names"] = list(strategies)
-    for key, val in (("runs", runs), ("iterations", iterations), ("seed", seed)):
-        if val is not None:
-            changes[f"simulation.{key}"] = val
-    if changes:
-        cfg = cfg.replace(**changes)
-    net = resolve(cfg, base_dir)
+    if cfg is None:
+        cfg = StaticConfig()
+    if not isinstance(cfg, StaticConfig):
+        raise ConfigError("config", f"must be a diffswarm StaticConfig (e.g. diffswarm.presets.static()), got {type(cfg).__name__}")
+    cfg, run_ids = overrides.apply(cfg, runs=runs, iterations=iterations, seed=seed, algorithms=strategies,
+                                   algorithms_field="strategy.names")
+    net = resolve(cfg, None if base_dir is None else Path(base_dir))
     names = list(cfg.strategy.names)
-    R, T, N, M = cfg.simulation.runs, cfg.simulation.iterations, net.N, cfg.data.taps
+    R, T, N, M = len(run_ids), cfg.simulation.iterations, net.N, cfg.data.taps
     reg = cfg.data.regressors
-    adaptive = cfg.strategy.combination == ADAPTIVE_RULE
-    tables = table_of(net.adjacency, R)
-    a_self, a_nbr = _weights_of(net.A, tables)
-    c_self, c_nbr = _weights_of(net.C, tables)
-    noco = Table.empty(R, N)
-    ones, zeros0 = np.ones((R, N)), np.zeros((R, N, 0))
-    mu = np.broadcast_to(net.mu, (R, N)).copy()
-    if not adaptive:  # refuse an unstable configuration before simulating
+    if cfg.strategy.combination != ADAPTIVE_RULE:  # refuse an unstable configuration before simulating
         for s in names:
             A_s, C_s, mu_s, strat = _matrices(net, s)
             if reg == "identity":
                 theory.error_recursion_radius(A_s, C_s, mu_s, theory.isotropic(np.ones(N), M), strat)
             else:
                 theory.check_stability(A_s, C_s, mu_s, net.sigma_v2, net.sigma_u2, M, reg, strat)
-    gens = run_generators(cfg.simulation.seed, range(R))
-    noise = NoiseStream(gens, (N, M + 1), T)
-    w = {s: np.zeros((R, N, M)) for s in names}
-    gamma2 = np.zeros((R, N, tables.shape[2] + 1))  # adaptive rule: gamma^2_{lk}, self in slot 0
-    msd = np.full((len(names), R, T), np.nan)
-    err_sum = np.zeros((len(names), T, N, M))  # run sums of w~ and w~^2, for the mean recursion check
-    err_sq = np.zeros((len(names), T, N, M))
-    sqrt_sv = np.sqrt(net.sigma_v2)
-    w_o = net.w_o
+    algs = tuple(ALGORITHMS[s] for s in names)
+    S = len(algs)
+    curves = Curves(("msd",), 1, S, R, T)
+    err_sum = np.zeros((S, T, N, M))
+    err_sq = np.zeros((S, T, N, M))
+    data = sensing.Regression(reg, net.sigma_u2, net.sigma_v2)
+    K = max(1, table_of(net.adjacency).shape[2])
+    chunk = chunk_runs or int(max(1, min(R, 8_000_000 // max(1, S * N * K * M))))
     diverged = None
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=T, desc="diffswarm static", unit="it", delay=1.0, leave=False)
-    for i in range(T):
-        if bar is not None:
-            bar.update(1)
-        if i == cfg.data.change_at:
-            w_o = net.w_o_after
-        data = _observe(reg, noise.next(), w_o, net, sqrt_sv, M)
-        for j, s in enumerate(names):
-            if s == "noncooperative":
-                w[s] = _adapt(reg, w[s], data, noco, ones, zeros0, mu)
-            elif s == "centralized":
-                wc = w[s][:, :1]  # every node holds the same estimate: keep one
-                if reg == "identity":
-                    grad = (data[0] - wc).mean(axis=1, keepdims=True)
-                else:
-                    u, d = data
-                    e = d - dot(u, wc)
-                    grad = (e[..., None] * u).mean(axis=1, keepdims=True)
-                w[s] = np.broadcast_to(wc + net.mu.mean() * grad, (R, N, M)).copy()
-            elif s == "atc":
-                psi = _adapt(reg, w[s], data, tables, c_self, c_nbr, mu)
-                if adaptive:
-                    a_self, a_nbr = _adaptive_weights(gamma2, psi, w[s], tables, cfg.strategy.nu, i)
-                w[s] = combine(psi, tables, a_self, a_nbr)
-            else:  # cta
-                phi = combine(w[s], tables, a_self, a_nbr)
-                w[s] = _adapt(reg, phi, data, tables, c_self, c_nbr, mu)
-            err = w_o - w[s]
-            msd[j, :, i] = sq_norm(err).mean(axis=1)
-            err_sum[j, i] = err.sum(axis=0)
-            err_sq[j, i] = (err * err).sum(axis=0)
-        if not np.isfinite(msd[:, :, i]).all():
-            diverged = SimulationDiverged(f"static network: the estimate became non-finite at iteration {i}", iteration=i)
-            msd[:, :, i] = np.nan
-            break
-    if bar is not None:
+    bar = progress_bar.bar(T * -(-R // chunk), "diffswarm static", progress)
+    try:
+        for start in range(0, R, chunk):
+            sl = slice(start, min(R, start + chunk))
+            ids = run_ids[sl]
+            Rc = len(ids)
+            batch = Batch(1, algs, Rc, {"mu": np.broadcast_to(net.mu, (S * Rc, N)).copy(),
+                                        "nu": np.full(S * Rc, cfg.strategy.nu), "eta": np.full(S * Rc, cfg.strategy.eta)})
+            rows_of = [slice(a * Rc, (a + 1) * Rc) for a in range(S)]
+            gens = run_generators(cfg.simulation.seed, ids)
+            noise = NoiseStream(gens, (N, M + 1), T)
+            comp = composition(cfg, net, batch, data, err_sum, err_sq, rows_of)
+            try:
+                engine.run(comp, initial_state(cfg, net, batch), lambda: batch.tile(noise.next()), T, curves, sl, 1, S,
+                           lambda b: batch.label(b, run_ids=ids), bar)
+            except SimulationDiverged as exc:
+                diverged = SimulationDiverged(f"static network: {exc}", iteration=exc.iteration)
+                break
+    finally:
         bar.close()
-    ds = _dataset(cfg, net, names, msd, keep_runs, err_sum / R, err_sq / R)
+    ds = _dataset(cfg, net, names, curves.values["msd"][0], keep_runs, err_sum / R, err_sq / R, run_ids)
     if diverged is not None:
         ds.attrs["diverged_at_iteration"] = diverged.iteration
         diverged.partial = ds
         raise diverged
     return ds
-
-
-def _observe(reg, z, w_o, net, sqrt_sv, M):
-    """This iteration's data from the normals z (R, N, M + 1): (q,) in the q-form, else (u, d) with
-    u Gaussian (scaled by sigma_u) or unit-sphere (normalised) and d = u w° + v."""
-    if reg == "identity":
-        return (w_o + sqrt_sv[None, :, None] * z[..., :M],)
-    u = z[..., :M]
-    if reg == "sphere":
-        u = u / norm(u)[..., None]
-    else:
-        u = u * np.sqrt(net.sigma_u2)[None, :, None]
-    return u, u @ w_o + sqrt_sv[None, :] * z[..., M]
-
-
-def _adapt(reg, w, data, table, c_self, c_nbr, mu):
-    """The adapt step of every strategy: identity regressor (q-form) or LMS over shared data."""
-    if reg == "identity":
-        return adapt_identity(w, data[0], table, c_self, c_nbr, mu)
-    return adapt_lms(w, data[0], data[1], table, c_self, c_nbr, mu)
-
-
-def _adaptive_weights(gamma2, psi, w_prev, table, nu, i):
-    """Adaptive relative variance (model.md 4): gamma^2_lk <- (1 - nu) gamma^2_lk + nu ||psi_l - w_{k,i-1}||^2,
-    a_lk = gamma_lk^-2 / sum_m gamma_mk^-2 (self included, slot 0)."""
-    d_self = sq_norm(psi - w_prev)
-    d_nbr = sq_norm(table.gather(psi) - w_prev[:, :, None, :])
-    cur = np.concatenate([d_self[..., None], d_nbr], axis=-1)
-    gamma2[...] = cur if i == 0 else (1 - nu) * gamma2 + nu * cur
-    inv = 1.0 / np.maximum(gamma2, 1e-300)
-    inv[..., 1:] = np.where(table.valid, inv[..., 1:], 0.0)
-    inv /= inv.sum(-1, keepdims=True)
-    return inv[..., 0].copy(), inv[..., 1:].copy()
 
 
 def _matrices(net, s):
@@ -393,19 +239,15 @@ def _theory(cfg, net, s):
     return ex.transient, ex.network, first, ly.network
 
 
-def _dataset(cfg, net, names, msd, keep_runs, err_mean, err_sq_mean):
+def _dataset(cfg, net, names, msd, keep_runs, err_mean, err_sq_mean, run_ids):
     R, T = msd.shape[1:]
     tail = slice(int(T * (1 - cfg.simulation.steady_fraction)), T)
-    mean = run_mean(msd, axis=1)
     per_run_tail = np.nanmean(msd[:, :, tail], axis=2)
-    se = run_se(msd, axis=1)
     steady_se = run_se(per_run_tail, axis=1)
     th = [_theory(cfg, net, s) if cfg.simulation.theory else (np.full(T, np.nan), np.nan, np.nan, np.nan) for s in names]
     N = net.N
-    data = {
-        "msd": (("strategy", "iteration"), mean, {"long_name": "network MSD, run average"}),
-        "msd_db": (("strategy", "iteration"), 10 * np.log10(mean), {"units": "dB"}),
-        "msd_se": (("strategy", "iteration"), se, {"long_name": "standard error of msd"}),
+    data = curve_variables({"msd": msd}, {"msd": "network MSD, run average"}, ("strategy", "run", "iteration"), keep_runs)
+    data.update({
         "msd_theory": (("strategy", "iteration"), np.array([t[0] for t in th]), {"long_name": "exact theory (tier 3; tier 2 in the q-form)"}),
         "msd_steady": (("strategy",), per_run_tail.mean(axis=1), {"long_name": f"simulated steady state: mean of the last {cfg.simulation.steady_fraction:g} of the iterations"}),
         "msd_steady_se": (("strategy",), steady_se, {"long_name": "standard error over runs (per-run time averages)"}),
@@ -417,56 +259,8 @@ def _dataset(cfg, net, names, msd, keep_runs, err_mean, err_sq_mean):
                        np.sqrt(np.maximum(err_sq_mean - err_mean**2, 0) / max(R - 1, 1)), {"long_name": "its standard error"}),
         "A": (("node_l", "node_k"), net.A), "C": (("node_l", "node_k"), net.C),
         "adjacency": (("node_l", "node_k"), net.adjacency.astype(np.int8)),
-    }
-    if keep_runs:
-        data["msd_run"] = (("strategy", "run", "iteration"), msd)
-    return xr.Dataset(data, coords={"strategy": names, "iteration": np.arange(T), "run": np.arange(R), "node": np.arange(N),
-                                    "tap": np.arange(cfg.data.taps),
+    })
+    return xr.Dataset(data, coords={"strategy": names, "iteration": np.arange(T), "run": np.asarray(run_ids, np.int64),
+                                    "node": np.arange(N), "tap": np.arange(cfg.data.taps),
                                     "node_l": np.arange(N), "node_k": np.arange(N)},
-                      attrs={"title": "diffswarm static network", "config": cfg.to_toml(), "seed": int(cfg.simulation.seed),
-                             "runs": R, "diffswarm_version": __version__})
-
-
-def static_figure(ds, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    for j, s in enumerate(ds.strategy.values):
-        colour = f"C{j}"
-        ax.plot(ds.iteration, ds.msd_db.sel(strategy=s), color=colour, lw=1.0, alpha=0.45, label=f"{s} (simulated)")
-        th = ds.msd_theory.sel(strategy=s).values
-        if np.isfinite(th).any():
-            ax.plot(ds.iteration, 10 * np.log10(th), color="k", ls="--", lw=2.4, zorder=3)
-            ax.plot(ds.iteration, 10 * np.log10(th), color=colour, ls="--", lw=1.4, zorder=4, label=f"{s} (theory)")
-    ax.set_xlabel("iteration i")
-    ax.set_ylabel("network MSD (dB)")
-    ax.set_title(f"Static network: simulation (solid) and exact theory (dashed), {ds.attrs['runs']} runs", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
-
-
-def static_summary(ds) -> str:
-    db = lambda x: f"{10 * np.log10(x):.2f}" if np.isfinite(x) and x > 0 else "n/a"  # noqa: E731
-    lines = ["# diffswarm static network", "",
-             f"{ds.attrs['runs']} runs x {ds.sizes['iteration']} iterations, N = {ds.sizes['node_k']}, seed {ds.attrs['seed']}; "
-             f"diffswarm {ds.attrs['diffswarm_version']}.", "",
-             "| strategy | simulated steady MSD (dB) | ± 2 s.e. (dB) | exact theory (dB) | first order (dB) | Lyapunov, tier 2 (dB) | sim / theory |",
-             "|---|---|---|---|---|---|---|"]
-    for s in ds.strategy.values:
-        d = ds.sel(strategy=s)
-        m, se, th = float(d.msd_steady), float(d.msd_steady_se), float(d.msd_steady_theory)
-        ratio = f"{m / th:.3f}" if np.isfinite(th) else "n/a"
-        band = f"{10 * np.log10((m + 2 * se) / m):.2f}" if np.isfinite(se) else "n/a"
-        lines.append(f"| {s} | {db(m)} | {band} | {db(th)} | {db(float(d.msd_steady_first_order))} | "
-                     f"{db(float(d.msd_steady_lyapunov))} | {ratio} |")
-    lines += ["", "The exact theory is tier 3 of docs/model.md 3.3 (the q-form uses tier 2, exact there). "
-              "The first-order formula holds for mu << 1 - |lambda_2(A)|.", ""]
-    return "\n".join(lines)
-
+                      attrs=attributes("diffswarm static network", cfg, cfg.simulation.seed, R))

@@ -158,3 +158,23 @@ def render(ds: xr.Dataset, cfg) -> str:
                   "why, under the resolved equations, the variable step cannot speed the swarm up and why the proposed "
                   "algorithm's MSD is higher for most of the run.", ""]
     return "\n".join(lines)
+
+
+def static_summary(ds) -> str:
+    db = lambda x: f"{10 * np.log10(x):.2f}" if np.isfinite(x) and x > 0 else "n/a"  # noqa: E731
+    lines = ["# diffswarm static network", "",
+             f"{ds.attrs['runs']} runs x {ds.sizes['iteration']} iterations, N = {ds.sizes['node_k']}, seed {ds.attrs['seed']}; "
+             f"diffswarm {ds.attrs['diffswarm_version']}.", "",
+             "| strategy | simulated steady MSD (dB) | ± 2 s.e. (dB) | exact theory (dB) | first order (dB) | Lyapunov, tier 2 (dB) | sim / theory |",
+             "|---|---|---|---|---|---|---|"]
+    for s in ds.strategy.values:
+        d = ds.sel(strategy=s)
+        m, se, th = float(d.msd_steady), float(d.msd_steady_se), float(d.msd_steady_theory)
+        ratio = f"{m / th:.3f}" if np.isfinite(th) else "n/a"
+        band = f"{10 * np.log10((m + 2 * se) / m):.2f}" if np.isfinite(se) else "n/a"
+        lines.append(f"| {s} | {db(m)} | {band} | {db(th)} | {db(float(d.msd_steady_first_order))} | "
+                     f"{db(float(d.msd_steady_lyapunov))} | {ratio} |")
+    lines += ["", "The exact theory is tier 3 of docs/model.md 3.3 (the q-form uses tier 2, exact there). "
+              "The first-order formula holds for mu << 1 - |lambda_2(A)|.", ""]
+    return "\n".join(lines)
+

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .config import Config
+from .mobile import Config
 
 
 def paper() -> Config:

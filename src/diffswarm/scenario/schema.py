@@ -1,10 +1,14 @@
-"""Scenario configuration: frozen dataclasses, declarative validation, TOML in and out.
+"""Scenario schema: frozen dataclasses, declarative validation, TOML in and out.
 
 Every field is declared with :func:`param`, which carries its default, its constraint and a
 one-line doc (the doc becomes the comment in ``diffswarm config --preset ...``). Validation runs
 in ``__post_init__``, so a config built in Python, read from TOML or derived with
 ``dataclasses.replace`` is always valid. Errors name the field path, the value and what is
 allowed: ``motion.xi1: must be >= 0, got -1``.
+
+A field declared with ``row=True`` is a *per-row parameter*: scenarios that differ only in such
+fields can share one batch (each row carries its own value; :func:`row_fields`). Every other field
+fixes array shapes or code paths, and must agree within a batch (:func:`batch_key`).
 
 Symbols follow model.md section 2.1 (xi1, xi2, xi3, mu, delta, alpha, beta, gamma, eta, kappa, s, r, R).
 """
@@ -19,10 +23,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, ClassVar
 
-from .algorithms import ALGORITHMS
-from .errors import ConfigError
-from .network.neighbors import BACKENDS
-from .network.weights import COMBINATION_RULES
+from ..errors import ConfigError
 
 # ----------------------------------------------------------------------------------------------
 # constraints (scikit-learn's _parameter_constraints, in plain code)
@@ -130,10 +131,11 @@ class ListOf:
         return tuple(self.item(v, f"{path}[{j}]") for j, v in enumerate(value))
 
 
-def param(default, check, doc: str):
-    """Declare a config field: its default, its constraint and the doc line written to TOML."""
+def param(default, check, doc: str, row: bool = False):
+    """Declare a config field: its default, its constraint, the doc line written to TOML, and
+    whether it is a per-row parameter (``row``)."""
     kw = {"default_factory": lambda: default} if isinstance(default, (list, tuple)) else {"default": default}
-    return field(metadata={"check": check, "doc": doc}, **kw)
+    return field(metadata={"check": check, "doc": doc, "row": row}, **kw)
 
 
 class Section:
@@ -150,127 +152,6 @@ class Section:
 
     def check(self) -> None:
         """Cross-field checks of the section (override)."""
-
-
-# ----------------------------------------------------------------------------------------------
-# sections
-
-
-@dataclass(frozen=True)
-class NetworkSection(Section):
-    name: ClassVar[str] = "network"
-    doc: ClassVar[str] = "The agents and their initial state (model.md E8, E14)."
-    nodes: int = param(50, Int(1), "N, number of agents")
-    dim: int = param(2, Choice((2, 3)), "M, dimension of space: 2 or 3")
-    region: float = param(10.0, Real(0, lo_open=True), "initial positions x_{k,0} ~ U([0, region]^M)")
-    initial_speed: float = param(1.0, Real(0), "|v_{k,0}|: initial velocities have random directions and this speed")
-
-
-@dataclass(frozen=True)
-class TargetSection(Section):
-    name: ClassVar[str] = "target"
-    doc: ClassVar[str] = "The target w° that the network estimates and pursues."
-    position: tuple = param((), ListOf(Real()), "w°, one coordinate per dimension; [] means 120 in every dimension")
-
-
-@dataclass(frozen=True)
-class SensingSection(Section):
-    name: ClassVar[str] = "sensing"
-    doc: ClassVar[str] = "Measurement model (model.md 1.1, E9)."
-    model: str = param(
-        "range", Choice(("range", "position")),
-        "'range': the seed's d_k(i) = u_{k,i} w° + n (range and direction); "
-        "'position': Tu & Sayed's noisy target position q = w° + eta",
-    )
-    kappa: float = param(0.01, Real(0), "noise variance sigma^2_k(i) = kappa * |w° - x_{k,i}|^2 (per coordinate for 'position')")
-    sigma_theta: float = param(0.0, Real(0), "std of the angle noise on the direction u (radians); 0 = true direction")
-    eps: float = param(1e-9, Real(0, lo_open=True), "a node closer to w° than this skips its adaptation term (direction undefined)")
-
-
-@dataclass(frozen=True)
-class NeighborsSection(Section):
-    name: ClassVar[str] = "neighbors"
-    doc: ClassVar[str] = "Geometric neighbourhood G_{k,i} (model.md E11, E15)."
-    rule: str = param("nearest", Choice(("nearest", "radius")), "'nearest': the n_nn nearest others within radius; 'radius': all within radius")
-    n_nn: int = param(4, Int(1), "n_nn, the cap on other nodes for rule 'nearest'")
-    radius: float = param(6.0, Real(0, lo_open=True), "R, communication and sensing radius")
-    backend: str = param("auto", Choice(("auto",) + BACKENDS),
-                         "neighbour search: 'dense' pairwise, 'cells' (cell lists), 'kdtree' (scipy cKDTree); 'auto': dense up to 256 nodes, cells above")
-
-
-@dataclass(frozen=True)
-class DiffusionSection(Section):
-    name: ClassVar[str] = "diffusion"
-    doc: ClassVar[str] = "Adapt-then-combine diffusion of w and v^g (model.md 1.2, 1.3, E10, E13)."
-    mu: float = param(0.5, Real(0, lo_open=True), "mu, the fixed step size of the target estimate (atc, selective, noncooperative)")
-    delta: float = param(0.5, Real(0, lo_open=True), "delta, the step size of the centre-of-gravity velocity estimate v^g")
-    share_data: bool = param(True, Bool(), "neighbours exchange raw data for the adapt step (C = 1/|N_k|); false: C^w = C^v = I")
-    combination: str = param("uniform", Choice(tuple(COMBINATION_RULES)), "combination rule for A^w and A^v (and C when data are shared)")
-
-
-@dataclass(frozen=True)
-class StepSizeSection(Section):
-    name: ClassVar[str] = "stepsize"
-    doc: ClassVar[str] = "The seed's distance-based variable step size (algorithms proposed, vss; model.md E2-E7)."
-    alpha: float = param(1.05, Real(1), "alpha, far-field growth factor: mu <- min(alpha mu, mu_max)")
-    beta: float = param(0.85, Real(0, 1, hi_open=True), "beta, near-field forgetting factor: mu <- clip(beta mu + gamma e^2)")
-    gamma: float = param(0.001, Real(0), "gamma, near-field error gain")
-    mu0: float = param(0.5, Real(0, lo_open=True), "mu_{k,-1}, the initial step size")
-    mu_max: float = param(1.0, Real(0, lo_open=True), "mu_max, upper clip")
-    mu_min: float = param(0.05, Real(0, lo_open=True), "mu_min, lower clip")
-    s: float = param(400.0, Real(0, lo_open=True), "s, far-field threshold on the squared distance")
-    far_test: str = param("estimate", Choice(("estimate", "range")), "'estimate': |w_{k,i-1} - x_{k,i}|^2 > s; 'range': (measured range)^2 > s")
-
-    def check(self):
-        if self.mu_min > self.mu_max:
-            raise ConfigError("stepsize.mu_min", f"must be <= stepsize.mu_max ({self.mu_max:g}), got {self.mu_min:g}")
-        if not self.mu_min <= self.mu0 <= self.mu_max:
-            raise ConfigError("stepsize.mu0", f"must lie in [stepsize.mu_min, stepsize.mu_max] = [{self.mu_min:g}, {self.mu_max:g}], got {self.mu0:g}")
-
-
-@dataclass(frozen=True)
-class SelectiveSection(Section):
-    name: ClassVar[str] = "selective"
-    doc: ClassVar[str] = "Selective cooperation (algorithms proposed, selective; model.md E4, E12)."
-    eta: float = param(0.9, Real(0, 1, hi_open=True), "eta, forgetting factor of the noise-variance estimate sigma^2-hat")
-    oracle_variance: bool = param(False, Bool(), "rank neighbours by the true kappa |x - w°|^2 instead of the estimate")
-
-
-@dataclass(frozen=True)
-class MotionSection(Section):
-    name: ClassVar[str] = "motion"
-    doc: ClassVar[str] = "Motion law v = xi1 h(w - x) + xi2 v^g + xi3 delta (+ xi_g g/|g|), x <- x + dt v (model.md 1.4, E14-E16)."
-    xi1: float = param(0.8, Real(0), "xi1, weight of the pull towards the target estimate")
-    xi2: float = param(0.5, Real(0), "xi2, weight of the centre-of-gravity velocity estimate v^g")
-    xi3: float = param(0.8, Real(0), "xi3, weight of the spacing spring")
-    xi_g: float = param(0.0, Real(0), "Tu & Sayed's alpha: weight of the move toward lower noise g/|g| (0 in the seed)")
-    dt: float = param(0.5, Real(0, lo_open=True), "Delta t, the time step")
-    r: float = param(2.0, Real(0), "r, the desired spacing between neighbours")
-    h: str = param("unit", Choice(("unit", "saturated")), "pull h(y): 'unit' y/|y| (seed); 'saturated' y if |y| <= s_h else s_h y/|y| (Tu & Sayed)")
-    s_h: float = param(1.0, Real(0, lo_open=True), "s_h, saturation radius of h = 'saturated'")
-    normalize_spacing: bool = param(False, Bool(), "divide the spacing sum by the number of geometric neighbours")
-
-
-@dataclass(frozen=True)
-class SimulationSection(Section):
-    name: ClassVar[str] = "simulation"
-    doc: ClassVar[str] = "What to run."
-    algorithms: tuple = param(["atc", "proposed"], ListOf(Choice(tuple(ALGORITHMS)), min_len=1), "algorithms to compare: " + ", ".join(ALGORITHMS))
-    runs: int = param(50, Int(1), "Monte Carlo runs (run j uses child j of SeedSequence(seed))")
-    iterations: int = param(400, Int(1), "T, iterations i = 0 .. T-1")
-    seed: int = param(2016, Int(0), "root seed")
-    snapshots: tuple = param([1, 50, 150, 300], ListOf(Int(0)), "iterations at which run 0's positions are stored")
-
-    def check(self):
-        if len(set(self.algorithms)) != len(self.algorithms):
-            raise ConfigError("simulation.algorithms", f"lists an algorithm twice: {list(self.algorithms)}")
-        late = [s for s in self.snapshots if s >= self.iterations]
-        if late:
-            raise ConfigError("simulation.snapshots", f"every entry must be < simulation.iterations ({self.iterations}), got {late[0]}")
-
-
-SECTIONS = (NetworkSection, TargetSection, SensingSection, NeighborsSection, DiffusionSection,
-            StepSizeSection, SelectiveSection, MotionSection, SimulationSection)
 
 
 class Scenario:
@@ -360,40 +241,34 @@ class Scenario:
         return new
 
 
-@dataclass(frozen=True)
-class Config(Scenario):
-    """A complete mobile scenario. Build it with defaults, from a dict or TOML, or from a preset."""
+def row_fields(scenario) -> dict:
+    """{'section.field': value} of the per-row parameters (declared ``row=True``)."""
+    return {f"{s.name}.{g.name}": getattr(getattr(scenario, s.name), g.name)
+            for s in fields(scenario) for g in fields(getattr(scenario, s.name)) if g.metadata["row"]}
 
-    network: NetworkSection = field(default_factory=NetworkSection)
-    target: TargetSection = field(default_factory=TargetSection)
-    sensing: SensingSection = field(default_factory=SensingSection)
-    neighbors: NeighborsSection = field(default_factory=NeighborsSection)
-    diffusion: DiffusionSection = field(default_factory=DiffusionSection)
-    stepsize: StepSizeSection = field(default_factory=StepSizeSection)
-    selective: SelectiveSection = field(default_factory=SelectiveSection)
-    motion: MotionSection = field(default_factory=MotionSection)
-    simulation: SimulationSection = field(default_factory=SimulationSection)
 
-    def __post_init__(self):
-        pos = self.target.position
-        if len(pos) == 0:
-            object.__setattr__(self, "target", TargetSection(position=(120.0,) * self.network.dim))
-        elif len(pos) != self.network.dim:
-            raise ConfigError("target.position", f"must have network.dim = {self.network.dim} coordinates, got {len(pos)}")
+def batch_key(scenario, ignore=()) -> dict:
+    """{'section.field': value} of every field that is *not* per-row: scenarios can share a batch
+    only where these agree (``ignore``: fields the caller handles per point, e.g. the target)."""
+    return {f"{s.name}.{g.name}": getattr(getattr(scenario, s.name), g.name)
+            for s in fields(scenario) for g in fields(getattr(scenario, s.name))
+            if not g.metadata["row"] and f"{s.name}.{g.name}" not in ignore and s.name not in ignore}
 
-    def _follow(self, new):
-        if "network" in new and "target" not in new and len(self.target.position) != new["network"].dim:
-            new["target"] = TargetSection()  # a default target follows the dimension
-        return new
 
-    @property
-    def w_o(self) -> tuple:
-        """The target w° as a tuple of M floats."""
-        return self.target.position
+def settings(scenario) -> dict:
+    """{field: value} of every field by its bare name (stage parameters are named after fields)."""
+    out = {}
+    for s in fields(scenario):
+        for g in fields(getattr(scenario, s.name)):
+            out.setdefault(g.name, getattr(getattr(scenario, s.name), g.name))
+    return out
+
 
 def load_config(path: str | Path, kind: type = None) -> Scenario:
-    """Read and validate a TOML scenario file (a mobile :class:`Config` unless ``kind`` says otherwise)."""
-    kind = kind or Config
+    """Read and validate a TOML scenario file (a mobile :class:`~diffswarm.scenario.mobile.Config`
+    unless ``kind`` says otherwise)."""
+    if kind is None:
+        from .mobile import Config as kind
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")

@@ -10,6 +10,9 @@ Rules
 - ``nearest``: G_{k,i} = {k} ∪ the n_nn nearest others with ||x_l - x_k|| <= R (the seed's ATC).
 - ``radius``: G_{k,i} = {k} ∪ all others within R (the seed's eq. (ndef)).
 - :func:`selective`: N^sel_{k,i} = {k} ∪ {j in G_{k,i}\\{k} : sig2_j <= sig2_k}, applied after the cap.
+- :func:`available`: drops links to and from nodes that are not alive and links that are down
+  (the failure models' hook; the identity when nothing fails).
+- fixed graphs (static networks) come from :mod:`diffswarm.stages.graph`.
 
 Backends (all give the same table; order: nearest rule by (distance, index), radius rule by index):
 ``dense`` (pairwise scan per node, compiled; small N), ``cells`` (cell lists of side R/2, compiled,
@@ -25,8 +28,8 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import kernels
-from .vec import slot_sum, sq_norm
+from . import _search as kernels
+from ..core.vec import slot_sum, sq_norm
 
 DENSE_MAX_NODES = 256
 
@@ -68,6 +71,10 @@ class Table:
         idx = np.where(valid, self.idx, np.arange(self.idx.shape[1])[None, :, None])
         return Table(idx, valid)
 
+    def select(self, rows) -> "Table":
+        """The table of some batch rows (a slice or an index array)."""
+        return Table(self.idx[rows], self.valid[rows])
+
     @classmethod
     def empty(cls, R: int, N: int) -> "Table":
         """No neighbours at all (A = C = I)."""
@@ -83,6 +90,7 @@ class Geometry:
 
 
 BACKENDS = ("dense", "cells", "kdtree")
+RULES = ("nearest", "radius")
 
 
 def choose_backend(N: int, backend: str = "auto") -> str:
@@ -94,31 +102,33 @@ def choose_backend(N: int, backend: str = "auto") -> str:
     return backend
 
 
-def geometric(x: np.ndarray, rule: str, radius: float, n_nn: int, backend: str = "auto", hint: Table | None = None) -> Geometry:
-    """The geometric neighbourhoods G_{k,i}\\{k} of positions ``x`` (R, N, M).
+def geometric(x: np.ndarray, rule: str, radius, n_nn: int, backend: str = "auto", hint: Table | None = None) -> Geometry:
+    """The geometric neighbourhoods G_{k,i}\\{k} of positions ``x`` (B, N, M); ``radius`` is R,
+    one value or one per row (B,).
 
     ``hint``, e.g. the previous iteration's table, only speeds up the nearest search (dense and
     cells); the result does not depend on it.
     """
-    R, N, _ = x.shape
-    if rule not in ("nearest", "radius"):
+    B, N, _ = x.shape
+    if rule not in RULES:
         raise ValueError(f"unknown neighbour rule {rule!r}")
     backend = choose_backend(N, backend)
     x = np.ascontiguousarray(x, dtype=np.float64)
+    radius = np.broadcast_to(np.asarray(radius, float), (B,))
     R2 = radius * radius
-    h = hint.idx if hint is not None and hint.idx.shape[:2] == (R, N) else None
+    h = hint.idx if hint is not None and hint.idx.shape[:2] == (B, N) else None
     if backend == "dense":
         if rule == "nearest":
-            idx, d2 = kernels.dense_nearest(x, min(n_nn, N - 1), R2, np.zeros((R, N, 0), np.int64) if h is None else h)
+            idx, d2 = kernels.dense_nearest(x, min(n_nn, N - 1), R2, np.zeros((B, N, 0), np.int64) if h is None else h)
         else:
             K = int(kernels.dense_radius(x, R2, 0)[2].max()) if N > 1 else 0
             idx, d2, _ = kernels.dense_radius(x, R2, K)
     else:
         if backend == "cells":
-            parts = [_cells(x[r], rule, radius, n_nn, None if h is None else h[r]) for r in range(R)]
+            parts = [_cells(x[b], rule, radius[b], n_nn, None if h is None else h[b]) for b in range(B)]
         else:
-            parts = [_kdtree(x[r], rule, radius, n_nn) for r in range(R)]
-        if R == 1:  # no stacking copy for a single (large) run
+            parts = [_kdtree(x[b], rule, radius[b], n_nn) for b in range(B)]
+        if B == 1:  # no stacking copy for a single (large) run
             idx, d2 = parts[0][0][None], parts[0][1][None]
         else:
             K = max(p[0].shape[1] for p in parts)
@@ -136,6 +146,37 @@ def selective(table: Table, sig2: np.ndarray, rows: np.ndarray | None = None) ->
     if rows is not None:
         keep |= ~rows[:, None, None]
     return table.restrict(keep)
+
+
+def available(table: Table, alive: np.ndarray | None = None, link_up: np.ndarray | None = None) -> Table:
+    """The sub-table of links whose both ends are ``alive`` (B, N) and that are up (``link_up``
+    (B, N, K) on the table's slots); None means all. A node that is not alive hears nobody."""
+    if alive is None and link_up is None:
+        return table
+    keep = np.ones(table.shape, bool)
+    if alive is not None:
+        keep &= alive[:, :, None] & table.gather(alive)
+    if link_up is not None:
+        keep &= link_up
+    return table.restrict(keep)
+
+
+def geometric_neighbourhoods(x, geom, *, rule, radius, n_nn, backend):
+    """Step 4a: G_{k,i} from the positions x_{k,i}; the previous ``geom`` is the nearest search's hint."""
+    hint = geom.table if geom is not None and rule == "nearest" else None
+    g = geometric(x, rule, radius, n_nn, backend, hint)
+    return {"geom": g, "links": g.table}
+
+
+def combining_neighbourhoods(links, rank_var, faults, *, selective_rows, cooperative_rows):
+    """Step 4b: N_{k,i} per row: the available links, filtered by the selective rule on the rows of
+    selective algorithms, and emptied on the rows of non-cooperative ones."""
+    table = available(links, faults.alive, faults.link_up)
+    if selective_rows.any():
+        table = selective(table, rank_var, rows=selective_rows)
+    if not cooperative_rows.all():
+        table = table.restrict(cooperative_rows[:, None, None])
+    return {"table": table}
 
 
 # ----------------------------------------------------------------------------------------------

@@ -12,6 +12,10 @@ a neighbourhood use :func:`~diffswarm.network.vec.slot_sum`, so a run's weights 
 padded width of its batch's table.
 Metropolis, maximum degree and Hastings are left-stochastic on any table (the diagonal fills each
 column) but have their stated Perron vectors only on symmetric neighbourhoods.
+
+Two kinds of weights are not rules of a table alone: :func:`from_matrix` reads the weights of a
+fixed N x N matrix (static networks), and :func:`adaptive_relative_variance` learns them from the
+intermediate estimates psi, with a memory per pair of node identities (its state).
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from typing import Callable
 
 import numpy as np
 
-from .vec import slot_sum
+from ..core.vec import slot_sum, sq_norm
 
 
 @dataclass(frozen=True)
@@ -123,6 +127,54 @@ def hastings(table, var):
     return _fill_diagonal(v[..., None] / np.maximum(nv[..., None], table.gather(nv)), table)
 
 
+def from_matrix(Mx: np.ndarray, table, B: int):
+    """(self, neighbour) weights of a dense matrix on a (fixed-graph) table: column k of Mx is node
+    k's weights; every row of the batch gets the same weights."""
+    N, K = table.shape[1:]
+    k = np.arange(N)[:, None]
+    a_nbr = np.where(table.valid[0], Mx[table.idx[0], k], 0.0)
+    return np.broadcast_to(np.diag(Mx), (B, N)).copy(), np.broadcast_to(a_nbr, (B, N, K)).copy()
+
+
+#: name of the learned rule (model.md 4): not in COMBINATION_RULES, it needs psi and keeps state
+ADAPTIVE_RULE = "adaptive_relative_variance"
+
+#: refuse a pair memory larger than this (bytes): it holds N^2 values per batch row
+ADAPTIVE_MEMORY_LIMIT = 2 * 1024**3
+
+
+def adaptive_memory(B: int, N: int) -> np.ndarray:
+    """The initial pair memory gamma^2_lk: NaN = the pair (k, l) was never linked."""
+    return np.full((B, N, N), np.nan)
+
+
+def adaptive_relative_variance(table, psi, w_prev, memory, nu):
+    """Adaptive relative variance (model.md 4), per pair of node identities (k, l), self included:
+
+    gamma^2_lk(i) = (1 - nu) gamma^2_lk(i-1) + nu ||psi_l - w_{k,i-1}||^2   (l in N_{k,i} ∪ {k})
+    a_lk = gamma_lk^-2 / sum_{m in N_k ∪ {k}} gamma_mk^-2
+
+    A pair linked for the first time starts at ||psi_l - w_{k,i-1}||^2. A pair not linked this
+    iteration keeps its value, so a neighbour that leaves and returns resumes its memory.
+    memory (B, N, N) is memory[b, k, l] = gamma^2_lk; nu (B, 1). Returns (a_self, a_nbr, memory).
+    """
+    B, N, K = table.shape
+    diag = np.arange(N)
+    cur_self = sq_norm(psi - w_prev)
+    cur_nbr = sq_norm(table.gather(psi) - w_prev[:, :, None, :])
+    old_self = memory[:, diag, diag]
+    old_nbr = np.take_along_axis(memory, table.idx, axis=2)
+    keep = 1.0 - nu
+    new_self = np.where(np.isnan(old_self), cur_self, keep * old_self + nu * cur_self)
+    new_nbr = np.where(np.isnan(old_nbr), cur_nbr, keep[..., None] * old_nbr + nu[..., None] * cur_nbr)
+    new_nbr = np.where(table.valid, new_nbr, old_nbr)  # unused slots point at k: write back its old value
+    memory = memory.copy()
+    np.put_along_axis(memory, table.idx, new_nbr, axis=2)
+    memory[:, diag, diag] = new_self
+    a_self, a_nbr = _normalised(1.0 / np.maximum(new_self, _VAR_FLOOR), 1.0 / np.maximum(new_nbr, _VAR_FLOOR), table)
+    return a_self, a_nbr, memory
+
+
 def as_matrix(a_self: np.ndarray, a_nbr: np.ndarray, table, run: int = 0) -> np.ndarray:
     """The dense N x N matrix A (column k = node k's weights) of one run, for theory and tests."""
     N = a_self.shape[1]
@@ -132,3 +184,34 @@ def as_matrix(a_self: np.ndarray, a_nbr: np.ndarray, table, run: int = 0) -> np.
     np.add.at(A, (table.idx[run][v], k[v]), a_nbr[run][v])
     A[np.arange(N), np.arange(N)] += a_self[run]
     return A
+
+
+def identity_weights(table):
+    """A = I (or C = I) on a table: a_kk = 1, no neighbour weights."""
+    B, N, K = table.shape
+    return np.ones((B, N)), np.zeros((B, N, K))
+
+
+def mixing_weights(table, mu, rank_var, *, groups):
+    """Step 6a (mobile): A and C per row from the current neighbourhoods. ``groups``:
+    [((rule, share_data), rows)]; variance-based rules use gamma_l^2 = mu_l^2 sigma^2_l. The
+    adaptive rule's A is learned in the combine step (None here); its C is uniform."""
+    if len(groups) == 1:
+        (rule, share), rows = groups[0]
+        return dict(zip(("a", "c"), _weights(rule, share, table, mu, rank_var)))
+    B, N, K = table.shape
+    a = (np.empty((B, N)), np.empty((B, N, K)))
+    c = (np.empty((B, N)), np.empty((B, N, K)))
+    for (rule, share), rows in groups:
+        ar, cr = _weights(rule, share, table.select(rows), mu[rows], rank_var[rows])
+        for dst, src in ((a, ar), (c, cr)):
+            if src is not None:
+                dst[0][rows], dst[1][rows] = src
+    return {"a": None if groups[0][0][0] == ADAPTIVE_RULE else a, "c": c}
+
+
+def _weights(rule, share, table, mu, rank_var):
+    if rule == ADAPTIVE_RULE:
+        return None, (combination_weights("uniform", table) if share else identity_weights(table))
+    a = combination_weights(rule, table, mu * mu * rank_var)
+    return a, (a if share else identity_weights(table))

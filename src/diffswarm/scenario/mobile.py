@@ -1,0 +1,200 @@
+"""The mobile scenario (:class:`Config`): every field of model.md 2.1 and its options.
+
+Fields marked per-row (``row=True``) may differ between the points of one batch; see
+:mod:`diffswarm.scenario.schema`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+from ..algorithms import names_for
+from ..errors import ConfigError
+from ..stages.diffusion import ORDERS  # noqa: F401  (documented orders)
+from ..stages.motion import PULLS
+from ..stages.neighbors import BACKENDS, RULES
+from ..stages.placement import PLACEMENTS
+from ..stages.sensing import MEASUREMENT_MODELS
+from ..stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
+from .schema import Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
+
+
+@dataclass(frozen=True)
+class NetworkSection(Section):
+    name: ClassVar[str] = "network"
+    doc: ClassVar[str] = "The agents (model.md E8)."
+    nodes: int = param(50, Int(1), "N, number of agents")
+    dim: int = param(2, Choice((2, 3)), "M, dimension of space: 2 or 3")
+
+
+@dataclass(frozen=True)
+class InitialSection(Section):
+    name: ClassVar[str] = "initial"
+    doc: ClassVar[str] = "The initial state x_{k,0}, v_{k,0}, w_{k,-1}, v^g_{k,-1} (model.md E14)."
+    placement: str = param("box", Choice(PLACEMENTS), "'box' (cube of side size), 'disc' (disc / ball of diameter size) or 'file'")
+    centre: tuple = param([], ListOf(Real()), "centre of the box or disc; [] means size/2 in every coordinate (the seed's [0, 10]^M)")
+    size: float = param(10.0, Real(0, lo_open=True), "side of the box, or diameter of the disc")
+    file: str = param("", Text(), "placement 'file': .npy or CSV with N x M positions (relative to the config file)")
+    draw: str = param("per_run", Choice(("per_run", "fixed")), "'per_run': each run its own placement; 'fixed': one placement (from seed) for all runs")
+    seed: int = param(0, Int(0), "seed of the fixed placement (draw = 'fixed'); apart from every run's noise")
+    speed: float = param(1.0, Real(0), "|v_{k,0}|: initial velocities have random directions and this speed")
+    w: tuple = param([], ListOf(Real()), "w_{k,-1} for every node; [] means 0")
+    vg: str = param("v0", Choice(("v0", "zero")), "v^g_{k,-1}: 'v0' (the node's own v_{k,0}) or 'zero'")
+
+    def check(self):
+        if self.placement == "file" and not self.file:
+            raise ConfigError("initial.file", "placement 'file' needs a file of positions")
+
+
+@dataclass(frozen=True)
+class TargetSection(Section):
+    name: ClassVar[str] = "target"
+    doc: ClassVar[str] = "The target w° that the network estimates and pursues."
+    position: tuple = param((), ListOf(Real()), "w°, one coordinate per dimension; [] means 120 in every dimension")
+
+
+@dataclass(frozen=True)
+class SensingSection(Section):
+    name: ClassVar[str] = "sensing"
+    doc: ClassVar[str] = "Measurement model (model.md 1.1, E9)."
+    model: str = param(
+        "range", Choice(tuple(MEASUREMENT_MODELS)),
+        "'range': the seed's d_k(i) = u_{k,i} w° + n (range and direction); "
+        "'position': Tu & Sayed's noisy target position q = w° + eta",
+    )
+    kappa: float = param(0.01, Real(0), "noise variance sigma^2_k(i) = kappa * |w° - x_{k,i}|^2 (per coordinate for 'position')", row=True)
+    sigma_theta: float = param(0.0, Real(0), "std of the angle noise on the direction u (radians); 0 = true direction", row=True)
+    eps: float = param(1e-9, Real(0, lo_open=True), "a node closer to w° than this skips its adaptation term (direction undefined)")
+
+
+@dataclass(frozen=True)
+class NeighborsSection(Section):
+    name: ClassVar[str] = "neighbors"
+    doc: ClassVar[str] = "Geometric neighbourhood G_{k,i} (model.md E11, E15)."
+    rule: str = param("nearest", Choice(RULES), "'nearest': the n_nn nearest others within radius; 'radius': all within radius")
+    n_nn: int = param(4, Int(1), "n_nn, the cap on other nodes for rule 'nearest'")
+    radius: float = param(6.0, Real(0, lo_open=True), "R, communication and sensing radius", row=True)
+    backend: str = param("auto", Choice(("auto",) + BACKENDS),
+                         "neighbour search: 'dense' pairwise, 'cells' (cell lists), 'kdtree' (scipy cKDTree); 'auto': dense up to 256 nodes, cells above")
+
+
+@dataclass(frozen=True)
+class DiffusionSection(Section):
+    name: ClassVar[str] = "diffusion"
+    doc: ClassVar[str] = "Diffusion of w and v^g (model.md 1.2, 1.3, E10, E13, 4)."
+    mu: float = param(0.5, Real(0, lo_open=True), "mu, the fixed step size of the target estimate (atc, cta, selective, noncooperative, centralized)", row=True)
+    delta: float = param(0.5, Real(0, lo_open=True), "delta, the step size of the centre-of-gravity velocity estimate v^g", row=True)
+    share_data: bool = param(True, Bool(), "neighbours exchange raw data for the adapt step (C = A's rule); false: C^w = C^v = I")
+    combination: str = param("uniform", Choice(tuple(COMBINATION_RULES) + (ADAPTIVE_RULE,)),
+                             "combination rule for A^w and A^v (and C when data are shared; uniform C for the adaptive rule)")
+    nu: float = param(0.1, Real(0, 1, lo_open=True), "nu, the forgetting factor of the adaptive relative-variance rule", row=True)
+
+
+@dataclass(frozen=True)
+class StepSizeSection(Section):
+    name: ClassVar[str] = "stepsize"
+    doc: ClassVar[str] = "The seed's distance-based variable step size (algorithms proposed, vss; model.md E2-E7)."
+    alpha: float = param(1.05, Real(1), "alpha, far-field growth factor: mu <- min(alpha mu, mu_max)", row=True)
+    beta: float = param(0.85, Real(0, 1, hi_open=True), "beta, near-field forgetting factor: mu <- clip(beta mu + gamma e^2)", row=True)
+    gamma: float = param(0.001, Real(0), "gamma, near-field error gain", row=True)
+    mu0: float = param(0.5, Real(0, lo_open=True), "mu_{k,-1}, the initial step size", row=True)
+    mu_max: float = param(1.0, Real(0, lo_open=True), "mu_max, upper clip", row=True)
+    mu_min: float = param(0.05, Real(0, lo_open=True), "mu_min, lower clip", row=True)
+    s: float = param(400.0, Real(0, lo_open=True), "s, far-field threshold on the squared distance", row=True)
+    far_test: str = param("estimate", Choice(("estimate", "range")), "'estimate': |w_{k,i-1} - x_{k,i}|^2 > s; 'range': (measured range)^2 > s")
+
+    def check(self):
+        if self.mu_min > self.mu_max:
+            raise ConfigError("stepsize.mu_min", f"must be <= stepsize.mu_max ({self.mu_max:g}), got {self.mu_min:g}")
+        if not self.mu_min <= self.mu0 <= self.mu_max:
+            raise ConfigError("stepsize.mu0", f"must lie in [stepsize.mu_min, stepsize.mu_max] = [{self.mu_min:g}, {self.mu_max:g}], got {self.mu0:g}")
+
+
+@dataclass(frozen=True)
+class SelectiveSection(Section):
+    name: ClassVar[str] = "selective"
+    doc: ClassVar[str] = "Selective cooperation (algorithms proposed, selective; model.md E4, E12)."
+    eta: float = param(0.9, Real(0, 1, hi_open=True), "eta, forgetting factor of the noise-variance estimate sigma^2-hat", row=True)
+    oracle_variance: bool = param(False, Bool(), "rank neighbours by the true kappa |x - w°|^2 instead of the estimate")
+
+
+@dataclass(frozen=True)
+class MotionSection(Section):
+    name: ClassVar[str] = "motion"
+    doc: ClassVar[str] = "Motion law v = xi1 h(w - x) + xi2 v^g + xi3 delta (+ xi_g g/|g|), x <- x + dt v (model.md 1.4, E14-E16)."
+    xi1: float = param(0.8, Real(0), "xi1, weight of the pull towards the target estimate", row=True)
+    xi2: float = param(0.5, Real(0), "xi2, weight of the centre-of-gravity velocity estimate v^g", row=True)
+    xi3: float = param(0.8, Real(0), "xi3, weight of the spacing spring", row=True)
+    xi_g: float = param(0.0, Real(0), "Tu & Sayed's alpha: weight of the move toward lower noise g/|g| (0 in the seed)", row=True)
+    dt: float = param(0.5, Real(0, lo_open=True), "Delta t, the time step", row=True)
+    r: float = param(2.0, Real(0), "r, the desired spacing between neighbours", row=True)
+    h: str = param("unit", Choice(PULLS), "pull h(y): 'unit' y/|y| (seed); 'saturated' y if |y| <= s_h else s_h y/|y| (Tu & Sayed)")
+    s_h: float = param(1.0, Real(0, lo_open=True), "s_h, saturation radius of h = 'saturated'", row=True)
+    normalize_spacing: bool = param(False, Bool(), "divide the spacing sum by the number of geometric neighbours")
+
+
+@dataclass(frozen=True)
+class SimulationSection(Section):
+    name: ClassVar[str] = "simulation"
+    doc: ClassVar[str] = "What to run."
+    algorithms: tuple = param(["atc", "proposed"], ListOf(Choice(names_for("mobile")), min_len=1),
+                              "algorithms to compare: " + ", ".join(names_for("mobile")))
+    runs: int = param(50, Int(1), "Monte Carlo runs (run j uses child j of SeedSequence(seed))")
+    iterations: int = param(400, Int(1), "T, iterations i = 0 .. T-1")
+    seed: int = param(2016, Int(0), "root seed")
+    snapshots: tuple = param([1, 50, 150, 300], ListOf(Int(0)), "iterations at which run 0's positions are stored")
+
+    def check(self):
+        if len(set(self.algorithms)) != len(self.algorithms):
+            raise ConfigError("simulation.algorithms", f"lists an algorithm twice: {list(self.algorithms)}")
+        late = [s for s in self.snapshots if s >= self.iterations]
+        if late:
+            raise ConfigError("simulation.snapshots", f"every entry must be < simulation.iterations ({self.iterations}), got {late[0]}")
+
+
+SECTIONS = (NetworkSection, InitialSection, TargetSection, SensingSection, NeighborsSection, DiffusionSection,
+            StepSizeSection, SelectiveSection, MotionSection, SimulationSection)
+
+
+@dataclass(frozen=True)
+class Config(Scenario):
+    """A complete mobile scenario. Build it with defaults, from a dict or TOML, or from a preset."""
+
+    network: NetworkSection = field(default_factory=NetworkSection)
+    initial: InitialSection = field(default_factory=InitialSection)
+    target: TargetSection = field(default_factory=TargetSection)
+    sensing: SensingSection = field(default_factory=SensingSection)
+    neighbors: NeighborsSection = field(default_factory=NeighborsSection)
+    diffusion: DiffusionSection = field(default_factory=DiffusionSection)
+    stepsize: StepSizeSection = field(default_factory=StepSizeSection)
+    selective: SelectiveSection = field(default_factory=SelectiveSection)
+    motion: MotionSection = field(default_factory=MotionSection)
+    simulation: SimulationSection = field(default_factory=SimulationSection)
+
+    def __post_init__(self):
+        pos = self.target.position
+        M = self.network.dim
+        if len(pos) == 0:
+            object.__setattr__(self, "target", TargetSection(position=(120.0,) * M))
+        elif len(pos) != M:
+            raise ConfigError("target.position", f"must have network.dim = {M} coordinates, got {len(pos)}")
+        for name in ("centre", "w"):
+            val = getattr(self.initial, name)
+            if len(val) not in (0, M):
+                raise ConfigError(f"initial.{name}", f"must be [] or have network.dim = {M} coordinates, got {len(val)}")
+        if self.diffusion.combination == ADAPTIVE_RULE:
+            cta = [a for a in self.simulation.algorithms if a == "cta"]
+            if cta:
+                raise ConfigError("diffusion.combination", "'adaptive_relative_variance' learns from psi of adapt-then-combine; "
+                                  "it is not defined for 'cta' (remove it from simulation.algorithms)")
+
+    def _follow(self, new):
+        if "network" in new and "target" not in new and len(self.target.position) != new["network"].dim:
+            new["target"] = TargetSection()  # a default target follows the dimension
+        return new
+
+    @property
+    def w_o(self) -> tuple:
+        """The target w° as a tuple of M floats."""
+        return self.target.position

@@ -1,0 +1,70 @@
+"""One override path for runs, iterations, seed, snapshots and ``--set`` assignments, shared by the
+Python API and the command line.
+
+``runs`` is a count (runs 0..runs-1) or explicit run ids; snapshots at or past a new iteration
+count are dropped (with the iterations given as any integer type). ``sets`` are
+``"section.key=value"`` strings whose value is parsed as a TOML value (``--set motion.xi1=0.5``,
+``--set 'simulation.algorithms=["atc"]'``); a bare word that is not TOML is taken as a string.
+"""
+
+from __future__ import annotations
+
+import operator
+import tomllib
+from collections.abc import Sequence
+
+from ..errors import ConfigError
+
+
+def integer(value, path):
+    """An integer of any integer type (int, numpy integer), or a ConfigError naming ``path``."""
+    if isinstance(value, bool):
+        raise ConfigError(path, f"must be an integer, got {value!r}")
+    try:
+        return operator.index(value)
+    except TypeError:
+        raise ConfigError(path, f"must be an integer, got {value!r}") from None
+
+
+def parse_set(item: str) -> tuple[str, object]:
+    """'section.key=value' -> ('section.key', value)."""
+    key, sep, text = item.partition("=")
+    key = key.strip()
+    if not sep or "." not in key:
+        raise ConfigError("--set", f"expected section.key=value, got {item!r}")
+    try:
+        value = tomllib.loads(f"v = {text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text.strip()
+    return key, value
+
+
+def apply(cfg, *, runs: int | Sequence[int] | None = None, iterations=None, seed=None, algorithms=None,
+          algorithms_field: str = "simulation.algorithms", sets: Sequence[str] = (), snapshots: bool = True):
+    """(scenario, run_ids) after the overrides; every value is validated by the scenario schema."""
+    changes = dict(parse_set(s) for s in sets)
+    if algorithms is not None:
+        if isinstance(algorithms, str):
+            algorithms = [algorithms]
+        changes[algorithms_field] = list(algorithms)
+    if seed is not None:
+        changes["simulation.seed"] = seed
+    if iterations is not None:
+        T = integer(iterations, "iterations")
+        changes["simulation.iterations"] = T
+        if snapshots and hasattr(cfg.simulation, "snapshots") and "simulation.snapshots" not in changes:
+            changes["simulation.snapshots"] = [s for s in cfg.simulation.snapshots if s < T]
+    run_ids = None
+    if runs is not None:
+        if hasattr(runs, "__iter__") and not isinstance(runs, (str, bytes)):
+            run_ids = [integer(j, "runs") for j in runs]
+            if not run_ids or min(run_ids) < 0:
+                raise ConfigError("runs", f"run ids must be a non-empty list of integers >= 0, got {list(runs)!r}")
+            changes["simulation.runs"] = len(run_ids)
+        else:
+            changes["simulation.runs"] = integer(runs, "runs")
+    if changes:
+        cfg = cfg.replace(**changes)
+    if run_ids is None:
+        run_ids = list(range(cfg.simulation.runs))
+    return cfg, run_ids

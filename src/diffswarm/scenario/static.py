@@ -1,0 +1,88 @@
+"""The static-network scenario (:class:`StaticConfig`, model.md 3, 4): a fixed graph, regression
+data, the strategies to compare and their weights."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+from ..algorithms import names_for
+from ..errors import ConfigError
+from ..stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
+from .schema import Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
+
+STRATEGIES = names_for("static")
+DEFAULT_STRATEGIES = ("noncooperative", "atc", "cta", "centralized")
+
+
+@dataclass(frozen=True)
+class GraphSection(Section):
+    name: ClassVar[str] = "graph"
+    doc: ClassVar[str] = "The fixed graph: a connected random geometric graph from a seed, or your adjacency matrix."
+    kind: str = param("geometric", Choice(("geometric", "adjacency")), "'geometric': nodes uniform in the unit square, linked within radius; 'adjacency': given below")
+    nodes: int = param(10, Int(1), "N (kind 'geometric')")
+    radius: float = param(0.5, Real(0, lo_open=True), "link radius in the unit square (kind 'geometric')")
+    seed: int = param(1, Int(0), "graph seed; redrawn (seed, attempt) until connected")
+    adjacency: tuple = param([], ListOf(ListOf(Real())), "inline N x N 0/1 matrix (kind 'adjacency'), symmetric")
+    adjacency_file: str = param("", Text(), ".npy or .csv file with the N x N matrix (kind 'adjacency'); relative to the config file")
+
+    def check(self):
+        if self.kind != "adjacency" and (self.adjacency or self.adjacency_file):
+            raise ConfigError("graph.kind", f"an adjacency is given but graph.kind is {self.kind!r}; set kind = \"adjacency\" to use it")
+
+
+@dataclass(frozen=True)
+class DataSection(Section):
+    name: ClassVar[str] = "data"
+    doc: ClassVar[str] = "Regression data d_k(i) = u_{k,i} w° + v_k(i) (model.md 3.0)."
+    taps: int = param(2, Int(1), "M, the length of w°")
+    regressors: str = param("gaussian", Choice(("gaussian", "sphere", "identity")), "'gaussian' (R = sigma_u^2 I), 'sphere' (unit norm, R = I/M) or 'identity' (q-form)")
+    sigma_u2: tuple = param([1.0], ListOf(Real(0, lo_open=True), min_len=1), "sigma_{u,k}^2: one value or one per node (gaussian)")
+    sigma_v2: tuple = param([0.1], ListOf(Real(0), min_len=1), "sigma_{v,k}^2: one value or one per node")
+    w_o: tuple = param([], ListOf(Real()), "w°; [] means all ones / sqrt(M)")
+    change_at: int = param(-1, Int(-1), "iteration at which w° jumps to w_o_after (-1: never)")
+    w_o_after: tuple = param([], ListOf(Real()), "w° after the jump; [] means -w°")
+
+
+@dataclass(frozen=True)
+class StrategySection(Section):
+    name: ClassVar[str] = "strategy"
+    doc: ClassVar[str] = "Strategies and their weights (model.md 3.3, 4)."
+    names: tuple = param(list(DEFAULT_STRATEGIES), ListOf(Choice(STRATEGIES), min_len=1), "any of " + ", ".join(STRATEGIES))
+    mu: tuple = param([0.01], ListOf(Real(0, lo_open=True), min_len=1), "step sizes mu_k: one value or one per node")
+    combination: str = param("metropolis", Choice(tuple(COMBINATION_RULES) + (ADAPTIVE_RULE,)), "A's rule")
+    data_sharing: str = param("none", Choice(("none",) + tuple(COMBINATION_RULES)), "C: 'none' (C = I) or a rule for C")
+    nu: float = param(0.1, Real(0, 1, lo_open=True), "nu, the forgetting factor of the adaptive relative-variance rule", row=True)
+    eta: float = param(0.9, Real(0, 1, hi_open=True), "eta, forgetting factor of sigma^2-hat (strategy 'selective')", row=True)
+
+    def check(self):
+        if len(set(self.names)) != len(self.names):
+            raise ConfigError("strategy.names", f"lists a strategy twice: {list(self.names)}")
+        if self.combination == ADAPTIVE_RULE and "cta" in self.names:
+            raise ConfigError("strategy.combination", "'adaptive_relative_variance' learns from psi of adapt-then-combine; "
+                              "it is not defined for 'cta' (remove it from strategy.names)")
+
+
+@dataclass(frozen=True)
+class StaticSimulationSection(Section):
+    name: ClassVar[str] = "simulation"
+    doc: ClassVar[str] = "What to run."
+    runs: int = param(50, Int(1), "Monte Carlo runs (run j uses child j of SeedSequence(seed))")
+    iterations: int = param(2000, Int(1), "iterations i = 0 .. T-1")
+    seed: int = param(1, Int(0), "root seed of the data")
+    steady_fraction: float = param(0.25, Real(0, 1, lo_open=True), "the simulated steady state averages the last fraction of the iterations")
+    theory: bool = param(True, Bool(), "compute the theory curves where they apply")
+
+
+@dataclass(frozen=True)
+class StaticConfig(Scenario):
+    """A static-network scenario (``diffswarm static``)."""
+
+    graph: GraphSection = field(default_factory=GraphSection)
+    data: DataSection = field(default_factory=DataSection)
+    strategy: StrategySection = field(default_factory=StrategySection)
+    simulation: StaticSimulationSection = field(default_factory=StaticSimulationSection)
+
+    def __post_init__(self):
+        if self.data.change_at >= self.simulation.iterations:
+            raise ConfigError("data.change_at", f"must be < simulation.iterations ({self.simulation.iterations}), got {self.data.change_at}")

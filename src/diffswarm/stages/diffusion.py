@@ -1,0 +1,179 @@
+"""Adapt and combine, the two halves of diffusion (model.md 1.2, 1.3, 3.3; section 2.2 steps 6-7),
+and the orders that compose them:
+
+- ``atc``: psi_k = w_k + mu_k sum_{l in N_k} c_lk u_l^T (d_l - u_l w_k), then w_k = sum_l a_lk psi_l;
+- ``cta``: phi_k = sum_l a_lk w_l, then w_k = phi_k + mu_k sum_l c_lk u_l^T (d_l - u_l phi_k);
+- ``centralized``: w <- w + mu-bar (1/N) sum_l u_l^T (d_l - u_l w) at a fusion centre, every node
+  holding the result (A = I, C = 11^T/N).
+
+The centre-of-gravity velocity v^g diffuses the same way with identity regressor, data v_{l,i}
+and step delta (model.md 1.3). Weights come as (self, neighbours) pairs: ``c_self`` (B, N) is
+c_kk and ``c_nbr`` (B, N, K) is c_lk on the table's slots. The sums over neighbours run in the
+compiled kernels below, in slot order and skipping unused slots, so a row's numbers do not depend
+on which rows share its batch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ..core.vec import rows
+
+ORDERS = ("atc", "cta", "centralized")
+
+
+def adapt_lms(w, u, d, table, c_self, c_nbr, mu):
+    """psi_k = w_k + mu_k sum_{l in N_k} c_lk u_l^T (d_l - u_l w_k)      (seed eq. (eqwup)).
+
+    w (B, N, M) estimates w_{k,i-1}; u (B, N, M) row regressors; d (B, N); mu (B, N).
+    """
+    B, N, M = w.shape
+    fi, fv = table.flat()
+    out = adapt_lms_rows(rows(w), rows(u), rows(d), fi, fv, rows(c_self), rows(c_nbr).reshape(B * N, -1), rows(mu))
+    return out.reshape(B, N, M)
+
+
+def adapt_identity(w, q, table, c_self, c_nbr, mu):
+    """psi_k = w_k + mu_k sum_{l in N_k} c_lk (q_l - w_k)    (identity regressor: q-form, and v^g).
+
+    For the centre-of-gravity velocity, w = v^g_{k,i-1}, q = v_{l,i} and mu = delta (model.md 1.3).
+    """
+    B, N, M = w.shape
+    mu = np.broadcast_to(np.asarray(mu, float), (B, N))
+    fi, fv = table.flat()
+    out = adapt_identity_rows(rows(w), rows(q), fi, fv, rows(c_self), rows(c_nbr).reshape(B * N, -1), rows(mu))
+    return out.reshape(B, N, M)
+
+
+def combine(psi, table, a_self, a_nbr):
+    """w_k = sum_{l in N_k} a_lk psi_l  (A left-stochastic: column k is node k's weights)."""
+    B, N, M = psi.shape
+    fi, fv = table.flat()
+    return combine_rows(rows(psi), fi, fv, rows(a_self), rows(a_nbr).reshape(B * N, -1)).reshape(B, N, M)
+
+
+def centralized(w, obs, form, mu):
+    """w <- w_c + mu-bar (1/N) sum_l u_l^T (d_l - u_l w_c) for every node (w_c: node 0's copy)."""
+    B, N, M = w.shape
+    wc = w[:, :1]
+    mu_bar = mu.mean(axis=1)[:, None, None]
+    return np.broadcast_to(wc + mu_bar * form.mean_gradient(obs, wc), (B, N, M)).copy()
+
+
+def centralized_identity(w, q, delta):
+    """v^g <- v^g_c + delta (1/N) sum_l (v_l - v^g_c) for every node."""
+    B, N, M = w.shape
+    wc = w[:, :1]
+    return np.broadcast_to(wc + delta * (q - wc).mean(axis=1, keepdims=True), (B, N, M)).copy()
+
+
+# ----------------------------------------------------------------------------------------------
+# compiled sums over neighbourhoods (flat rows b = r N + k; idx holds flat row indices)
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def combine_rows(psi, idx, valid, a_self, a_nbr):
+    """w_b = a_self[b] psi_b + sum_j a_nbr[b, j] psi[idx[b, j]]   (psi (B, M)) — the combine step.
+
+    Every sum here starts with node b's own term, then its neighbours in slot order."""
+    B, K = idx.shape
+    M = psi.shape[1]
+    out = np.empty((B, M))
+    for b in prange(B):
+        for m in range(M):
+            acc = a_self[b] * psi[b, m]
+            for j in range(K):
+                if valid[b, j]:
+                    acc += a_nbr[b, j] * psi[idx[b, j], m]
+            out[b, m] = acc
+    return out
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def adapt_identity_rows(w, q, idx, valid, c_self, c_nbr, mu):
+    """psi_b = w_b + mu_b [c_self[b] (q_b - w_b) + sum_j c_nbr[b, j] (q[idx[b, j]] - w_b)]."""
+    B, K = idx.shape
+    M = q.shape[1]
+    out = np.empty((B, M))
+    for b in prange(B):
+        for m in range(M):
+            acc = c_self[b] * (q[b, m] - w[b, m])
+            for j in range(K):
+                if valid[b, j]:
+                    acc += c_nbr[b, j] * (q[idx[b, j], m] - w[b, m])
+            out[b, m] = w[b, m] + mu[b] * acc
+    return out
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def adapt_lms_rows(w, u, d, idx, valid, c_self, c_nbr, mu):
+    """psi_b = w_b + mu_b sum_{l in {b} + N_b} c_lb u_l^T (d_l - u_l w_b)   — the LMS adapt step."""
+    B, K = idx.shape
+    M = w.shape[1]
+    out = np.empty((B, M))
+    for b in prange(B):
+        e = d[b]
+        for m in range(M):
+            e -= u[b, m] * w[b, m]
+        for m in range(M):
+            out[b, m] = c_self[b] * e * u[b, m]  # out accumulates the gradient, own term first
+        for j in range(K):
+            if valid[b, j]:
+                l = idx[b, j]
+                e = d[l]
+                for m in range(M):
+                    e -= u[l, m] * w[b, m]
+                for m in range(M):
+                    out[b, m] += c_nbr[b, j] * e * u[l, m]
+        for m in range(M):
+            out[b, m] = w[b, m] + mu[b] * out[b, m]
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# the stage
+
+
+def diffuse(w, vg, v, obs, table, a, c, mu, memory, *, form, delta, nu, groups, adaptive):
+    """Steps 6-7: adapt and combine w (and v^g on mobile networks) in each row group's order.
+
+    ``groups``: [(order, rows)]; ``form`` the measurement model (its adapt step and gradient);
+    ``adaptive``: A is learned from psi (adaptive relative variance, ATC only), its memory in
+    ``memory``. Returns the new w, v^g and memory.
+    """
+    if len(groups) == 1:
+        order, rows = groups[0]
+        return _diffuse(order, w, vg, v, obs, table, a, c, mu, memory, form, delta, nu, adaptive)
+    out = {"w": np.empty_like(w), "vg": None if vg is None else np.empty_like(vg), "memory": memory}
+    for order, rows in groups:
+        pick = lambda x: None if x is None else x[rows]  # noqa: E731
+        part = _diffuse(order, w[rows], pick(vg), pick(v), obs.select(rows), table.select(rows),
+                        None if a is None else (a[0][rows], a[1][rows]), (c[0][rows], c[1][rows]), mu[rows],
+                        pick(memory), form, pick(delta), pick(nu), adaptive)
+        out["w"][rows] = part["w"]
+        if vg is not None:
+            out["vg"][rows] = part["vg"]
+        if memory is not None:
+            out["memory"][rows] = part["memory"]
+    return out
+
+
+def _diffuse(order, w, vg, v, obs, table, a, c, mu, memory, form, delta, nu, adaptive):
+    mobile = vg is not None
+    if order == "centralized":
+        return {"w": centralized(w, obs, form, mu), "vg": centralized_identity(vg, v, delta) if mobile else None,
+                "memory": memory}
+    if order == "cta":
+        w_new = form.adapt(combine(w, table, *a), obs, table, *c, mu)
+        vg_new = adapt_identity(combine(vg, table, *a), v, table, *c, delta) if mobile else None
+        return {"w": w_new, "vg": vg_new, "memory": memory}
+    psi = form.adapt(w, obs, table, *c, mu)
+    if adaptive:
+        from .weights import adaptive_relative_variance
+
+        a_self, a_nbr, memory = adaptive_relative_variance(table, psi, w, memory, nu)
+        a = (a_self, a_nbr)
+    w_new = combine(psi, table, *a)
+    vg_new = combine(adapt_identity(vg, v, table, *c, delta), table, *a) if mobile else None
+    return {"w": w_new, "vg": vg_new, "memory": memory}

@@ -1,0 +1,80 @@
+"""Fixed-graph neighbourhoods (static networks, model.md 3): random geometric graphs and given
+adjacency matrices, validated, as neighbour tables (:class:`~diffswarm.stages.neighbors.Table`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from .neighbors import Table
+
+
+def random_geometric_graph(N: int, radius: float, seed: int, attempts: int = 1000) -> tuple[np.ndarray, np.ndarray]:
+    """(adjacency, positions) of a connected random geometric graph: nodes uniform in [0, 1]^2,
+    linked when within ``radius``; attempt a draws from SeedSequence(seed, spawn_key=(a,))."""
+    for a in range(attempts):
+        x = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(a,))).random((N, 2))
+        adj = np.linalg.norm(x[:, None] - x[None], axis=-1) <= radius
+        np.fill_diagonal(adj, False)
+        if connected(adj):
+            return adj, x
+    raise ConfigError("graph.radius", f"no connected graph of {N} nodes with radius {radius:g} in {attempts} attempts; use a larger radius")
+
+
+def connected(adj: np.ndarray) -> bool:
+    N = adj.shape[0]
+    seen = np.zeros(N, bool)
+    seen[0] = True
+    frontier = [0]
+    while frontier:
+        k = frontier.pop()
+        for l in np.flatnonzero(adj[k] & ~seen):
+            seen[l] = True
+            frontier.append(l)
+    return bool(seen.all())
+
+
+def load_adjacency(inline, file: str, base_dir: Path | None = None) -> np.ndarray:
+    """A validated adjacency (square, 0/1, symmetric, connected) from a file (.npy or CSV) or inline rows."""
+    if file:
+        p = Path(file)
+        if not p.is_absolute() and base_dir is not None:
+            p = base_dir / p
+        try:
+            adj = np.load(p) if p.suffix == ".npy" else np.loadtxt(p, delimiter=",")
+        except (OSError, ValueError) as exc:
+            raise ConfigError("graph.adjacency_file", f"cannot read {p}: {exc}") from None
+        where = "graph.adjacency_file"
+    elif inline:
+        try:
+            adj = np.array(inline, float)
+        except ValueError:
+            raise ConfigError("graph.adjacency", "rows must all have the same length") from None
+        where = "graph.adjacency"
+    else:
+        raise ConfigError("graph.adjacency", "kind 'adjacency' needs graph.adjacency or graph.adjacency_file")
+    if adj.ndim != 2 or adj.shape[0] != adj.shape[1]:
+        raise ConfigError(where, f"must be a square matrix, got shape {adj.shape}")
+    if not np.all((adj == 0) | (adj == 1)):
+        raise ConfigError(where, "entries must be 0 or 1")
+    if not np.array_equal(adj, adj.T):
+        raise ConfigError(where, "must be symmetric (an undirected graph)")
+    adj = adj.astype(bool)
+    np.fill_diagonal(adj, False)
+    if not connected(adj):
+        raise ConfigError(where, "the graph is not connected")
+    return adj
+
+
+def table_of(adj: np.ndarray, R: int = 1) -> Table:
+    """The neighbour table (index order) of an adjacency matrix, repeated for R rows."""
+    N = adj.shape[0]
+    K = int(adj.sum(1).max()) if N > 1 else 0
+    idx = np.repeat(np.arange(N)[:, None], K, axis=1)
+    valid = np.zeros((N, K), bool)
+    for k in range(N):
+        nb = np.flatnonzero(adj[k])
+        idx[k, :nb.size], valid[k, :nb.size] = nb, True
+    return Table(np.ascontiguousarray(np.broadcast_to(idx, (R, N, K))), np.ascontiguousarray(np.broadcast_to(valid, (R, N, K))))

@@ -1,0 +1,102 @@
+"""The motion law (model.md 1.4, E14-E16; section 2.2 step 8).
+
+v_{k,i+1} = xi1 h(w_{k,i} - x_{k,i}) + xi2 v^g_{k,i} + xi3 delta_{k,i} [+ xi_g g_{k,i}/||g_{k,i}||]
+x_{k,i+1} = x_{k,i} + dt v_{k,i+1}
+h(y) = y/||y|| ('unit', the seed) or y if ||y|| <= s_h else s_h y/||y|| ('saturated', Tu & Sayed); h(0) := 0
+delta_{k,i} = sum_{l in G_k\\{k}} (||x_l - x_k|| - r) (x_l - x_k)/||x_l - x_k||     (spacing spring)
+g_{k,i}     = -sum_{l in G_k\\{k}} (sigma^2_l - sigma^2_k) (x_l - x_k)/||x_l - x_k|| (toward less noise)
+
+The sums run over the geometric neighbourhood G (sensing, not communication: model.md E15).
+All weights are per batch row. A node that is not ``alive`` keeps its position and velocity
+(``frozen``) — the hook of the failure models; None: every node moves.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ..core.vec import rows
+
+PULLS = ("unit", "saturated")
+
+
+def move(w, x, vg, geom, sig2, *, xi1, xi2, xi3, xi_g, dt, r, s_h, h, normalize_spacing):
+    """(v_{k,i+1}, x_{k,i+1}) from the new estimates w_{k,i}, v^g_{k,i} and positions x_{k,i}.
+
+    xi1 ... s_h: (B,) per row; h: 'unit' or 'saturated'; normalize_spacing: divide delta by |G_k| - 1.
+    """
+    B, N, M = x.shape
+    fi, fv = geom.table.flat()
+    v, xn = motion_rows(rows(w), rows(x), rows(vg), fi, fv, geom.dist.reshape(B * N, -1), rows(sig2),
+                        xi1, xi2, xi3, xi_g, r, h == "saturated", s_h, normalize_spacing, dt, N)
+    return v.reshape(B, N, M), xn.reshape(B, N, M)
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def motion_rows(w, x, vg, idx, valid, dist, sig2, xi1, xi2, xi3, xi_g, r, saturate, s_h, normalize, dt, N):
+    """The motion law for every flat row b = q N + k (batch row q):
+
+    v_b = xi1 h(w_b - x_b) + xi2 v^g_b + xi3 delta_b [+ xi_g g_b/||g_b||],   x_b <- x_b + dt v_b
+    delta_b = sum_l (||x_l - x_b|| - r)(x_l - x_b)/||x_l - x_b||  (optionally / |G_b|)
+    g_b = -sum_l (sig2_l - sig2_b)(x_l - x_b)/||x_l - x_b||;  coincident neighbours are skipped.
+    ``dist`` (B, K) holds ||x_l - x_b|| from the neighbour search; the weights are (R,) per batch
+    row. Returns (v_new, x_new)."""
+    B, K = idx.shape
+    M = x.shape[1]
+    v = np.empty((B, M))
+    xn = np.empty((B, M))
+    for b in prange(B):
+        q = b // N
+        ny = 0.0
+        for m in range(M):
+            y = w[b, m] - x[b, m]
+            ny += y * y
+        ny = np.sqrt(ny)
+        if ny == 0.0:
+            ph = 0.0
+        elif saturate and ny <= s_h[q]:
+            ph = 1.0
+        elif saturate:
+            ph = s_h[q] / ny
+        else:
+            ph = 1.0 / ny
+        cnt = 0
+        gn = 0.0
+        xg = xi_g[q]
+        rq = r[q]
+        for m in range(M):
+            v[b, m] = 0.0
+            xn[b, m] = 0.0  # holds g until the end
+        for j in range(K):
+            if valid[b, j]:
+                cnt += 1
+                l = idx[b, j]
+                dl = dist[b, j]
+                if dl > 0:
+                    for m in range(M):
+                        v[b, m] += (dl - rq) * (x[l, m] - x[b, m]) / dl
+                        if xg > 0:
+                            xn[b, m] += -(sig2[l] - sig2[b]) * (x[l, m] - x[b, m]) / dl
+        scale = xi3[q] / max(cnt, 1) if normalize else xi3[q]
+        for m in range(M):
+            gn += xn[b, m] * xn[b, m]
+        gn = np.sqrt(gn)
+        for m in range(M):
+            vm = xi1[q] * ((w[b, m] - x[b, m]) * ph) + xi2[q] * vg[b, m] + scale * v[b, m]
+            if xg > 0 and gn > 0:
+                vm += xg * (xn[b, m] / gn)
+            v[b, m] = vm
+            xn[b, m] = x[b, m] + dt[q] * vm
+    return v, xn
+
+
+def motion(w, x, vg, geom, rank_var, faults, *, xi1, xi2, xi3, xi_g, dt, r, s_h, h, normalize_spacing):
+    """Step 8: v_{k,i+1} and x_{k,i+1}; a node that is not alive stays where it is, at rest."""
+    v_next, x_next = move(w, x, vg, geom, rank_var, xi1=xi1, xi2=xi2, xi3=xi3, xi_g=xi_g, dt=dt, r=r, s_h=s_h, h=h,
+                          normalize_spacing=normalize_spacing)
+    if faults.alive is not None:
+        dead = ~faults.alive[..., None]
+        x_next = np.where(dead, x, x_next)
+        v_next = np.where(dead, 0.0, v_next)
+    return {"v_next": v_next, "x_next": x_next}

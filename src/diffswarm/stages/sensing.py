@@ -1,0 +1,231 @@
+"""Measurement models (model.md 1.1, 3.0, E3, E9; section 2.2 step 1).
+
+A model turns this iteration's target w°(i) (B, M), the positions x_{k,i} (mobile) and a block of
+standard normals z into an :class:`Observation`, gives the a-priori error e_k(i)^2 at the node's own
+data, and names the adapt rule that uses its data. Per-node data corruption enters as
+``noise_scale`` (B, N): the factor on a node's noise this iteration (None: no corruption).
+
+Mobile models draw exactly M standard normals per node per iteration, so two configs that differ
+only in sigma_theta (or the model) see the same noise stream.
+
+- ``range`` (the seed; compiled in :func:`range_observe`): r_k = w° - x_k, rho_k = ||r_k||,
+  u_k = r_k^T / rho_k (angle noise sigma_theta on the azimuth [and elevation]),
+  d^n_k = rho_k + sqrt(kappa) rho_k z_0, d_k = d^n_k + u_k x_k = u_k w° + n_k. sigma^2_k(i) = kappa rho_k^2.
+- ``position`` (Tu & Sayed 2011): q_k = w° + eta_k, eta_k ~ N(0, kappa rho_k^2 I_M). sigma^2_k(i) = M kappa rho_k^2.
+
+Static networks (model.md 3.0) use :class:`Regression`: d_k(i) = u_{k,i} w° + v_k(i) with
+Gaussian (R_u = sigma_{u,k}^2 I), unit-sphere or identity (q-form) regressors, from M + 1 normals
+per node and iteration (the regressor, then the noise).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from ..core.vec import dot, norm, rows, sq_norm
+from .diffusion import adapt_identity, adapt_lms
+
+
+@dataclass(frozen=True)
+class Observation:
+    sig2_true: np.ndarray  # (B, N) true noise variance sigma^2_k(i)
+    dn: np.ndarray | None = None  # (B, N) measured range (used by far_test = "range")
+    u: np.ndarray | None = None  # (B, N, M) row regressors (u-form)
+    d: np.ndarray | None = None  # (B, N) data d_k(i) (u-form)
+    q: np.ndarray | None = None  # (B, N, M) noisy target positions (q-form)
+
+    def select(self, rows) -> "Observation":
+        """The observation of some batch rows."""
+        if isinstance(rows, slice) and rows == slice(None):
+            return self
+        pick = lambda a: None if a is None else a[rows]  # noqa: E731
+        return Observation(sig2_true=pick(self.sig2_true), dn=pick(self.dn), u=pick(self.u), d=pick(self.d), q=pick(self.q))
+
+
+class _UForm:
+    """Data {d_l, u_l}: the LMS adapt step and its error."""
+
+    @staticmethod
+    def data_scalars(M: int) -> int:
+        return 1 + M  # d_l and u_l
+
+    @staticmethod
+    def error2(obs: Observation, w):
+        """e_k(i)^2 = (d_k(i) - u_{k,i} w_{k,i-1})^2   (model.md E3)."""
+        e = obs.d - dot(obs.u, w)
+        return e * e
+
+    @staticmethod
+    def adapt(w, obs, table, c_self, c_nbr, mu):
+        return adapt_lms(w, obs.u, obs.d, table, c_self, c_nbr, mu)
+
+    @staticmethod
+    def mean_gradient(obs, wc):
+        """(1/N) sum_l u_l^T (d_l - u_l w_c), the centralised update's gradient, (B, 1, M)."""
+        e = obs.d - dot(obs.u, wc)
+        return (e[..., None] * obs.u).mean(axis=1, keepdims=True)
+
+
+class _QForm:
+    """Data {q_l}: the identity-regressor adapt step and its error."""
+
+    @staticmethod
+    def data_scalars(M: int) -> int:
+        return M  # q_l
+
+    @staticmethod
+    def error2(obs: Observation, w):
+        """||q_{k,i} - w_{k,i-1}||^2."""
+        return sq_norm(obs.q - w)
+
+    @staticmethod
+    def adapt(w, obs, table, c_self, c_nbr, mu):
+        return adapt_identity(w, obs.q, table, c_self, c_nbr, mu)
+
+    @staticmethod
+    def mean_gradient(obs, wc):
+        return (obs.q - wc).mean(axis=1, keepdims=True)
+
+
+def _scaled(z, noise_scale):
+    return z if noise_scale is None else z * noise_scale[..., None]
+
+
+class RangeDirection(_UForm):
+    """The seed's u-form: d_k(i) = u_{k,i} w° + n_k(i)."""
+
+    name = "range"
+
+    @staticmethod
+    def observe(x, w_o, z, kappa, sigma_theta, eps, noise_scale=None) -> Observation:
+        """kappa, sigma_theta: (B,) per row; w_o (B, M)."""
+        B, N, M = x.shape
+        u, d, dn, rho = range_observe(rows(x), np.ascontiguousarray(w_o, float), rows(_scaled(z, noise_scale)),
+                                      np.sqrt(kappa), np.ascontiguousarray(sigma_theta, float), eps, N)
+        rho = rho.reshape(B, N)
+        return Observation(dn=dn.reshape(B, N), sig2_true=kappa[:, None] * rho * rho, u=u.reshape(B, N, M), d=d.reshape(B, N))
+
+
+class NoisyPosition(_QForm):
+    """Tu & Sayed's q-form: q_{k,i} = x_{k,i} + d_k(i) u_{k,i}^T = w° + eta_{k,i}."""
+
+    name = "position"
+
+    @staticmethod
+    def observe(x, w_o, z, kappa, sigma_theta, eps, noise_scale=None) -> Observation:
+        w_o = w_o[:, None, :]
+        r = w_o - x
+        rho = norm(r)
+        q = w_o + (np.sqrt(kappa)[:, None] * rho)[..., None] * _scaled(z, noise_scale)
+        M = x.shape[-1]
+        return Observation(dn=norm(q - x), sig2_true=M * kappa[:, None] * rho * rho, q=q)
+
+
+MEASUREMENT_MODELS = {m.name: m for m in (RangeDirection, NoisyPosition)}
+
+
+class Regression:
+    """Static data (model.md 3.0) from z (B, N, M + 1): u Gaussian (scaled by sigma_u) or unit-sphere
+    (normalised), d = u w° + sigma_v z_M; or, for 'identity', q = w° + sigma_v z_{0..M-1}."""
+
+    def __init__(self, kind: str, sigma_u2: np.ndarray, sigma_v2: np.ndarray):
+        self.kind, self.sigma_u2, self.sigma_v2 = kind, sigma_u2, sigma_v2
+        self.form = _QForm if kind == "identity" else _UForm
+        self.sqrt_sv = np.sqrt(sigma_v2)
+
+    def observe(self, w_o, z, noise_scale=None) -> Observation:
+        M = z.shape[-1] - 1
+        sv = self.sqrt_sv[None, :] if noise_scale is None else self.sqrt_sv[None, :] * noise_scale
+        sig2 = np.broadcast_to(self.sigma_v2, z.shape[:2])
+        if self.kind == "identity":
+            return Observation(sig2_true=sig2, q=w_o[:, None, :] + sv[..., None] * z[..., :M])
+        u = z[..., :M]
+        if self.kind == "sphere":
+            u = u / norm(u)[..., None]
+        else:
+            u = u * np.sqrt(self.sigma_u2)[None, :, None]
+        return Observation(sig2_true=sig2, u=u, d=_regress(u, w_o) + sv * z[..., M])
+
+
+def _regress(u, w_o):
+    """u_{k,i} w°(i) for every row: (B, N, M) x (B, M) -> (B, N)."""
+    if np.all(w_o == w_o[:1]):  # one target for all rows (static networks): a single matrix product
+        return u @ w_o[0]
+    return np.matmul(u, w_o[:, :, None])[..., 0]
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def range_observe(x, w_o, z, sqrt_kappa, sigma_theta, eps, N):
+    """The seed's measurement for every flat row b = r N + k (model.md 1.1, E9, 2.2 step 1):
+
+    rho = ||w° - x||, u = (w° - x)^T/rho [angle noise sigma_theta z_1 (, z_2) on azimuth (, elevation)],
+    d^n = rho + sqrt(kappa) rho z_0, d = d^n + u x. Nodes closer than eps to w° get u = 0, d = 0.
+    w_o (R, M), sqrt_kappa and sigma_theta (R,) per batch row r. Returns u (B, M), d, dn, rho (B,)."""
+    B, M = x.shape
+    u = np.empty((B, M))
+    d = np.empty(B)
+    dn = np.empty(B)
+    rho = np.empty(B)
+    for b in prange(B):
+        r = b // N
+        s = 0.0
+        for m in range(M):
+            rm = w_o[r, m] - x[b, m]
+            s += rm * rm
+        rr = np.sqrt(s)
+        rho[b] = rr
+        dn[b] = rr + sqrt_kappa[r] * rr * z[b, 0]
+        if rr < eps:
+            for m in range(M):
+                u[b, m] = 0.0
+            d[b] = 0.0
+            continue
+        for m in range(M):
+            u[b, m] = (w_o[r, m] - x[b, m]) / rr
+        st = sigma_theta[r]
+        if st > 0:
+            th = np.arctan2(u[b, 1], u[b, 0]) + st * z[b, 1]
+            if M == 2:
+                u[b, 0] = np.cos(th)
+                u[b, 1] = np.sin(th)
+            else:
+                ph = np.arcsin(min(1.0, max(-1.0, u[b, 2]))) + st * z[b, 2]
+                u[b, 0] = np.cos(th) * np.cos(ph)
+                u[b, 1] = np.sin(th) * np.cos(ph)
+                u[b, 2] = np.sin(ph)
+        acc = dn[b]
+        for m in range(M):
+            acc += u[b, m] * x[b, m]
+        d[b] = acc
+    return u, d, dn, rho
+
+
+# ----------------------------------------------------------------------------------------------
+# stages
+
+
+def sense(x, w_o, z, faults, *, model, kappa, sigma_theta, eps):
+    """Step 1 (mobile): the observation of every node at x_{k,i} of the target w°(i)."""
+    return {"obs": model.observe(x, w_o, z, kappa, sigma_theta, eps, faults.noise_scale)}
+
+
+def measure(w_o, z, faults, *, data: Regression):
+    """Step 1 (static): this iteration's regression data."""
+    return {"obs": data.observe(w_o, z, faults.noise_scale)}
+
+
+def a_priori_error(obs, w, *, form):
+    """Step 2: e_k(i)^2 at the node's own data and w_{k,i-1} (model.md E3)."""
+    return {"e2": form.error2(obs, w)}
+
+
+def noise_variance(i, e2, sig2, obs, *, eta, oracle):
+    """Step 3 (model.md E4): sigma^2-hat_{k,i} = eta sigma^2-hat_{k,i-1} + (1 - eta) e_k(i)^2,
+    with sigma^2-hat_{k,-1} := e_k(0)^2. ``rank_var`` is what the selective rule, the
+    variance-based weights and the noise gradient rank nodes by: the estimate, or the true
+    variance when ``oracle`` (selective.oracle_variance)."""
+    sig2 = e2 if i == 0 else eta * sig2 + (1.0 - eta) * e2
+    return {"sig2": sig2, "rank_var": obs.sig2_true if oracle else sig2}

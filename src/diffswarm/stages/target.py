@@ -1,0 +1,51 @@
+"""The target w°(i) that the network estimates (and, when mobile, pursues): a trajectory stage.
+
+A trajectory is ``fn(i, w_prev, *, params...) -> w°(i)``, with w_prev = w°(i-1) (B, M) (the
+initial position at i = 0) and its parameters as keyword-only arguments; register it with
+:func:`trajectory`. The measurement at iteration i is of w°(i); the metrics compare against it.
+
+    @trajectory("drift")                     # a new trajectory: one function and its name
+    def drift(i, w_prev, *, velocity):
+        return w_prev + velocity if i > 0 else w_prev
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+TRAJECTORIES: dict[str, Callable] = {}
+
+
+def trajectory(name: str):
+    """Register a target trajectory under ``name``."""
+
+    def deco(fn):
+        TRAJECTORIES[name] = fn
+        return fn
+
+    return deco
+
+
+@trajectory("static")
+def static(i, w_prev):
+    """w°(i) = w° (the seed's target, and a static network's unknown)."""
+    return w_prev
+
+
+@trajectory("jump")
+def jump(i, w_prev, *, w_before, w_after, change_at):
+    """w°(i) = w_before for i < change_at, w_after from then on (tracking a sudden change)."""
+    return w_after if i >= change_at else w_before
+
+
+def initial(position, B: int) -> np.ndarray:
+    """w°(-1) for every row, (B, M)."""
+    w = np.asarray(position, float)
+    return np.ascontiguousarray(np.broadcast_to(w, (B, w.shape[-1])))
+
+
+def advance(i, w_o, *, fn, params):
+    """The trajectory stage: w°(i) from w°(i-1)."""
+    return {"w_o": fn(i, w_o, **params)}
