@@ -95,13 +95,13 @@ def test_console_script_exit_status(tmp_path):
 
 
 def test_claims_the_run_cannot_decide():
-    """One run (no standard error) or a swarm that has not arrived yet: the summary says CANNOT TELL, not NOT HELD."""
+    """On real runs: one run (no standard error) or a swarm that has not arrived yet gives CANNOT TELL
+    (known answers on synthetic Datasets: tests/test_summary.py)."""
     from diffswarm import presets, simulate
     from diffswarm.summary import check_claims
 
     cfg = presets.paper()
     short = {c.figure: c.verdict for c in check_claims(simulate(cfg, runs=3, iterations=100, keep_runs=True), cfg)}
     assert short["Fig. 3"] == "CANNOT TELL" and short["Fig. 4"] == "CANNOT TELL"
-    assert short["Fig. 2"] == "NOT HELD" and short["Fig. 5"] == "HELD"
     one = {c.figure: c.verdict for c in check_claims(simulate(cfg, runs=1, iterations=250, keep_runs=True), cfg)}
-    assert one["Fig. 2"] == "CANNOT TELL" and one["Fig. 3"] == "CANNOT TELL" and one["Fig. 4"] == "PARTLY HELD"
+    assert one["Fig. 2"] == "CANNOT TELL" and one["Fig. 3"] == "CANNOT TELL"

@@ -105,9 +105,10 @@ def composition(cfg: Config, batch: Batch, snapshot) -> engine.Composition:
         kw = {k: (_column(P[k][rows]) if k in P else getattr(cfg.stepsize, k)) for k in stepsize.parameters(fn)}
         step_groups.append((fn, rows, kw))
     weight_groups = batch.groups(lambda a: (a.combination or rule, cfg.diffusion.share_data if a.share_data is None else a.share_data))
+    # the target stands still and nothing fails: those two stages are the identity, and are left out
+    # (w° and faults = NOTHING_FAILS sit in the initial state); a trajectory or a fault model is
+    # engine.stage(target.advance, fn=..., params=...) / engine.stage(faults.availability, ...) here
     stages = (
-        engine.stage(target.advance, fn=target.TRAJECTORIES["static"], params={}),
-        engine.stage(faults.availability, fn=faults.FAULT_MODELS["none"], B=batch.size, N=cfg.network.nodes, params={}),
         engine.stage(sensing.sense, model=model, kappa=P["kappa"], sigma_theta=P["sigma_theta"], eps=cfg.sensing.eps),
         engine.stage(sensing.a_priori_error, form=model),
         engine.stage(sensing.noise_variance, eta=_column(P["eta"]), oracle=sel.oracle_variance),
@@ -185,7 +186,7 @@ def initial_state(points: Sequence[Config], batch: Batch, gens, base_dir: Path |
     x, v, w, vg, w_o = (batch.tile_points(a) for a in (x, v, w, vg, w_o))
     B = batch.size
     ns = {"x": x, "v": v, "w": w, "vg": vg, "w_o": w_o, "mu": np.broadcast_to(batch.params["mu0"][:, None], (B, N)).copy(),
-          "sig2": np.zeros((B, N)), "geom": None, "memory": None}
+          "sig2": np.zeros((B, N)), "geom": None, "memory": None, "faults": faults.NOTHING_FAILS}
     if cfg.diffusion.combination == weights.ADAPTIVE_RULE:
         need = B * N * N * 8
         if need > weights.ADAPTIVE_MEMORY_LIMIT:

@@ -94,16 +94,14 @@ def resolve(cfg: StaticConfig, base_dir: Path | None = None) -> Network:
 def composition(cfg: StaticConfig, net: Network, batch: Batch, data: sensing.Regression, err_sum, err_sq, rows_of):
     """The stages of a static network (see the module docstring)."""
     B = batch.size
-    if cfg.data.change_at >= 0:
-        trajectory = (target.TRAJECTORIES["jump"], {"w_before": target.initial(net.w_o, B), "w_after": target.initial(net.w_o_after, B),
-                                                    "change_at": cfg.data.change_at})
-    else:
-        trajectory = (target.TRAJECTORIES["static"], {})
+    moving = ()
+    if cfg.data.change_at >= 0:  # w° jumps; a static w° needs no stage (it sits in the initial state)
+        moving = (engine.stage(target.advance, fn=target.TRAJECTORIES["jump"],
+                               params={"w_before": target.initial(net.w_o, B), "w_after": target.initial(net.w_o_after, B),
+                                       "change_at": cfg.data.change_at}),)
     step_groups = [(stepsize.STEP_SIZE_POLICIES[name], rows, {"mu": batch.params["mu"][rows]})
                    for name, rows in batch.groups(lambda a: a.step_size)]
-    stages = (
-        engine.stage(target.advance, fn=trajectory[0], params=trajectory[1]),
-        engine.stage(faults.availability, fn=faults.FAULT_MODELS["none"], B=B, N=net.N, params={}),
+    stages = moving + (  # nothing fails: no fault stage (faults = NOTHING_FAILS in the initial state)
         engine.stage(sensing.measure, data=data),
         engine.stage(neighbors.combining_neighbourhoods, selective_rows=np.zeros(B, bool), cooperative_rows=batch.flag("cooperative")),
         engine.stage(stepsize.step_sizes, groups=step_groups),
@@ -139,7 +137,7 @@ def initial_state(cfg: StaticConfig, net: Network, batch: Batch) -> dict:
     memory = adaptive_memory(B, N) if cfg.strategy.combination == ADAPTIVE_RULE else None
     return {"w": np.zeros((B, N, M)), "mu": batch.params["mu"].copy(), "sig2": np.zeros((B, N)), "x": None, "v": None,
             "vg": None, "links": links, "a": (a_self, a_nbr), "c": (c_self, c_nbr), "memory": memory,
-            "w_o": target.initial(net.w_o, B), "rank_var": None, "e2": None}
+            "w_o": target.initial(net.w_o, B), "rank_var": None, "e2": None, "faults": faults.NOTHING_FAILS}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -190,7 +188,7 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
             ids = run_ids[sl]
             Rc = len(ids)
             batch = Batch(1, algs, Rc, {"mu": np.broadcast_to(net.mu, (S * Rc, N)).copy(),
-                                        "nu": np.full(S * Rc, cfg.strategy.nu), "eta": np.full(S * Rc, cfg.strategy.eta)})
+                                        "nu": np.full(S * Rc, cfg.strategy.nu)})
             rows_of = [slice(a * Rc, (a + 1) * Rc) for a in range(S)]
             gens = run_generators(cfg.simulation.seed, ids)
             noise = NoiseStream(gens, (N, M + 1), T)

@@ -53,7 +53,6 @@ class StrategySection(Section):
     combination: str = param("metropolis", Choice(tuple(COMBINATION_RULES) + (ADAPTIVE_RULE,)), "A's rule")
     data_sharing: str = param("none", Choice(("none",) + tuple(COMBINATION_RULES)), "C: 'none' (C = I) or a rule for C")
     nu: float = param(0.1, Real(0, 1, lo_open=True), "nu, the forgetting factor of the adaptive relative-variance rule", row=True)
-    eta: float = param(0.9, Real(0, 1, hi_open=True), "eta, forgetting factor of sigma^2-hat (strategy 'selective')", row=True)
 
     def check(self):
         if len(set(self.names)) != len(self.names):

@@ -40,7 +40,10 @@ def adapt_identity(w, q, table, c_self, c_nbr, mu):
     For the centre-of-gravity velocity, w = v^g_{k,i-1}, q = v_{l,i} and mu = delta (model.md 1.3).
     """
     B, N, M = w.shape
-    mu = np.broadcast_to(np.asarray(mu, float), (B, N))
+    if np.shape(mu) != (B, N):  # a step per row (B, 1), or one for all
+        full = np.empty((B, N))
+        full[...] = mu
+        mu = full
     fi, fv = table.flat()
     out = adapt_identity_rows(rows(w), rows(q), fi, fv, rows(c_self), rows(c_nbr).reshape(B * N, -1), rows(mu))
     return out.reshape(B, N, M)
@@ -62,9 +65,10 @@ def centralized(w, obs, form, mu):
 
 
 def centralized_identity(w, q, delta):
-    """v^g <- v^g_c + delta (1/N) sum_l (v_l - v^g_c) for every node."""
+    """v^g <- v^g_c + delta (1/N) sum_l (v_l - v^g_c) for every node (delta per row)."""
     B, N, M = w.shape
     wc = w[:, :1]
+    delta = np.reshape(delta, (-1, 1, 1)) if np.ndim(delta) else delta
     return np.broadcast_to(wc + delta * (q - wc).mean(axis=1, keepdims=True), (B, N, M)).copy()
 
 

@@ -114,7 +114,7 @@ def geometric(x: np.ndarray, rule: str, radius, n_nn: int, backend: str = "auto"
         raise ValueError(f"unknown neighbour rule {rule!r}")
     backend = choose_backend(N, backend)
     x = np.ascontiguousarray(x, dtype=np.float64)
-    radius = np.broadcast_to(np.asarray(radius, float), (B,))
+    radius = np.full(B, float(radius)) if np.ndim(radius) == 0 else np.asarray(radius, float)
     R2 = radius * radius
     h = hint.idx if hint is not None and hint.idx.shape[:2] == (B, N) else None
     if backend == "dense":

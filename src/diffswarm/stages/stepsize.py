@@ -52,7 +52,9 @@ def parameters(fn) -> tuple[str, ...]:
 @policy("fixed")
 def fixed(mu_prev, ctx: StepContext, *, mu):
     """mu_{k,i} = mu_k (the baseline's constant step; one value per row or per node)."""
-    return np.broadcast_to(mu, mu_prev.shape).copy()
+    out = np.empty_like(mu_prev)
+    out[...] = mu
+    return out
 
 
 @policy("distance")

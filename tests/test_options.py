@@ -1,0 +1,164 @@
+"""Every config field has an effect: changing it changes the result (model.md 2.1 and the options).
+
+One case per field of the mobile and the static scenario; a field that cannot change the numbers
+(the neighbour-search backend) must instead leave them identical. The coverage tests fail when a
+field is added without a case here.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import diffswarm
+from diffswarm import presets
+from diffswarm.scenario.mobile import SECTIONS as MOBILE_SECTIONS
+from diffswarm.scenario.static import StaticConfig
+
+RING = (np.roll(np.eye(10), 1, axis=1) + np.roll(np.eye(10), -1, axis=1)).tolist()
+CHORDS = (np.array(RING) + np.roll(np.eye(10), 5, axis=1)).clip(0, 1).tolist()
+
+ADAPTIVE = "adaptive_relative_variance"
+NEAR = {"stepsize.s": 1e6, "sensing.kappa": 1e-3}  # every node in the near branch, with mu between its clips
+MOBILE = {  # field: (base changes, the change)
+    "network.nodes": ({}, {"network.nodes": 30}),
+    "network.dim": ({}, {"network.dim": 3}),
+    "initial.placement": ({}, {"initial.placement": "disc"}),
+    "initial.centre": ({}, {"initial.centre": [3.0, 4.0]}),
+    "initial.size": ({}, {"initial.size": 6.0}),
+    "initial.file": ({"initial.placement": "file", "initial.file": "a.npy"}, {"initial.file": "b.npy"}),
+    "initial.draw": ({}, {"initial.draw": "fixed"}),
+    "initial.seed": ({"initial.draw": "fixed"}, {"initial.seed": 1}),
+    "initial.speed": ({}, {"initial.speed": 2.0}),
+    "initial.w": ({}, {"initial.w": [50.0, 50.0]}),
+    "initial.vg": ({}, {"initial.vg": "zero"}),
+    "target.position": ({}, {"target.position": [100.0, 130.0]}),
+    "sensing.model": ({}, {"sensing.model": "position"}),
+    "sensing.kappa": ({}, {"sensing.kappa": 0.02}),
+    "sensing.sigma_theta": ({}, {"sensing.sigma_theta": 0.05}),
+    "sensing.eps": ({}, {"sensing.eps": 500.0}),  # every node is within 500 of w°: none adapts
+    "neighbors.rule": ({}, {"neighbors.rule": "radius"}),
+    "neighbors.n_nn": ({}, {"neighbors.n_nn": 3}),
+    "neighbors.radius": ({}, {"neighbors.radius": 3.0}),
+    "diffusion.mu": ({}, {"diffusion.mu": 0.3}),
+    "diffusion.delta": ({}, {"diffusion.delta": 0.3}),
+    "diffusion.share_data": ({}, {"diffusion.share_data": False}),
+    "diffusion.combination": ({}, {"diffusion.combination": "relative_degree"}),
+    "diffusion.nu": ({"diffusion.combination": ADAPTIVE}, {"diffusion.nu": 0.3}),
+    "stepsize.alpha": ({"stepsize.far_test": "range"}, {"stepsize.alpha": 1.1}),
+    "stepsize.beta": (NEAR, {"stepsize.beta": 0.5}),
+    "stepsize.gamma": (NEAR, {"stepsize.gamma": 0.0001}),
+    "stepsize.mu0": ({"stepsize.far_test": "range"}, {"stepsize.mu0": 0.3}),
+    "stepsize.mu_max": ({}, {"stepsize.mu_max": 0.9}),
+    "stepsize.mu_min": ({"stepsize.s": 1e6, "sensing.kappa": 1e-6}, {"stepsize.mu_min": 0.1}),  # all near: small e^2
+    "stepsize.s": ({}, {"stepsize.s": 1e6}),
+    "stepsize.far_test": ({}, {"stepsize.far_test": "range"}),
+    "selective.eta": ({}, {"selective.eta": 0.5}),
+    "selective.oracle_variance": ({}, {"selective.oracle_variance": True}),
+    "motion.xi1": ({}, {"motion.xi1": 0.6}),
+    "motion.xi2": ({}, {"motion.xi2": 0.3}),
+    "motion.xi3": ({}, {"motion.xi3": 0.5}),
+    "motion.xi_g": ({}, {"motion.xi_g": 0.1}),
+    "motion.dt": ({}, {"motion.dt": 0.4}),
+    "motion.r": ({}, {"motion.r": 1.5}),
+    "motion.h": ({"motion.s_h": 30.0}, {"motion.h": "saturated"}),  # with s_h = 1 the far field is the unit pull
+    "motion.s_h": ({"motion.h": "saturated"}, {"motion.s_h": 30.0}),
+    "motion.normalize_spacing": ({}, {"motion.normalize_spacing": True}),
+    "simulation.algorithms": ({}, {"simulation.algorithms": ["atc", "vss"]}),
+    "simulation.runs": ({}, {"simulation.runs": 3}),
+    "simulation.iterations": ({}, {"simulation.iterations": 30}),
+    "simulation.seed": ({}, {"simulation.seed": 1}),
+    "simulation.snapshots": ({}, {"simulation.snapshots": [0, 10]}),
+}
+#: fields that must not change the numbers at all
+MOBILE_SAME = {"neighbors.backend": [{"neighbors.backend": "cells"}, {"neighbors.backend": "kdtree"}]}
+
+STATIC = {
+    "graph.kind": ({}, {"graph.kind": "adjacency", "graph.adjacency": RING}),
+    "graph.nodes": ({}, {"graph.nodes": 8}),
+    "graph.radius": ({}, {"graph.radius": 0.7}),
+    "graph.seed": ({}, {"graph.seed": 2}),
+    "graph.adjacency": ({"graph.kind": "adjacency", "graph.adjacency": RING}, {"graph.adjacency": CHORDS}),
+    "graph.adjacency_file": ({"graph.kind": "adjacency", "graph.adjacency_file": "ring.npy"}, {"graph.adjacency_file": "chords.npy"}),
+    "data.taps": ({}, {"data.taps": 3}),
+    "data.regressors": ({}, {"data.regressors": "sphere"}),
+    "data.sigma_u2": ({}, {"data.sigma_u2": [2.0]}),
+    "data.sigma_v2": ({}, {"data.sigma_v2": [0.2]}),
+    "data.w_o": ({}, {"data.w_o": [1.0, -1.0]}),
+    "data.change_at": ({}, {"data.change_at": 30}),
+    "data.w_o_after": ({"data.change_at": 30}, {"data.w_o_after": [2.0, 2.0]}),
+    "strategy.names": ({}, {"strategy.names": ["atc"]}),
+    "strategy.mu": ({}, {"strategy.mu": [0.02]}),
+    "strategy.combination": ({}, {"strategy.combination": "uniform"}),
+    "strategy.data_sharing": ({}, {"strategy.data_sharing": "uniform"}),
+    "strategy.nu": ({"strategy.combination": ADAPTIVE, "strategy.names": ["atc"]}, {"strategy.nu": 0.3}),
+    "simulation.runs": ({}, {"simulation.runs": 4}),
+    "simulation.iterations": ({}, {"simulation.iterations": 50}),
+    "simulation.seed": ({}, {"simulation.seed": 2}),
+    "simulation.steady_fraction": ({}, {"simulation.steady_fraction": 0.8}),
+    "simulation.theory": ({}, {"simulation.theory": False}),
+}
+
+
+def _fields(sections):
+    return {f"{s.name}.{f.name}" for s in sections for f in dataclasses.fields(s)}
+
+
+def test_every_mobile_field_has_a_case():
+    assert _fields(MOBILE_SECTIONS) == set(MOBILE) | set(MOBILE_SAME)
+
+
+def test_every_static_field_has_a_case():
+    sections = [f.default_factory for f in dataclasses.fields(StaticConfig)]
+    assert _fields(sections) == set(STATIC)
+
+
+def _numbers(ds):
+    return {k: np.asarray(v.values) for k, v in {**ds.data_vars, **ds.coords}.items()}
+
+
+def _same(a, b):
+    na, nb = _numbers(a), _numbers(b)
+    return na.keys() == nb.keys() and all(
+        na[k].shape == nb[k].shape and np.array_equal(na[k], nb[k], equal_nan=na[k].dtype.kind == "f") for k in na)
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("inputs")
+    rng = np.random.default_rng(0)
+    np.save(d / "a.npy", rng.random((50, 2)) * 10)
+    np.save(d / "b.npy", rng.random((50, 2)) * 10)
+    np.save(d / "ring.npy", np.array(RING))
+    np.save(d / "chords.npy", np.array(CHORDS))
+    return d
+
+
+def _mobile(changes, base_dir):
+    cfg = presets.paper().replace(**{"simulation.runs": 2, "simulation.iterations": 40, "simulation.snapshots": [0, 20],
+                                     **changes})
+    return diffswarm.simulate(cfg, keep_runs=True, base_dir=base_dir)
+
+
+@pytest.mark.parametrize("field", sorted(MOBILE))
+def test_mobile_field_changes_the_result(field, files):
+    base, change = MOBILE[field]
+    assert not _same(_mobile(base, files), _mobile({**base, **change}, files)), field
+
+
+@pytest.mark.parametrize("field", sorted(MOBILE_SAME))
+def test_mobile_field_that_must_not_change_the_numbers(field, files):
+    ref = _mobile({}, files)
+    for change in MOBILE_SAME[field]:
+        assert _same(ref, _mobile(change, files)), change
+
+
+def _static(changes, base_dir):
+    cfg = presets.static().replace(**{"simulation.runs": 3, "simulation.iterations": 60, **changes})
+    return diffswarm.simulate_static(cfg, keep_runs=True, base_dir=base_dir)
+
+
+@pytest.mark.parametrize("field", sorted(STATIC))
+def test_static_field_changes_the_result(field, files):
+    base, change = STATIC[field]
+    assert not _same(_static(base, files), _static({**base, **change}, files)), field
