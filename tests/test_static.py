@@ -5,7 +5,7 @@ import pytest
 
 from diffswarm import ConfigError, StaticConfig, load_results, simulate_static, theory
 from diffswarm.cli import STATIC_OUTPUTS, main
-from diffswarm.scenario.schema import load_config
+from diffswarm.scenario import load_config
 
 
 def _cfg(**kw):

@@ -14,7 +14,7 @@ from .errors import ConfigError, DiffswarmError, OutputExistsError, SimulationDi
 from .mobile import simulate, simulate_batch
 from .scenario import presets
 from .scenario.mobile import Config
-from .scenario.schema import load_config
+from .scenario import load_config
 from .scenario.static import StaticConfig
 from .static import simulate_static
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from ._version import __version__
 from .scenario import overrides, presets
 from .scenario.mobile import Config
-from .scenario.schema import load_config
+from .scenario import load_config
 from .errors import ConfigError, DiffswarmError, SimulationDiverged
 
 MOBILE_OUTPUTS = ("results.nc", "fig2_msd.png", "fig3_maneuvers.png", "fig4_step_size.png", "fig5_neighbors.png", "summary.md")

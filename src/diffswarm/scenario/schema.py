@@ -264,11 +264,8 @@ def settings(scenario) -> dict:
     return out
 
 
-def load_config(path: str | Path, kind: type = None) -> Scenario:
-    """Read and validate a TOML scenario file (a mobile :class:`~diffswarm.scenario.mobile.Config`
-    unless ``kind`` says otherwise)."""
-    if kind is None:
-        from .mobile import Config as kind
+def read_scenario(path: str | Path, kind: type) -> Scenario:
+    """Read and validate a TOML scenario file as a ``kind`` (a :class:`Scenario` subclass)."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")

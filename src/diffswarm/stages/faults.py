@@ -15,11 +15,13 @@ does exactly what it did without the hook.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
-FAULT_MODELS: dict[str, Callable] = {}
+from ..core.registry import Registry
+
+FAULT_MODELS = Registry("fault model")
+fault_model = FAULT_MODELS.register  # the decorator: @fault_model("name")
 
 
 @dataclass(frozen=True)
@@ -30,16 +32,6 @@ class Availability:
 
 
 NOTHING_FAILS = Availability()
-
-
-def fault_model(name: str):
-    """Register a fault model under ``name``."""
-
-    def deco(fn):
-        FAULT_MODELS[name] = fn
-        return fn
-
-    return deco
 
 
 @fault_model("none")

@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass
-from typing import Callable
-
 import numpy as np
+
+from ..core.registry import Registry
 
 from ..core.vec import sq_norm
 
@@ -31,17 +31,8 @@ class StepContext:
     dn: np.ndarray | None  # (rows, N) measured range (None on a static network)
 
 
-STEP_SIZE_POLICIES: dict[str, Callable] = {}
-
-
-def policy(name):
-    """Register a step-size policy ``fn(mu_prev, ctx, *, params...)`` under ``name``."""
-
-    def deco(fn):
-        STEP_SIZE_POLICIES[name] = fn
-        return fn
-
-    return deco
+STEP_SIZE_POLICIES = Registry("step-size policy")
+policy = STEP_SIZE_POLICIES.register  # the decorator: @policy("name")
 
 
 def parameters(fn) -> tuple[str, ...]:

@@ -11,21 +11,12 @@ initial position at i = 0) and its parameters as keyword-only arguments; registe
 
 from __future__ import annotations
 
-from typing import Callable
-
 import numpy as np
 
-TRAJECTORIES: dict[str, Callable] = {}
+from ..core.registry import Registry
 
-
-def trajectory(name: str):
-    """Register a target trajectory under ``name``."""
-
-    def deco(fn):
-        TRAJECTORIES[name] = fn
-        return fn
-
-    return deco
+TRAJECTORIES = Registry("target trajectory")
+trajectory = TRAJECTORIES.register  # the decorator: @trajectory("name")
 
 
 @trajectory("static")
