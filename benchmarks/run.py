@@ -166,6 +166,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--only", default="a,b,c", help="comma-separated subset of a,b,c")
     p.add_argument("--sizes", default="1e3,1e4,1e5,1e6")
+    p.add_argument("--dims", default="2,3", help="comma-separated dimensions for (b)")
+    p.add_argument("--rules", default="nearest,radius", help="comma-separated neighbour rules for (b)")
     p.add_argument("--naive-runs", type=int, default=5)
     p.add_argument("--json", default=str(HERE / "results.json"), help="where to write the results")
     args = p.parse_args(argv)
@@ -175,7 +177,7 @@ def main(argv=None):
         res["a"] = bench_a()
     if "b" in which:
         sizes = [int(float(s)) for s in args.sizes.split(",")]
-        res["b"] = bench_b(sizes, (2, 3), ("nearest", "radius"))
+        res["b"] = bench_b(sizes, tuple(int(d) for d in args.dims.split(",")), tuple(args.rules.split(",")))
     if "c" in which:
         res["c"] = bench_c(args.naive_runs, res.get("a", {}).get("best_s"))
     Path(args.json).write_text(json.dumps(res, indent=2))

@@ -132,18 +132,17 @@ def _with_stages(cfg, R, extra, watch=None):
 def test_identity_hooks_change_nothing():
     """The static trajectory and the 'none' fault model as explicit stages give the engine's numbers bit for bit."""
     cfg = presets.paper().replace(**SHORT)
-    B = 2 * 3
-    hooks = [engine.stage(target.advance, fn=target.TRAJECTORIES["static"], params={}),
-             engine.stage(faults.availability, fn=faults.FAULT_MODELS["none"], B=B, N=50, params={})]
+    hooks = [target.stage("static"), faults.stage("none")]
     ds = diffswarm.simulate(cfg, runs=3, keep_runs=True)
     assert np.array_equal(_with_stages(cfg, 3, hooks), ds.msd_run.values)
+    assert np.array_equal(diffswarm.simulate(cfg, runs=3, keep_runs=True, inputs=hooks).msd_run.values, ds.msd_run.values)
 
 
 def test_a_moving_target_enters_as_data():
     """A trajectory stage moves w°(i); sensing and the MSD follow it (here: a target that jumps)."""
     cfg = presets.paper().replace(**{"simulation.iterations": 80, "simulation.algorithms": ["atc"], "simulation.snapshots": []})
     w0, w1 = np.array([[120.0, 120.0]] * 2), np.array([[120.0, 60.0]] * 2)
-    jump = engine.stage(target.advance, fn=target.TRAJECTORIES["jump"], params={"w_before": w0, "w_after": w1, "change_at": 40})
+    jump = target.stage("jump", w_before=w0, w_after=w1, change_at=40)
     seen = []
     msd = _with_stages(cfg, 2, [jump], lambda ns, i: seen.append(ns["w_o"][0].copy()))
     assert np.array_equal(seen[39], [120.0, 120.0]) and np.array_equal(seen[40], [120.0, 60.0])
@@ -159,7 +158,7 @@ def test_failed_nodes_neither_communicate_nor_move():
         alive[:, 0] = False
         return faults.Availability(alive=alive)
 
-    fault = engine.stage(faults.availability, fn=node0_dead, B=2, N=50, params={})
+    fault = engine.stage(faults.availability, fn=node0_dead, params={})
     x0, tables = [], []
     _with_stages(cfg, 2, [fault], lambda ns, i: (x0.append(ns["x_next"][:, 0].copy()), tables.append(ns["table"])))
     assert all(np.array_equal(x, x0[0]) for x in x0)

@@ -90,8 +90,9 @@ def make_batch(points: Sequence[Config], R: int) -> Batch:
 # the composition
 
 
-def composition(cfg: Config, batch: Batch, snapshot) -> engine.Composition:
-    """The stages of a mobile network, bound to the scenario's settings and the batch's per-row parameters."""
+def composition(cfg: Config, batch: Batch, snapshot, inputs=()) -> engine.Composition:
+    """The stages of a mobile network, bound to the scenario's settings and the batch's per-row
+    parameters; ``inputs`` (stages of this iteration's w°(i) and availability) run first."""
     P = batch.params
     model = sensing.MEASUREMENT_MODELS[cfg.sensing.model]
     nb, mo, sel = cfg.neighbors, cfg.motion, cfg.selective
@@ -105,10 +106,9 @@ def composition(cfg: Config, batch: Batch, snapshot) -> engine.Composition:
         kw = {k: (_column(P[k][rows]) if k in P else getattr(cfg.stepsize, k)) for k in stepsize.parameters(fn)}
         step_groups.append((fn, rows, kw))
     weight_groups = batch.groups(lambda a: (a.combination or rule, cfg.diffusion.share_data if a.share_data is None else a.share_data))
-    # the target stands still and nothing fails: those two stages are the identity, and are left out
-    # (w° and faults = NOTHING_FAILS sit in the initial state); a trajectory or a fault model is
-    # engine.stage(target.advance, fn=..., params=...) / engine.stage(faults.availability, ...) here
-    stages = (
+    # without inputs the target stands still and nothing fails: w° and faults = NOTHING_FAILS sit
+    # in the initial state, and the identity stages are left out
+    stages = tuple(inputs) + (
         engine.stage(sensing.sense, model=model, kappa=P["kappa"], sigma_theta=P["sigma_theta"], eps=cfg.sensing.eps),
         engine.stage(sensing.a_priori_error, form=model),
         engine.stage(sensing.noise_variance, eta=_column(P["eta"]), oracle=sel.oracle_variance),
@@ -209,7 +209,7 @@ class Outcome:
 
 
 def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None, progress=None,
-               base_dir: Path | None = None) -> Outcome:
+               base_dir: Path | None = None, inputs=()) -> Outcome:
     """Simulate every point x algorithm x run; chunks of runs share one batch each."""
     cfg = points[0]
     P, A, R, T = len(points), len(cfg.simulation.algorithms), len(run_ids), cfg.simulation.iterations
@@ -233,7 +233,7 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
                 pos[:, snaps[i]] = ns["x"][::Rc]
                 vel[:, snaps[i]] = ns["v"][::Rc]
 
-        comp = composition(cfg, batch, snapshot)
+        comp = composition(cfg, batch, snapshot, inputs)
         try:
             engine.run(comp, ns, lambda: batch.tile(noise.next()), T, curves, sl, P, A,
                        lambda b: batch.label(b, run_ids=ids), bar)
@@ -256,7 +256,7 @@ def default_chunk(cfg: Config, R: int, rows_per_run: int = 1) -> int:
 def simulate(config: Config | None = None, algorithms: Sequence[str] | None = None, runs: int | Sequence[int] | None = None,
              iterations: int | None = None, seed: int | None = None, keep_runs: bool = False,
              progress: bool = False, chunk_runs: int | None = None, raise_on_divergence: bool = True,
-             base_dir: str | Path | None = None) -> xr.Dataset:
+             base_dir: str | Path | None = None, inputs=()) -> xr.Dataset:
     """Simulate a mobile adaptive network and return the run-averaged curves as an xarray Dataset.
 
     config: a :class:`Config` (default: the paper's setup). algorithms, runs, iterations, seed
@@ -264,18 +264,21 @@ def simulate(config: Config | None = None, algorithms: Sequence[str] | None = No
     is a count (runs 0..runs-1) or explicit run ids (run j always uses child j of
     SeedSequence(seed), so ``runs=[7]`` reproduces run 7 of any larger study bit for bit).
     Snapshots at or past ``iterations`` are dropped. keep_runs adds per-run curves. ``base_dir``:
-    where relative file names in the config (initial.file) are resolved. A non-finite state raises
+    where relative file names in the config (initial.file) are resolved. ``inputs``: stages of the
+    time-varying inputs, run first each iteration (``target.stage("name", ...)`` moves w°(i),
+    ``faults.stage("name", ...)`` sets the availability; :mod:`diffswarm.stages.target`,
+    :mod:`diffswarm.stages.faults`). A non-finite state raises
     :class:`SimulationDiverged`, whose ``partial`` holds the Dataset computed until then (or, with
     raise_on_divergence=False, that Dataset is returned with attribute ``diverged_at_iteration``).
     """
     ds = simulate_batch([_config(config)], algorithms, runs, iterations, seed, keep_runs, progress, chunk_runs,
-                        raise_on_divergence, base_dir)
+                        raise_on_divergence, base_dir, inputs)
     return ds.isel(point=0, drop=True)
 
 
 def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterations=None, seed=None, keep_runs: bool = False,
                    progress: bool = False, chunk_runs: int | None = None, raise_on_divergence: bool = True,
-                   base_dir: str | Path | None = None) -> xr.Dataset:
+                   base_dir: str | Path | None = None, inputs=()) -> xr.Dataset:
     """Simulate several scenarios (points) that differ only in per-row parameters (mu, delta, xi,
     R, kappa, ...) and in their initial state and target, on one batch; the Dataset gains a
     ``point`` dimension. Row (p, a, r) equals point p simulated alone, bit for bit."""
@@ -295,7 +298,7 @@ def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterati
     bar = progress_bar.bar(cfg.simulation.iterations * _n_chunks(cfg, len(run_ids), chunk_runs, len(resolved)),
                            "diffswarm", progress)
     try:
-        out = run_points(resolved, run_ids, chunk_runs, bar, None if base_dir is None else Path(base_dir))
+        out = run_points(resolved, run_ids, chunk_runs, bar, None if base_dir is None else Path(base_dir), tuple(inputs))
     finally:
         bar.close()
     ds = dataset(out, resolved, run_ids, keep_runs)

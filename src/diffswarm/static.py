@@ -91,17 +91,15 @@ def resolve(cfg: StaticConfig, base_dir: Path | None = None) -> Network:
 # the composition
 
 
-def composition(cfg: StaticConfig, net: Network, batch: Batch, data: sensing.Regression, err_sum, err_sq, rows_of):
-    """The stages of a static network (see the module docstring)."""
+def composition(cfg: StaticConfig, net: Network, batch: Batch, data: sensing.Regression, err_sum, err_sq, rows_of, inputs=()):
+    """The stages of a static network (see the module docstring); ``inputs`` run first."""
     B = batch.size
-    moving = ()
+    inputs = tuple(inputs)
     if cfg.data.change_at >= 0:  # w° jumps; a static w° needs no stage (it sits in the initial state)
-        moving = (engine.stage(target.advance, fn=target.TRAJECTORIES["jump"],
-                               params={"w_before": target.initial(net.w_o, B), "w_after": target.initial(net.w_o_after, B),
-                                       "change_at": cfg.data.change_at}),)
+        inputs = (target.stage("jump", w_before=net.w_o, w_after=net.w_o_after, change_at=cfg.data.change_at),) + inputs
     step_groups = [(stepsize.STEP_SIZE_POLICIES[name], rows, {"mu": batch.params["mu"][rows]})
                    for name, rows in batch.groups(lambda a: a.step_size)]
-    stages = moving + (  # nothing fails: no fault stage (faults = NOTHING_FAILS in the initial state)
+    stages = inputs + (  # without inputs nothing fails (faults = NOTHING_FAILS in the initial state)
         engine.stage(sensing.measure, data=data),
         engine.stage(neighbors.combining_neighbourhoods, selective_rows=np.zeros(B, bool), cooperative_rows=batch.flag("cooperative")),
         engine.stage(stepsize.step_sizes, groups=step_groups),
@@ -145,7 +143,7 @@ def initial_state(cfg: StaticConfig, net: Network, batch: Batch) -> dict:
 
 
 def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
-                    keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None) -> xr.Dataset:
+                    keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None, inputs=()) -> xr.Dataset:
     """Simulate a static network for each strategy; return MSD curves with theory where it applies.
 
     Variables: ``msd``, ``msd_db``, ``msd_se`` over (strategy, iteration); ``msd_theory`` (tier 3,
@@ -153,7 +151,7 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
     over the last ``steady_fraction`` of iterations, with ``msd_steady_se``), ``msd_steady_theory``
     (exact), ``msd_steady_first_order`` and ``msd_steady_lyapunov`` per strategy; ``w_error`` and
     ``w_error_se``; ``A``, ``C`` (node_l, node_k) and ``adjacency``. Theory is NaN for the adaptive
-    combination rule. Overrides as in :func:`diffswarm.simulate`.
+    combination rule. Overrides and ``inputs`` as in :func:`diffswarm.simulate`.
     """
     if cfg is None:
         cfg = StaticConfig()
@@ -192,7 +190,7 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
             rows_of = [slice(a * Rc, (a + 1) * Rc) for a in range(S)]
             gens = run_generators(cfg.simulation.seed, ids)
             noise = NoiseStream(gens, (N, M + 1), T)
-            comp = composition(cfg, net, batch, data, err_sum, err_sq, rows_of)
+            comp = composition(cfg, net, batch, data, err_sum, err_sq, rows_of, inputs)
             try:
                 engine.run(comp, initial_state(cfg, net, batch), lambda: batch.tile(noise.next()), T, curves, sl, 1, S,
                            lambda b: batch.label(b, run_ids=ids), bar)

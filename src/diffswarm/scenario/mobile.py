@@ -86,7 +86,7 @@ class DiffusionSection(Section):
     mu: float = param(0.5, Real(0, lo_open=True), "mu, the fixed step size of the target estimate (atc, cta, selective, noncooperative, centralized)", row=True)
     delta: float = param(0.5, Real(0, lo_open=True), "delta, the step size of the centre-of-gravity velocity estimate v^g", row=True)
     share_data: bool = param(True, Bool(), "neighbours exchange raw data for the adapt step (C = A's rule); false: C^w = C^v = I")
-    combination: str = param("uniform", Choice(tuple(COMBINATION_RULES) + (ADAPTIVE_RULE,)),
+    combination: str = param("uniform", Choice(lambda: tuple(COMBINATION_RULES) + (ADAPTIVE_RULE,)),
                              "combination rule for A^w and A^v (and C when data are shared; uniform C for the adaptive rule)")
     nu: float = param(0.1, Real(0, 1, lo_open=True), "nu, the forgetting factor of the adaptive relative-variance rule", row=True)
 
@@ -138,7 +138,7 @@ class MotionSection(Section):
 class SimulationSection(Section):
     name: ClassVar[str] = "simulation"
     doc: ClassVar[str] = "What to run."
-    algorithms: tuple = param(["atc", "proposed"], ListOf(Choice(names_for("mobile")), min_len=1),
+    algorithms: tuple = param(["atc", "proposed"], ListOf(Choice(lambda: names_for("mobile")), min_len=1),
                               "algorithms to compare: " + ", ".join(names_for("mobile")))
     runs: int = param(50, Int(1), "Monte Carlo runs (run j uses child j of SeedSequence(seed))")
     iterations: int = param(400, Int(1), "T, iterations i = 0 .. T-1")

@@ -74,10 +74,15 @@ class Int(Real):
 
 
 class Choice:
-    """One of a fixed set of values."""
+    """One of a set of values: a fixed collection, or a callable that gives the current set (so that
+    a name registered after import, e.g. a new combination rule, is accepted)."""
 
     def __init__(self, options):
-        self.options = tuple(options)
+        self._options = options if callable(options) else tuple(options)
+
+    @property
+    def options(self) -> tuple:
+        return tuple(self._options()) if callable(self._options) else self._options
 
     def describe(self) -> str:
         return "must be one of " + ", ".join(repr(o) for o in self.options)

@@ -48,10 +48,10 @@ class DataSection(Section):
 class StrategySection(Section):
     name: ClassVar[str] = "strategy"
     doc: ClassVar[str] = "Strategies and their weights (model.md 3.3, 4)."
-    names: tuple = param(list(DEFAULT_STRATEGIES), ListOf(Choice(STRATEGIES), min_len=1), "any of " + ", ".join(STRATEGIES))
+    names: tuple = param(list(DEFAULT_STRATEGIES), ListOf(Choice(lambda: names_for("static")), min_len=1), "any of " + ", ".join(STRATEGIES))
     mu: tuple = param([0.01], ListOf(Real(0, lo_open=True), min_len=1), "step sizes mu_k: one value or one per node")
-    combination: str = param("metropolis", Choice(tuple(COMBINATION_RULES) + (ADAPTIVE_RULE,)), "A's rule")
-    data_sharing: str = param("none", Choice(("none",) + tuple(COMBINATION_RULES)), "C: 'none' (C = I) or a rule for C")
+    combination: str = param("metropolis", Choice(lambda: tuple(COMBINATION_RULES) + (ADAPTIVE_RULE,)), "A's rule")
+    data_sharing: str = param("none", Choice(lambda: ("none",) + tuple(COMBINATION_RULES)), "C: 'none' (C = I) or a rule for C")
     nu: float = param(0.1, Real(0, 1, lo_open=True), "nu, the forgetting factor of the adaptive relative-variance rule", row=True)
 
     def check(self):

@@ -1,7 +1,8 @@
 """Availability and corruption: which nodes are alive, which links are up, whose data are corrupted.
 
-A fault model is ``fn(i, rng_state..., *, params...) -> Availability`` registered with
-:func:`fault_model`; the engine passes its result to the stages as data of this iteration:
+A fault model is ``fn(i, B, N, *, params...) -> Availability`` registered with
+:func:`fault_model` and staged with :func:`stage` (``simulate(..., inputs=[faults.stage(name,
+...)])``); the engine passes its result to the stages as data of this iteration:
 ``alive`` (B, N) to the neighbour tables (:func:`~diffswarm.stages.neighbors.available`) and the
 motion law (a failed node stays where it is), ``link_up`` (B, N, K) to the tables, and
 ``noise_scale`` (B, N) to the sensing models. None means "nothing fails", and every consumer then
@@ -40,6 +41,14 @@ def none(i, B, N):
     return NOTHING_FAILS
 
 
-def availability(i, *, fn, B, N, params):
-    """The fault stage: this iteration's :class:`Availability`."""
+def availability(i, w, *, fn, params):
+    """The fault stage: this iteration's :class:`Availability` for the (B, N) nodes of the batch."""
+    B, N = w.shape[:2]
     return {"faults": fn(i, B, N, **params)}
+
+
+def stage(name: str, **params):
+    """The stage of fault model ``name`` with its parameters, for ``simulate(..., inputs=[...])``."""
+    from ..engine import stage as bind
+
+    return bind(availability, fn=FAULT_MODELS[name], params=params)

@@ -38,5 +38,12 @@ def initial(position, B: int) -> np.ndarray:
 
 
 def advance(i, w_o, *, fn, params):
-    """The trajectory stage: w°(i) from w°(i-1)."""
-    return {"w_o": fn(i, w_o, **params)}
+    """The trajectory stage: w°(i) (B, M) from w°(i-1); parameters broadcast against (B, M)."""
+    return {"w_o": np.broadcast_to(fn(i, w_o, **params), w_o.shape)}
+
+
+def stage(name: str, **params):
+    """The stage of trajectory ``name`` with its parameters, for ``simulate(..., inputs=[...])``."""
+    from ..engine import stage as bind
+
+    return bind(advance, fn=TRAJECTORIES[name], params=params)

@@ -1,0 +1,69 @@
+"""docs/design.md's "Adding to it": each block, run as it stands there, plugs into the same engine."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import diffswarm
+from diffswarm import algorithms, presets
+from diffswarm.stages import faults, stepsize, target, weights
+
+DESIGN = Path(__file__).resolve().parents[1] / "docs" / "design.md"
+
+
+@pytest.fixture(scope="module")
+def added():
+    text = DESIGN.read_text(encoding="utf-8")
+    section = text[text.index("## Adding to it"):text.index("## Neighbour tables")]
+    blocks = re.findall(r"```python\n(.*?)```", section, re.S)
+    assert len(blocks) == 4
+    ns = {"np": np, "trajectory": target.trajectory, "fault_model": faults.fault_model, "Availability": faults.Availability,
+          "rule": weights.rule, "_fill_diagonal": weights._fill_diagonal, "policy": stepsize.policy,
+          "register": algorithms.register, "Algorithm": algorithms.Algorithm}
+    for code in blocks:
+        exec(compile(code, str(DESIGN), "exec"), ns)
+    yield ns
+    target.TRAJECTORIES.pop("circle"), faults.FAULT_MODELS.pop("scheduled"), weights.COMBINATION_RULES.pop("lazy_uniform")
+    stepsize.STEP_SIZE_POLICIES.pop("halving"), algorithms.ALGORITHMS.pop("halving-atc")
+
+
+CFG = presets.paper().replace(**{"simulation.algorithms": ["atc"], "simulation.snapshots": [0, 20, 40]})
+
+
+def _run(cfg=CFG, **kw):
+    return diffswarm.simulate(cfg, runs=2, iterations=60, keep_runs=True, **kw)
+
+
+def test_a_target_trajectory(added):
+    still = _run()
+    on_the_spot = _run(inputs=[target.stage("circle", centre=[120.0, 120.0], radius=0.0, omega=0.1)])
+    circling = _run(inputs=[target.stage("circle", centre=[120.0, 120.0], radius=30.0, omega=0.1)])
+    assert np.array_equal(on_the_spot.msd_run.values, still.msd_run.values)
+    assert not np.array_equal(circling.msd_run.values, still.msd_run.values)
+    assert np.all(np.isfinite(circling.msd_run.values))
+
+
+def test_a_fault_model(added):
+    ds = _run(inputs=[faults.stage("scheduled", nodes=[3], at=10)])
+    x = ds.positions.values[0, :, 3]  # node 3 at i = 0, 20, 40
+    assert np.array_equal(x[1], x[2]) and not np.array_equal(x[0], x[1])
+    everyone = _run(inputs=[faults.stage("scheduled", nodes=list(range(50)), at=0)])
+    assert np.all(everyone.neighbors.values == 0) and np.all(everyone.messages.values == 0)
+
+
+def test_a_combination_rule(added):
+    from diffswarm.stages.neighbors import geometric
+
+    table = geometric(np.random.default_rng(1).random((2, 30, 2)) * 5, "nearest", 3.0, 4).table
+    a_self, a_nbr = weights.combination_weights("lazy_uniform", table)
+    np.testing.assert_allclose(a_self + a_nbr.sum(-1), 1.0)
+    assert np.all(a_self[table.count > 0] == 0.5)
+    lazy = _run(CFG.replace(**{"diffusion.combination": "lazy_uniform"}))
+    assert not np.array_equal(lazy.msd_run.values, _run().msd_run.values)
+
+
+def test_a_step_size_policy(added):
+    ds = _run(CFG.replace(**{"simulation.algorithms": ["halving-atc"]}))
+    np.testing.assert_allclose(ds.step_size.values[0, :4], [0.25, 0.125, 0.0625, 0.05], rtol=1e-14)  # mean of 50 nodes
