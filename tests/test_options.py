@@ -96,7 +96,7 @@ STATIC = {
     "simulation.iterations": ({}, {"simulation.iterations": 50}),
     "simulation.seed": ({}, {"simulation.seed": 2}),
     "simulation.steady_fraction": ({}, {"simulation.steady_fraction": 0.8}),
-    "simulation.theory": ({}, {"simulation.theory": False}),
+    "simulation.theory": ({"simulation.theory": True}, {"simulation.theory": False}),
 }
 
 
@@ -154,7 +154,8 @@ def test_mobile_field_that_must_not_change_the_numbers(field, files):
 
 
 def _static(changes, base_dir):
-    cfg = presets.static().replace(**{"simulation.runs": 3, "simulation.iterations": 60, **changes})
+    # the theory (tier 3 for every strategy) is the slow part: on only where it is the field under test
+    cfg = presets.static().replace(**{"simulation.runs": 3, "simulation.iterations": 60, "simulation.theory": False, **changes})
     return diffswarm.simulate_static(cfg, keep_runs=True, base_dir=base_dir)
 
 

@@ -8,7 +8,7 @@ so every rule is **left-stochastic**: a_kk + sum_l a_lk = 1. n_k = |N_k| counts 
 (gamma_l^2 = mu_l^2 sigma_l^2 Tr R_l, model.md section 4).
 
 A new rule is a function ``(table, var) -> (a_self, a_nbr)`` registered with :func:`rule`; sums over
-a neighbourhood use :func:`~diffswarm.network.vec.slot_sum`, so a run's weights do not depend on the
+a neighbourhood use :func:`~diffswarm.core.vec.slot_sum`, so a run's weights do not depend on the
 padded width of its batch's table.
 Metropolis, maximum degree and Hastings are left-stochastic on any table (the diagonal fills each
 column) but have their stated Perron vectors only on symmetric neighbourhoods.
