@@ -10,6 +10,10 @@
 (c) the work of (a) by the naive per-node reference (benchmarks/naive_reference.py). Runs are
     independent and cost the same, so by default it times --naive-runs runs of each algorithm and
     scales linearly to 50 (say --naive-runs 50 to time all of it).
+
+    python benchmarks/run.py --baseline DIR  # also: (a) and the (b) cases on another checkout
+                                             # (e.g. `git worktree add DIR <rev>`), interleaved
+                                             # with this one in the same run, --rounds times
 """
 
 from __future__ import annotations
@@ -131,6 +135,47 @@ def bench_c(naive_runs: int, engine_seconds: float | None) -> dict:
             "extrapolated": naive_runs != 50, "engine_s": engine_seconds, "speedup": full / engine_seconds}
 
 
+def _in_tree(tree: Path, code: str) -> dict:
+    """Run ``code`` (printing JSON last) in a fresh process on the checkout ``tree``."""
+    env = dict(os.environ, PYTHONPATH=str(tree / "src"))
+    r = subprocess.run([sys.executable, "-c", code], cwd=tree / "benchmarks", capture_output=True, text=True, env=env)
+    if r.returncode != 0:
+        return {"error": r.stderr.strip().splitlines()[-1:]}
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def bench_baseline(baseline: Path, sizes, dims, rules, rounds: int) -> list[dict]:
+    """(a) and the (b) cases on this checkout and on ``baseline``, alternating, ``rounds`` times."""
+    cases = [("a", "import json, run; print(json.dumps(run.bench_a(5)))")]
+    cases += [(f"b {N:.0e} {M}-D {rule}", f"import json, run; print(json.dumps(run.case_b({N}, {M}, {rule!r})))")
+              for rule in rules for M in dims for N in sizes]
+    out = []
+    for rnd in range(rounds):
+        for name, code in cases:
+            for tree, label in ((HERE.parent, "this"), (baseline, "baseline")):
+                res = _in_tree(tree, code)
+                out.append({"round": rnd, "case": name, "tree": label, **res})
+                print(f"  baseline comparison: round {rnd} {name} {label} done", file=sys.stderr)
+    return out
+
+
+def baseline_table(rows: list[dict]) -> str:
+    lines = ["(baseline) the same cases on this checkout and the baseline, interleaved; best over rounds",
+             "    | case | this | baseline | this / baseline |", "    |---|---|---|---|"]
+    for case in dict.fromkeys(r["case"] for r in rows):
+        def best(tree):
+            vals = [r for r in rows if r["case"] == case and r["tree"] == tree and "error" not in r]
+            if not vals:
+                return None
+            return min(v["best_s"] for v in vals) if case == "a" else max(v["it_per_s"] for v in vals)
+        t, b = best("this"), best("baseline")
+        unit = "s" if case == "a" else "it/s"
+        ratio = f"{t / b:.2f}" if t and b else ""
+        lines.append(f"    | {case} | {t:.3f} {unit} | {b:.3f} {unit} | {ratio} |" if t and b else f"    | {case} | {t} | {b} | |")
+    lines.append("    ((a) is seconds, lower is better; (b) iterations per second, higher is better)")
+    return "\n".join(lines)
+
+
 def table(res: dict) -> str:
     lines = [f"machine: {res['machine']['cpu']}, {res['machine']['cores']} cores, Python {res['machine']['python']}, "
              f"numpy {res['machine']['numpy']}, numba {res['machine']['numba']}", ""]
@@ -170,6 +215,8 @@ def main(argv=None):
     p.add_argument("--rules", default="nearest,radius", help="comma-separated neighbour rules for (b)")
     p.add_argument("--naive-runs", type=int, default=5)
     p.add_argument("--json", default=str(HERE / "results.json"), help="where to write the results")
+    p.add_argument("--baseline", default=None, help="another checkout to compare with (a and the b cases), interleaved")
+    p.add_argument("--rounds", type=int, default=2, help="rounds of the baseline comparison")
     args = p.parse_args(argv)
     which = set(args.only.split(","))
     res = {"machine": machine(), "date": time.strftime("%Y-%m-%d")}
@@ -180,8 +227,14 @@ def main(argv=None):
         res["b"] = bench_b(sizes, tuple(int(d) for d in args.dims.split(",")), tuple(args.rules.split(",")))
     if "c" in which:
         res["c"] = bench_c(args.naive_runs, res.get("a", {}).get("best_s"))
+    if args.baseline:
+        res["baseline"] = {"tree": str(Path(args.baseline).resolve()), "rows": bench_baseline(
+            Path(args.baseline).resolve(), [int(float(x)) for x in args.sizes.split(",")],
+            tuple(int(d) for d in args.dims.split(",")), tuple(args.rules.split(",")), args.rounds)}
     Path(args.json).write_text(json.dumps(res, indent=2))
     print(table(res))
+    if "baseline" in res:
+        print(baseline_table(res["baseline"]["rows"]))
     print(f"\n(written to {args.json})")
 
 

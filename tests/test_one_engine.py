@@ -120,6 +120,7 @@ def _with_stages(cfg, R, extra, watch=None):
     gens = run_generators(cfg.simulation.seed, range(R))
     batch = mobile.make_batch([cfg], R)
     ns = mobile.initial_state([cfg], batch, gens)
+    ns["rows"] = batch.rows(range(R), cfg.simulation.seed)
     noise = NoiseStream(gens, (cfg.network.nodes, cfg.network.dim), cfg.simulation.iterations)
     comp = mobile.composition(cfg, batch, watch)
     comp = engine.Composition(tuple(extra) + comp.stages, comp.metrics, comp.guard, comp.carry, comp.observers)
@@ -153,8 +154,8 @@ def test_failed_nodes_neither_communicate_nor_move():
     """A fault stage that kills node 0: it leaves every table and stays where it is."""
     cfg = presets.paper().replace(**{"simulation.iterations": 30, "simulation.algorithms": ["atc"], "simulation.snapshots": []})
 
-    def node0_dead(i, B, N):
-        alive = np.ones((B, N), bool)
+    def node0_dead(i, rows, N):
+        alive = np.ones((rows.B, N), bool)
         alive[:, 0] = False
         return faults.Availability(alive=alive)
 

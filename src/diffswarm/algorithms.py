@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .errors import ConfigError
+
 
 @dataclass(frozen=True)
 class Algorithm:
@@ -25,10 +27,11 @@ class Algorithm:
     order: str = "atc"  # "atc", "cta" or "centralized"
     combination: str | None = None  # None: the scenario's combination rule
     share_data: bool | None = None  # None: the scenario's choice (C = A's rule, or C = I)
-    networks: tuple = ("mobile", "static")  # where it makes sense
+    networks: tuple = ("mobile",)  # where it runs: "static" too for fixed steps without a per-iteration filter
 
 
 ALGORITHMS: dict[str, Algorithm] = {}
+BOTH = ("mobile", "static")
 
 
 def register(alg: Algorithm) -> Algorithm:
@@ -37,15 +40,31 @@ def register(alg: Algorithm) -> Algorithm:
 
 
 for _a in (
-    Algorithm("atc", "ATC (baseline)"),
+    Algorithm("atc", "ATC (baseline)", networks=BOTH),
     Algorithm("proposed", "proposed (VSS + selective)", step_size="distance", selective=True, networks=("mobile",)),
     Algorithm("vss", "variable step only", step_size="distance", networks=("mobile",)),
     Algorithm("selective", "selective cooperation only", selective=True),
-    Algorithm("noncooperative", "non-cooperative", cooperative=False),
-    Algorithm("cta", "CTA (combine then adapt)", order="cta"),
-    Algorithm("centralized", "centralised (fusion centre)", order="centralized"),
+    Algorithm("noncooperative", "non-cooperative", cooperative=False, networks=BOTH),
+    Algorithm("cta", "CTA (combine then adapt)", order="cta", networks=BOTH),
+    Algorithm("centralized", "centralised (fusion centre)", order="centralized", networks=BOTH),
 ):
     register(_a)
+
+
+def check_combinations(algorithms, adaptive: bool, field: str) -> None:
+    """Combinations the stages cannot run: the adaptive rule learns from ATC's psi (no CTA), and it is
+    a scenario-wide choice (an algorithm may pick any other rule, not this one)."""
+    from .stages.weights import ADAPTIVE_RULE
+
+    for a in algorithms:
+        if a.combination == ADAPTIVE_RULE:
+            raise ConfigError(field, f"algorithm {a.name!r}: the adaptive rule is chosen by the scenario, not by an algorithm")
+        if adaptive and a.combination is not None:
+            raise ConfigError(field, f"algorithm {a.name!r} chooses its own rule {a.combination!r}; "
+                              "the adaptive rule cannot be mixed with it")
+        if adaptive and a.order == "cta":
+            raise ConfigError(field, f"'{ADAPTIVE_RULE}' learns from psi of adapt-then-combine; it is not defined "
+                              f"for {a.name!r} (combine then adapt)")
 
 
 def names_for(network: str) -> tuple:

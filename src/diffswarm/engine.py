@@ -34,6 +34,7 @@ from typing import Callable
 import numpy as np
 
 from .core.record import Curves, guard
+from .errors import SimulationDiverged
 
 
 @dataclass(frozen=True)
@@ -70,12 +71,15 @@ class Composition:
 
 
 def run(comp: Composition, ns: dict, draw: Callable, iterations: int, curves: Curves, runs: slice,
-        P: int, A: int, describe: Callable, progress) -> dict:
+        P: int, A: int, describe: Callable, progress) -> None:
     """Run ``iterations`` iterations of ``comp`` from the state ``ns`` (modified in place).
 
-    ``draw()`` gives this iteration's normals (B, ...). Raises SimulationDiverged, after recording
-    every finite iteration, when a guard metric turns non-finite.
+    ``draw()`` gives this iteration's normals (B, ...). What a stage writes that is not a name of
+    the initial state is this iteration's scratch and is dropped at its end, so a stage can never
+    read a value left over from the previous iteration by mistake. Raises SimulationDiverged,
+    after recording every finite iteration, when a guard metric turns non-finite.
     """
+    state = set(ns) | {"i", "z"}
     for i in range(iterations):
         ns["i"] = i
         ns["z"] = draw()
@@ -89,5 +93,22 @@ def run(comp: Composition, ns: dict, draw: Callable, iterations: int, curves: Cu
             observe(ns, i)
         for dst, src in comp.carry.items():
             ns[dst] = ns[src]
+        for name in [n for n in ns if n not in state]:
+            del ns[name]
         progress.update(1)
-    return ns
+
+
+def run_chunks(run_ids, chunk: int, build: Callable, iterations: int, curves: Curves, P: int, A: int, progress):
+    """Simulate the runs ``run_ids`` in chunks of ``chunk`` runs, one batch each.
+
+    ``build(ids)`` gives (composition, initial state, draw, describe) for the runs ``ids``.
+    Returns the SimulationDiverged that stopped the simulation, or None.
+    """
+    for start in range(0, len(run_ids), chunk):
+        sl = slice(start, min(len(run_ids), start + chunk))
+        comp, ns, draw, describe = build(run_ids[sl], start)
+        try:
+            run(comp, ns, draw, iterations, curves, sl, P, A, describe, progress)
+        except SimulationDiverged as exc:
+            return exc
+    return None

@@ -24,9 +24,9 @@ import numpy as np
 import xarray as xr
 
 from . import engine
-from .algorithms import ALGORITHMS
+from .algorithms import ALGORITHMS, check_combinations
 from .core import progress as progress_bar
-from .core.batch import Batch
+from .core.batch import Batch, column
 from .core.dataset import attributes, curve_variables
 from .core.record import Curves, swarm_metrics
 from .core.rng import NoiseStream, run_generators
@@ -98,12 +98,11 @@ def composition(cfg: Config, batch: Batch, snapshot, inputs=()) -> engine.Compos
     nb, mo, sel = cfg.neighbors, cfg.motion, cfg.selective
     rule = cfg.diffusion.combination
     adaptive = rule == weights.ADAPTIVE_RULE
-    if adaptive and any(a.combination for a in batch.algorithms):
-        raise ConfigError("diffusion.combination", "the adaptive rule cannot be mixed with algorithms that choose their own rule")
+    check_combinations(batch.algorithms, adaptive, "diffusion.combination")
     step_groups = []
     for name, rows in batch.groups(lambda a: a.step_size):
         fn = stepsize.STEP_SIZE_POLICIES[name]
-        kw = {k: (_column(P[k][rows]) if k in P else getattr(cfg.stepsize, k)) for k in stepsize.parameters(fn)}
+        kw = {k: (column(P[k][rows]) if k in P else getattr(cfg.stepsize, k)) for k in stepsize.parameters(fn)}
         step_groups.append((fn, rows, kw))
     weight_groups = batch.groups(lambda a: (a.combination or rule, cfg.diffusion.share_data if a.share_data is None else a.share_data))
     # without inputs the target stands still and nothing fails: w° and faults = NOTHING_FAILS sit
@@ -111,23 +110,19 @@ def composition(cfg: Config, batch: Batch, snapshot, inputs=()) -> engine.Compos
     stages = tuple(inputs) + (
         engine.stage(sensing.sense, model=model, kappa=P["kappa"], sigma_theta=P["sigma_theta"], eps=cfg.sensing.eps),
         engine.stage(sensing.a_priori_error, form=model),
-        engine.stage(sensing.noise_variance, eta=_column(P["eta"]), oracle=sel.oracle_variance),
+        engine.stage(sensing.noise_variance, eta=column(P["eta"]), oracle=sel.oracle_variance),
         engine.stage(neighbors.geometric_neighbourhoods, rule=nb.rule, radius=P["radius"], n_nn=nb.n_nn, backend=nb.backend),
         engine.stage(neighbors.combining_neighbourhoods, selective_rows=batch.flag("selective") & batch.flag("cooperative"),
                      cooperative_rows=batch.flag("cooperative")),
         engine.stage(stepsize.step_sizes, groups=step_groups),
         engine.stage(weights.mixing_weights, groups=weight_groups),
-        engine.stage(diffusion.diffuse, form=model, delta=_column(P["delta"]), nu=_column(P["nu"]),
+        engine.stage(diffusion.diffuse, form=model, delta=column(P["delta"]), nu=column(P["nu"]),
                      groups=batch.groups(lambda a: a.order), adaptive=adaptive),
         engine.stage(motion.motion, xi1=P["xi1"], xi2=P["xi2"], xi3=P["xi3"], xi_g=P["xi_g"], dt=P["dt"], r=P["r"],
                      s_h=P["s_h"], h=mo.h, normalize_spacing=mo.normalize_spacing),
     )
     return engine.Composition(stages, _metrics(cfg, batch, model), GUARDS, carry={"x": "x_next", "v": "v_next"},
                               observers=(snapshot,) if snapshot is not None else ())
-
-
-def _column(a):
-    return a[:, None] if a.ndim == 1 else a
 
 
 def _metrics(cfg: Config, batch: Batch, model):
@@ -218,35 +213,37 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
     snaps = {s: j for j, s in enumerate(cfg.simulation.snapshots)}
     pos = np.full((P * A, len(snaps), N, M), np.nan)
     vel = np.full((P * A, len(snaps), N, M), np.nan)
-    chunk = chunk_runs or default_chunk(cfg, R, P * A)
-    bar = progress if progress is not None else progress_bar.bar(0, "", False)
-    for start in range(0, R, chunk):
-        sl = slice(start, min(R, start + chunk))
-        ids = run_ids[sl]
+
+    def build(ids, start):
         batch = make_batch(points, len(ids))
         gens = run_generators(cfg.simulation.seed, ids)
         ns = initial_state(points, batch, gens, base_dir)
+        ns["rows"] = batch.rows(ids, cfg.simulation.seed)
         noise = NoiseStream(gens, (N, M), T)
 
-        def snapshot(ns, i, first=start == 0, Rc=len(ids)):
-            if first and i in snaps:
-                pos[:, snaps[i]] = ns["x"][::Rc]
-                vel[:, snaps[i]] = ns["v"][::Rc]
+        def snapshot(ns, i):  # x_{k,i}, v_{k,i} of the first run of each (point, algorithm)
+            if start == 0 and i in snaps:
+                pos[:, snaps[i]] = ns["x"][::len(ids)]
+                vel[:, snaps[i]] = ns["v"][::len(ids)]
 
-        comp = composition(cfg, batch, snapshot, inputs)
-        try:
-            engine.run(comp, ns, lambda: batch.tile(noise.next()), T, curves, sl, P, A,
-                       lambda b: batch.label(b, run_ids=ids), bar)
-        except SimulationDiverged as exc:
-            return Outcome(curves, pos.reshape(P, A, *pos.shape[1:]), vel.reshape(P, A, *vel.shape[1:]), exc)
-    return Outcome(curves, pos.reshape(P, A, *pos.shape[1:]), vel.reshape(P, A, *vel.shape[1:]), None)
+        return (composition(cfg, batch, snapshot, inputs), ns, lambda: batch.tile(noise.next()),
+                lambda b: batch.label(b, run_ids=ids))
+
+    chunk = chunk_runs or default_chunk(cfg, R, P * A)
+    bar = progress if progress is not None else progress_bar.bar(0, "", False)
+    diverged = engine.run_chunks(run_ids, chunk, build, T, curves, P, A, bar)
+    return Outcome(curves, pos.reshape(P, A, *pos.shape[1:]), vel.reshape(P, A, *vel.shape[1:]), diverged)
 
 
 def default_chunk(cfg: Config, R: int, rows_per_run: int = 1) -> int:
-    """Runs per batch: all of them unless the (B, N, K, M) work arrays get large (~64 MB each)."""
+    """Runs per batch: all of them unless the (B, N, K, M) work arrays get large (~64 MB each), or
+    the adaptive rule's pair memory (B N^2 values) passes a quarter of its limit."""
     N = cfg.network.nodes
     K = cfg.neighbors.n_nn if cfg.neighbors.rule == "nearest" else 32
-    return int(max(1, min(R, 8_000_000 // max(1, rows_per_run * N * K * cfg.network.dim))))
+    c = 8_000_000 // max(1, rows_per_run * N * K * cfg.network.dim)
+    if cfg.diffusion.combination == weights.ADAPTIVE_RULE:
+        c = min(c, weights.ADAPTIVE_MEMORY_LIMIT // 4 // max(1, rows_per_run * N * N * 8))
+    return int(max(1, min(R, c)))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -290,10 +287,7 @@ def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterati
         c, ids = overrides.apply(_config(c), runs=runs, iterations=iterations, seed=seed, algorithms=algorithms)
         resolved.append(c)
         run_ids = ids
-    if chunk_runs is not None:
-        chunk_runs = overrides.integer(chunk_runs, "chunk_runs")
-        if chunk_runs < 1:
-            raise ConfigError("chunk_runs", f"must be an integer >= 1, got {chunk_runs}")
+    chunk_runs = overrides.chunk(chunk_runs)
     cfg = resolved[0]
     bar = progress_bar.bar(cfg.simulation.iterations * _n_chunks(cfg, len(run_ids), chunk_runs, len(resolved)),
                            "diffswarm", progress)
@@ -310,11 +304,7 @@ def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterati
 
 
 def _config(c):
-    if c is None:
-        return Config()
-    if not isinstance(c, Config):
-        raise ConfigError("config", f"must be a diffswarm Config (e.g. diffswarm.presets.paper()), got {type(c).__name__}")
-    return c
+    return overrides.scenario(c, Config, "diffswarm.presets.paper()")
 
 
 def _n_chunks(cfg, R, chunk_runs, P):

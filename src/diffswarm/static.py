@@ -21,9 +21,9 @@ import numpy as np
 import xarray as xr
 
 from . import engine, theory
-from .algorithms import ALGORITHMS
+from .algorithms import ALGORITHMS, check_combinations
 from .core import progress as progress_bar
-from .core.batch import Batch
+from .core.batch import Batch, column
 from .core.dataset import attributes, curve_variables
 from .core.record import Curves, estimate_msd
 from .core.rng import NoiseStream, run_generators
@@ -31,9 +31,10 @@ from .core.stats import accumulate_rows, run_se
 from .errors import ConfigError, SimulationDiverged
 from .scenario import overrides
 from .scenario.static import StaticConfig
-from .stages import diffusion, faults, neighbors, sensing, stepsize, target
+from .stages import diffusion, faults, neighbors, sensing, stepsize, target, weights
 from .stages.graph import load_adjacency, random_geometric_graph, table_of
-from .stages.weights import ADAPTIVE_RULE, adaptive_memory, as_matrix, combination_weights, from_matrix, identity_weights
+from .stages.weights import (ADAPTIVE_MEMORY_LIMIT, ADAPTIVE_RULE, adaptive_memory, as_matrix, combination_weights, from_matrix,
+                             identity_weights)
 
 
 @dataclass(frozen=True)
@@ -91,51 +92,62 @@ def resolve(cfg: StaticConfig, base_dir: Path | None = None) -> Network:
 # the composition
 
 
-def composition(cfg: StaticConfig, net: Network, batch: Batch, data: sensing.Regression, err_sum, err_sq, rows_of, inputs=()):
+def composition(cfg: StaticConfig, net: Network, batch: Batch, data: sensing.Regression, errors, inputs=()):
     """The stages of a static network (see the module docstring); ``inputs`` run first."""
     B = batch.size
     inputs = tuple(inputs)
     if cfg.data.change_at >= 0:  # w° jumps; a static w° needs no stage (it sits in the initial state)
         inputs = (target.stage("jump", w_before=net.w_o, w_after=net.w_o_after, change_at=cfg.data.change_at),) + inputs
-    step_groups = [(stepsize.STEP_SIZE_POLICIES[name], rows, {"mu": batch.params["mu"][rows]})
-                   for name, rows in batch.groups(lambda a: a.step_size)]
+    step_groups = []
+    for name, rows in batch.groups(lambda a: a.step_size):
+        fn = stepsize.STEP_SIZE_POLICIES[name]
+        missing = [k for k in stepsize.parameters(fn) if k not in batch.params]
+        if missing:
+            raise ConfigError("strategy.names", f"step-size policy {name!r} needs {missing} that a static network does not have")
+        step_groups.append((fn, rows, {k: column(batch.params[k][rows]) for k in stepsize.parameters(fn)}))
+    a, c = fixed_matrices(net, batch)
     stages = inputs + (  # without inputs nothing fails (faults = NOTHING_FAILS in the initial state)
         engine.stage(sensing.measure, data=data),
         engine.stage(neighbors.combining_neighbourhoods, selective_rows=np.zeros(B, bool), cooperative_rows=batch.flag("cooperative")),
         engine.stage(stepsize.step_sizes, groups=step_groups),
-        engine.stage(diffusion.diffuse, form=data.form, delta=None, nu=batch.params["nu"][:, None],
+        engine.stage(weights.fixed_weights, a=a, c=c),
+        engine.stage(diffusion.diffuse, form=data.form, delta=None, nu=column(batch.params["nu"]),
                      groups=batch.groups(lambda a: a.order), adaptive=cfg.strategy.combination == ADAPTIVE_RULE),
     )
 
     def metrics(ns):
         return {"msd": estimate_msd(ns["w"], ns["w_o"])}
 
-    def errors(ns, i):  # run sums of w~ and w~^2 per strategy, for the mean recursion (order-fixed)
-        err = ns["w_o"][:, None, :] - ns["w"]
-        for a, rows in enumerate(rows_of):
-            accumulate_rows(err_sum[a, i], err[rows], False)
-            accumulate_rows(err_sq[a, i], err[rows], True)
-
     return engine.Composition(stages, metrics, ("msd",), observers=(errors,))
 
 
-def initial_state(cfg: StaticConfig, net: Network, batch: Batch) -> dict:
-    """w_{k,-1} = 0, mu = the per-node steps, the fixed graph and weights (per strategy: A and C,
-    or A = C = I for non-cooperative rows)."""
-    B, N, M = batch.size, net.N, cfg.data.taps
+def fixed_matrices(net: Network, batch: Batch):
+    """(a, c): the per-row (self, neighbour) weights of A and C on the graph's table; A = C = I on
+    the rows of non-cooperative strategies."""
+    B, N = batch.size, net.N
     links = table_of(net.adjacency, B)
     a_self, a_nbr = np.empty((B, N)), np.empty((B, N, links.shape[2]))
     c_self, c_nbr = np.empty_like(a_self), np.empty_like(a_nbr)
-    for cooperative, rows in batch.groups(lambda a: a.cooperative):
+    for cooperative, rows in batch.groups(lambda alg: alg.cooperative):
         sub = links.select(rows)
         n = sub.shape[0]
         a = from_matrix(net.A, sub, n) if cooperative else identity_weights(sub)
         c = from_matrix(net.C, sub, n) if cooperative else identity_weights(sub)
         a_self[rows], a_nbr[rows], c_self[rows], c_nbr[rows] = a[0], a[1], c[0], c[1]
+    return (a_self, a_nbr), (c_self, c_nbr)
+
+
+def initial_state(cfg: StaticConfig, net: Network, batch: Batch, rows) -> dict:
+    """w_{k,-1} = 0, mu = the per-node steps, the fixed graph, w° and (without a fault stage) nothing failing."""
+    B, N, M = batch.size, net.N, cfg.data.taps
+    B_N_N = B * N * N * 8
+    if cfg.strategy.combination == ADAPTIVE_RULE and B_N_N > ADAPTIVE_MEMORY_LIMIT:
+        raise ConfigError("strategy.combination", f"'{ADAPTIVE_RULE}' keeps one value per pair of nodes: {B} rows x {N}^2 "
+                          f"pairs need {B_N_N / 2**30:.1f} GiB; use fewer runs per chunk (chunk_runs)")
     memory = adaptive_memory(B, N) if cfg.strategy.combination == ADAPTIVE_RULE else None
     return {"w": np.zeros((B, N, M)), "mu": batch.params["mu"].copy(), "sig2": np.zeros((B, N)), "x": None, "v": None,
-            "vg": None, "links": links, "a": (a_self, a_nbr), "c": (c_self, c_nbr), "memory": memory,
-            "w_o": target.initial(net.w_o, B), "rank_var": None, "e2": None, "faults": faults.NOTHING_FAILS}
+            "vg": None, "links": table_of(net.adjacency, B), "memory": memory, "w_o": target.initial(net.w_o, B),
+            "rank_var": None, "e2": None, "faults": faults.NOTHING_FAILS, "rows": rows}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -143,7 +155,8 @@ def initial_state(cfg: StaticConfig, net: Network, batch: Batch) -> dict:
 
 
 def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
-                    keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None, inputs=()) -> xr.Dataset:
+                    keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None,
+                    raise_on_divergence: bool = True, inputs=()) -> xr.Dataset:
     """Simulate a static network for each strategy; return MSD curves with theory where it applies.
 
     Variables: ``msd``, ``msd_db``, ``msd_se`` over (strategy, iteration); ``msd_theory`` (tier 3,
@@ -151,79 +164,86 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
     over the last ``steady_fraction`` of iterations, with ``msd_steady_se``), ``msd_steady_theory``
     (exact), ``msd_steady_first_order`` and ``msd_steady_lyapunov`` per strategy; ``w_error`` and
     ``w_error_se``; ``A``, ``C`` (node_l, node_k) and ``adjacency``. Theory is NaN for the adaptive
-    combination rule. Overrides and ``inputs`` as in :func:`diffswarm.simulate`.
+    combination rule. Overrides, ``inputs`` and divergence as in :func:`diffswarm.simulate`.
     """
-    if cfg is None:
-        cfg = StaticConfig()
-    if not isinstance(cfg, StaticConfig):
-        raise ConfigError("config", f"must be a diffswarm StaticConfig (e.g. diffswarm.presets.static()), got {type(cfg).__name__}")
+    cfg = overrides.scenario(cfg, StaticConfig, "diffswarm.presets.static()")
     cfg, run_ids = overrides.apply(cfg, runs=runs, iterations=iterations, seed=seed, algorithms=strategies,
                                    algorithms_field="strategy.names")
+    chunk_runs = overrides.chunk(chunk_runs)
     net = resolve(cfg, None if base_dir is None else Path(base_dir))
     names = list(cfg.strategy.names)
+    algs = tuple(ALGORITHMS[s] for s in names)
+    check_combinations(algs, cfg.strategy.combination == ADAPTIVE_RULE, "strategy.combination")
     R, T, N, M = len(run_ids), cfg.simulation.iterations, net.N, cfg.data.taps
     reg = cfg.data.regressors
     if cfg.strategy.combination != ADAPTIVE_RULE:  # refuse an unstable configuration before simulating
-        for s in names:
-            A_s, C_s, mu_s, strat = _matrices(net, s)
+        for alg in algs:
+            A_s, C_s, mu_s, strat = _matrices(net, alg)
             if reg == "identity":
                 theory.error_recursion_radius(A_s, C_s, mu_s, theory.isotropic(np.ones(N), M), strat)
             else:
                 theory.check_stability(A_s, C_s, mu_s, net.sigma_v2, net.sigma_u2, M, reg, strat)
-    algs = tuple(ALGORITHMS[s] for s in names)
     S = len(algs)
     curves = Curves(("msd",), 1, S, R, T)
-    err_sum = np.zeros((S, T, N, M))
-    err_sq = np.zeros((S, T, N, M))
+    err_sum, err_sq, counted = np.zeros((S, T, N, M)), np.zeros((S, T, N, M)), np.zeros(T)
     data = sensing.Regression(reg, net.sigma_u2, net.sigma_v2)
     K = max(1, table_of(net.adjacency).shape[2])
     chunk = chunk_runs or int(max(1, min(R, 8_000_000 // max(1, S * N * K * M))))
-    diverged = None
+
+    def build(ids, start):
+        Rc = len(ids)
+        batch = Batch(1, algs, Rc, {"mu": np.broadcast_to(net.mu, (S * Rc, N)).copy(), "nu": np.full(S * Rc, cfg.strategy.nu)})
+        gens = run_generators(cfg.simulation.seed, ids)
+        noise = NoiseStream(gens, (N, M + 1), T)
+        groups = [rows for _, rows in batch.groups(lambda alg: alg.name)]
+
+        def errors(ns, i):  # run sums of w~ and w~^2 per strategy, for the mean recursion (order-fixed)
+            err = ns["w_o"][:, None, :] - ns["w"]
+            for a, rows in enumerate(groups):
+                accumulate_rows(err_sum[a, i], err[rows], False)
+                accumulate_rows(err_sq[a, i], err[rows], True)
+            counted[i] += Rc
+
+        comp = composition(cfg, net, batch, data, errors, inputs)
+        ns = initial_state(cfg, net, batch, batch.rows(ids, cfg.simulation.seed))
+        return comp, ns, lambda: batch.tile(noise.next()), lambda b: batch.label(b, run_ids=ids)
+
     bar = progress_bar.bar(T * -(-R // chunk), "diffswarm static", progress)
     try:
-        for start in range(0, R, chunk):
-            sl = slice(start, min(R, start + chunk))
-            ids = run_ids[sl]
-            Rc = len(ids)
-            batch = Batch(1, algs, Rc, {"mu": np.broadcast_to(net.mu, (S * Rc, N)).copy(),
-                                        "nu": np.full(S * Rc, cfg.strategy.nu)})
-            rows_of = [slice(a * Rc, (a + 1) * Rc) for a in range(S)]
-            gens = run_generators(cfg.simulation.seed, ids)
-            noise = NoiseStream(gens, (N, M + 1), T)
-            comp = composition(cfg, net, batch, data, err_sum, err_sq, rows_of, inputs)
-            try:
-                engine.run(comp, initial_state(cfg, net, batch), lambda: batch.tile(noise.next()), T, curves, sl, 1, S,
-                           lambda b: batch.label(b, run_ids=ids), bar)
-            except SimulationDiverged as exc:
-                diverged = SimulationDiverged(f"static network: {exc}", iteration=exc.iteration)
-                break
+        diverged = engine.run_chunks(run_ids, chunk, build, T, curves, 1, S, bar)
     finally:
         bar.close()
-    ds = _dataset(cfg, net, names, curves.values["msd"][0], keep_runs, err_sum / R, err_sq / R, run_ids)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = counted[None, :, None, None]
+        ds = _dataset(cfg, net, names, curves.values["msd"][0], keep_runs, err_sum / n, err_sq / n, run_ids)
     if diverged is not None:
+        diverged = SimulationDiverged(f"static network: {diverged}", iteration=diverged.iteration)
         ds.attrs["diverged_at_iteration"] = diverged.iteration
+        ds.attrs["diverged"] = str(diverged)
         diverged.partial = ds
-        raise diverged
+        if raise_on_divergence:
+            raise diverged
     return ds
 
 
-def _matrices(net, s):
-    """(A, C, mu, strategy) under which the theory describes strategy s."""
+def _matrices(net, alg):
+    """(A, C, mu, order) under which the theory describes algorithm ``alg``."""
     N = net.N
-    if s == "noncooperative":
+    if not alg.cooperative:
         return np.eye(N), np.eye(N), net.mu, "atc"
-    if s == "centralized":
+    if alg.order == "centralized":
         return np.eye(N), np.full((N, N), 1.0 / N), np.full(N, net.mu.mean()), "atc"
-    return net.A, net.C, net.mu, s
+    return net.A, net.C, net.mu, alg.order
 
 
 def _theory(cfg, net, s):
     """(transient, steady exact, steady first order, steady Lyapunov) for strategy s, NaN where none applies."""
     M, T, reg = cfg.data.taps, cfg.simulation.iterations, cfg.data.regressors
     nan = (np.full(T, np.nan), np.nan, np.nan, np.nan)
-    if cfg.strategy.combination == ADAPTIVE_RULE and s in ("atc", "cta"):
+    alg = ALGORITHMS[s]
+    if cfg.strategy.combination == ADAPTIVE_RULE and alg.cooperative and alg.order != "centralized":
         return nan
-    A, C, mu, strat = _matrices(net, s)
+    A, C, mu, strat = _matrices(net, alg)
     change = (cfg.data.change_at, net.w_o_after) if cfg.data.change_at >= 0 else None
     first = theory.first_order_msd(A, C, mu, net.sigma_v2, net.sigma_u2, M)
     R = theory.isotropic(net.sigma_u2, M)

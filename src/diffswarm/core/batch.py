@@ -10,8 +10,6 @@ whichever other rows share its batch.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from types import SimpleNamespace
-
 import numpy as np
 
 
@@ -65,22 +63,58 @@ class Batch:
             out.append((v, rows))
         return out
 
-    def view(self, rows=slice(None), names=None) -> SimpleNamespace:
-        """The per-row parameters of ``rows`` as columns (rows, 1) ready to broadcast against (rows, N)."""
-        names = self.params if names is None else names
-        return SimpleNamespace(**{n: _column(self.params[n][rows]) for n in names})
-
-    def label(self, b: int, point_labels=None, run_ids=None) -> str:
+    def label(self, b: int, run_ids=None) -> str:
         """Human name of row b (for divergence messages)."""
         A, R = len(self.algorithms), self.runs
         p, rest = divmod(b, A * R)
         a, r = divmod(rest, R)
         run = run_ids[r] if run_ids is not None else r
         where = f"{self.algorithms[a].name!r} run {run}"
-        if self.points > 1:
-            where = f"point {point_labels[p] if point_labels else p}, " + where
-        return where
+        return f"point {p}, " + where if self.points > 1 else where
+
+    def rows(self, run_ids, seed: int) -> "Rows":
+        """Who each row is: its point, algorithm and run id (what input stages need)."""
+        A, R = len(self.algorithms), self.runs
+        b = np.arange(self.size)
+        return Rows(point=b // (A * R), algorithm=self.algorithm_of_rows(), run=np.asarray(run_ids, np.int64)[b % R],
+                    run_ids=tuple(int(j) for j in run_ids), seed=int(seed), tile=self.tile)
 
 
-def _column(a: np.ndarray) -> np.ndarray:
+#: spawn-key tag of the input stages' streams (trajectories, fault models): apart from the noise
+INPUT_STREAM = 2**32 - 2
+
+
+@dataclass(frozen=True)
+class Rows:
+    """The identity of every batch row, for stages whose inputs depend on the run (random faults,
+    random-walk targets): ``point``, ``algorithm`` (index) and ``run`` (id), each (B,)."""
+
+    point: np.ndarray
+    algorithm: np.ndarray
+    run: np.ndarray
+    run_ids: tuple  # the batch's runs, in row order within each (point, algorithm)
+    seed: int
+    tile: object  # per-run (R, ...) -> per-row (B, ...), as Batch.tile
+
+    @property
+    def B(self) -> int:
+        return self.run.size
+
+    def generators(self, purpose: int = 0) -> list:
+        """One generator per run of the batch for an input stage: child (run, INPUT_STREAM, purpose)
+        of SeedSequence(seed), apart from the run's noise. Draw per run, then ``tile`` to rows, so
+        every point and algorithm of a run sees the same input (common random numbers)."""
+        return [np.random.Generator(np.random.PCG64(np.random.SeedSequence(self.seed, spawn_key=(j, INPUT_STREAM, int(purpose)))))
+                for j in self.run_ids]
+
+
+def column(a: np.ndarray) -> np.ndarray:
+    """A per-row parameter (B,) as a column (B, 1) that broadcasts against (B, N); (B, N) stays."""
     return a[:, None] if a.ndim == 1 else a
+
+
+def take_rows(a, rows):
+    """a[rows] for an array (None stays None); the whole batch (slice(None)) is the array itself."""
+    if a is None or (isinstance(rows, slice) and rows == slice(None)):
+        return a
+    return a[rows]

@@ -9,9 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from ..algorithms import names_for
+from ..algorithms import ALGORITHMS, names_for
 from ..errors import ConfigError
-from ..stages.diffusion import ORDERS  # noqa: F401  (documented orders)
 from ..stages.motion import PULLS
 from ..stages.neighbors import BACKENDS, RULES
 from ..stages.placement import PLACEMENTS
@@ -184,10 +183,10 @@ class Config(Scenario):
             if len(val) not in (0, M):
                 raise ConfigError(f"initial.{name}", f"must be [] or have network.dim = {M} coordinates, got {len(val)}")
         if self.diffusion.combination == ADAPTIVE_RULE:
-            cta = [a for a in self.simulation.algorithms if a == "cta"]
+            cta = [a for a in self.simulation.algorithms if ALGORITHMS[a].order == "cta"]
             if cta:
                 raise ConfigError("diffusion.combination", "'adaptive_relative_variance' learns from psi of adapt-then-combine; "
-                                  "it is not defined for 'cta' (remove it from simulation.algorithms)")
+                                  f"it is not defined for {cta[0]!r} (remove it from simulation.algorithms)")
 
     def _follow(self, new):
         if "network" in new and "target" not in new and len(self.target.position) != new["network"].dim:

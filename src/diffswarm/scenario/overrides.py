@@ -40,20 +40,22 @@ def parse_set(item: str) -> tuple[str, object]:
 
 
 def apply(cfg, *, runs: int | Sequence[int] | None = None, iterations=None, seed=None, algorithms=None,
-          algorithms_field: str = "simulation.algorithms", sets: Sequence[str] = (), snapshots: bool = True):
-    """(scenario, run_ids) after the overrides; every value is validated by the scenario schema."""
+          algorithms_field: str = "simulation.algorithms", sets: Sequence[str] = ()):
+    """(scenario, run_ids) after the overrides; every value is validated by the scenario schema.
+    A new iteration count (argument or ``--set``) drops the snapshots past its end unless the
+    snapshots are set too."""
     changes = dict(parse_set(s) for s in sets)
     if algorithms is not None:
         if isinstance(algorithms, str):
             algorithms = [algorithms]
         changes[algorithms_field] = list(algorithms)
     if seed is not None:
-        changes["simulation.seed"] = seed
+        changes["simulation.seed"] = integer(seed, "seed")
     if iterations is not None:
-        T = integer(iterations, "iterations")
-        changes["simulation.iterations"] = T
-        if snapshots and hasattr(cfg.simulation, "snapshots") and "simulation.snapshots" not in changes:
-            changes["simulation.snapshots"] = [s for s in cfg.simulation.snapshots if s < T]
+        changes["simulation.iterations"] = integer(iterations, "iterations")
+    T = changes.get("simulation.iterations")
+    if isinstance(T, int) and hasattr(cfg.simulation, "snapshots") and "simulation.snapshots" not in changes:
+        changes["simulation.snapshots"] = [s for s in cfg.simulation.snapshots if s < T]
     run_ids = None
     if runs is not None:
         if hasattr(runs, "__iter__") and not isinstance(runs, (str, bytes)):
@@ -68,3 +70,22 @@ def apply(cfg, *, runs: int | Sequence[int] | None = None, iterations=None, seed
     if run_ids is None:
         run_ids = list(range(cfg.simulation.runs))
     return cfg, run_ids
+
+
+def chunk(chunk_runs) -> int | None:
+    """A chunk size given by the caller: None (automatic) or an integer >= 1."""
+    if chunk_runs is None:
+        return None
+    c = integer(chunk_runs, "chunk_runs")
+    if c < 1:
+        raise ConfigError("chunk_runs", f"must be an integer >= 1, got {c}")
+    return c
+
+
+def scenario(cfg, kind, example: str):
+    """The caller's scenario, which must be a ``kind`` (None: the defaults)."""
+    if cfg is None:
+        return kind()
+    if not isinstance(cfg, kind):
+        raise ConfigError("config", f"must be a diffswarm {kind.__name__} (e.g. {example}), got {type(cfg).__name__}")
+    return cfg

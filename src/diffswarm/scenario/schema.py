@@ -260,15 +260,6 @@ def batch_key(scenario, ignore=()) -> dict:
             if not g.metadata["row"] and f"{s.name}.{g.name}" not in ignore and s.name not in ignore}
 
 
-def settings(scenario) -> dict:
-    """{field: value} of every field by its bare name (stage parameters are named after fields)."""
-    out = {}
-    for s in fields(scenario):
-        for g in fields(getattr(scenario, s.name)):
-            out.setdefault(g.name, getattr(getattr(scenario, s.name), g.name))
-    return out
-
-
 def read_scenario(path: str | Path, kind: type) -> Scenario:
     """Read and validate a TOML scenario file as a ``kind`` (a :class:`Scenario` subclass)."""
     p = Path(path)

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from ..algorithms import names_for
+from ..algorithms import ALGORITHMS, names_for
 from ..errors import ConfigError
 from ..stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
 from .schema import Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
@@ -57,9 +57,10 @@ class StrategySection(Section):
     def check(self):
         if len(set(self.names)) != len(self.names):
             raise ConfigError("strategy.names", f"lists a strategy twice: {list(self.names)}")
-        if self.combination == ADAPTIVE_RULE and "cta" in self.names:
+        cta = [n for n in self.names if ALGORITHMS[n].order == "cta"]
+        if self.combination == ADAPTIVE_RULE and cta:
             raise ConfigError("strategy.combination", "'adaptive_relative_variance' learns from psi of adapt-then-combine; "
-                              "it is not defined for 'cta' (remove it from strategy.names)")
+                              f"it is not defined for {cta[0]!r} (remove it from strategy.names)")
 
 
 @dataclass(frozen=True)

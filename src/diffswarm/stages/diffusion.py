@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ..core.batch import take_rows
 from ..core.vec import rows
 
 ORDERS = ("atc", "cta", "centralized")
@@ -56,20 +57,30 @@ def combine(psi, table, a_self, a_nbr):
     return combine_rows(rows(psi), fi, fv, rows(a_self), rows(a_nbr).reshape(B * N, -1)).reshape(B, N, M)
 
 
-def centralized(w, obs, form, mu):
-    """w <- w_c + mu-bar (1/N) sum_l u_l^T (d_l - u_l w_c) for every node (w_c: node 0's copy)."""
+def centralized(w, obs, form, mu, alive=None):
+    """w <- w_c + mu-bar (1/N) sum_l u_l^T (d_l - u_l w_c) for every node (w_c: node 0's copy);
+    with ``alive`` (B, N) the centre hears, and averages over, the live nodes only."""
     B, N, M = w.shape
     wc = w[:, :1]
-    mu_bar = mu.mean(axis=1)[:, None, None]
-    return np.broadcast_to(wc + mu_bar * form.mean_gradient(obs, wc), (B, N, M)).copy()
+    if alive is None:
+        mu_bar = mu.mean(axis=1)[:, None, None]
+        return np.broadcast_to(wc + mu_bar * form.mean_gradient(obs, wc), (B, N, M)).copy()
+    live = np.maximum(alive.sum(axis=1), 1)[:, None, None]
+    mu_bar = (mu * alive).sum(axis=1)[:, None, None] / live
+    grad = form.mean_gradient(obs, wc, alive)
+    return np.broadcast_to(wc + mu_bar * grad, (B, N, M)).copy()
 
 
-def centralized_identity(w, q, delta):
-    """v^g <- v^g_c + delta (1/N) sum_l (v_l - v^g_c) for every node (delta per row)."""
+def centralized_identity(w, q, delta, alive=None):
+    """v^g <- v^g_c + delta (1/N) sum_l (v_l - v^g_c) for every node (delta per row; live nodes only)."""
     B, N, M = w.shape
     wc = w[:, :1]
     delta = np.reshape(delta, (-1, 1, 1)) if np.ndim(delta) else delta
-    return np.broadcast_to(wc + delta * (q - wc).mean(axis=1, keepdims=True), (B, N, M)).copy()
+    if alive is None:
+        step = (q - wc).mean(axis=1, keepdims=True)
+    else:
+        step = ((q - wc) * alive[..., None]).sum(axis=1, keepdims=True) / np.maximum(alive.sum(axis=1), 1)[:, None, None]
+    return np.broadcast_to(wc + delta * step, (B, N, M)).copy()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -139,7 +150,7 @@ def adapt_lms_rows(w, u, d, idx, valid, c_self, c_nbr, mu):
 # the stage
 
 
-def diffuse(w, vg, v, obs, table, a, c, mu, memory, *, form, delta, nu, groups, adaptive):
+def diffuse(w, vg, v, obs, table, a, c, mu, memory, faults, *, form, delta, nu, groups, adaptive):
     """Steps 6-7: adapt and combine w (and v^g on mobile networks) in each row group's order.
 
     ``groups``: [(order, rows)]; ``form`` the measurement model (its adapt step and gradient);
@@ -148,13 +159,25 @@ def diffuse(w, vg, v, obs, table, a, c, mu, memory, *, form, delta, nu, groups, 
     """
     if len(groups) == 1:
         order, rows = groups[0]
-        return _diffuse(order, w, vg, v, obs, table, a, c, mu, memory, form, delta, nu, adaptive)
-    out = {"w": np.empty_like(w), "vg": None if vg is None else np.empty_like(vg), "memory": memory}
+        out = _diffuse(order, w, vg, v, obs, table, a, c, mu, memory, faults.alive, form, delta, nu, adaptive)
+    else:
+        out = _diffuse_groups(w, vg, v, obs, table, a, c, mu, memory, faults, form, delta, nu, groups, adaptive)
+    if faults.alive is not None:  # a failed node neither senses nor hears: its estimates stay
+        keep = faults.alive[..., None]
+        out["w"] = np.where(keep, out["w"], w)
+        if vg is not None:
+            out["vg"] = np.where(keep, out["vg"], vg)
+    return out
+
+
+def _diffuse_groups(w, vg, v, obs, table, a, c, mu, memory, faults, form, delta, nu, groups, adaptive):
+    out = {"w": np.empty_like(w), "vg": None if vg is None else np.empty_like(vg),
+           "memory": None if memory is None else memory.copy()}
     for order, rows in groups:
-        pick = lambda x: None if x is None else x[rows]  # noqa: E731
+        pick = lambda x: take_rows(x, rows)  # noqa: E731
         part = _diffuse(order, w[rows], pick(vg), pick(v), obs.select(rows), table.select(rows),
                         None if a is None else (a[0][rows], a[1][rows]), (c[0][rows], c[1][rows]), mu[rows],
-                        pick(memory), form, pick(delta), pick(nu), adaptive)
+                        pick(memory), pick(faults.alive), form, pick(delta), pick(nu), adaptive)
         out["w"][rows] = part["w"]
         if vg is not None:
             out["vg"][rows] = part["vg"]
@@ -163,10 +186,10 @@ def diffuse(w, vg, v, obs, table, a, c, mu, memory, *, form, delta, nu, groups, 
     return out
 
 
-def _diffuse(order, w, vg, v, obs, table, a, c, mu, memory, form, delta, nu, adaptive):
+def _diffuse(order, w, vg, v, obs, table, a, c, mu, memory, alive, form, delta, nu, adaptive):
     mobile = vg is not None
     if order == "centralized":
-        return {"w": centralized(w, obs, form, mu), "vg": centralized_identity(vg, v, delta) if mobile else None,
+        return {"w": centralized(w, obs, form, mu, alive), "vg": centralized_identity(vg, v, delta, alive) if mobile else None,
                 "memory": memory}
     if order == "cta":
         w_new = form.adapt(combine(w, table, *a), obs, table, *c, mu)

@@ -148,16 +148,18 @@ def selective(table: Table, sig2: np.ndarray, rows: np.ndarray | None = None) ->
     return table.restrict(keep)
 
 
-def available(table: Table, alive: np.ndarray | None = None, link_up: np.ndarray | None = None) -> Table:
-    """The sub-table of links whose both ends are ``alive`` (B, N) and that are up (``link_up``
-    (B, N, K) on the table's slots); None means all. A node that is not alive hears nobody."""
+def available(table: Table, alive: np.ndarray | None = None, link_up=None) -> Table:
+    """The sub-table of links whose both ends are ``alive`` (B, N) and that are up; None means all.
+    ``link_up(table) -> (B, N, K) bool`` decides each slot's link from the node identities
+    (``table.idx``), so a link's state does not depend on where it sits in a padded table. A node
+    that is not alive hears nobody and is heard by nobody."""
     if alive is None and link_up is None:
         return table
     keep = np.ones(table.shape, bool)
     if alive is not None:
         keep &= alive[:, :, None] & table.gather(alive)
     if link_up is not None:
-        keep &= link_up
+        keep &= link_up(table)
     return table.restrict(keep)
 
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
+from ..core.batch import take_rows
 from ..core.vec import dot, norm, rows, sq_norm
 from .diffusion import adapt_identity, adapt_lms
 
@@ -41,8 +42,7 @@ class Observation:
         """The observation of some batch rows."""
         if isinstance(rows, slice) and rows == slice(None):
             return self
-        pick = lambda a: None if a is None else a[rows]  # noqa: E731
-        return Observation(sig2_true=pick(self.sig2_true), dn=pick(self.dn), u=pick(self.u), d=pick(self.d), q=pick(self.q))
+        return Observation(*(take_rows(getattr(self, f), rows) for f in ("sig2_true", "dn", "u", "d", "q")))
 
 
 class _UForm:
@@ -63,10 +63,11 @@ class _UForm:
         return adapt_lms(w, obs.u, obs.d, table, c_self, c_nbr, mu)
 
     @staticmethod
-    def mean_gradient(obs, wc):
-        """(1/N) sum_l u_l^T (d_l - u_l w_c), the centralised update's gradient, (B, 1, M)."""
+    def mean_gradient(obs, wc, alive=None):
+        """(1/N) sum_l u_l^T (d_l - u_l w_c), the centralised update's gradient, (B, 1, M); with
+        ``alive``, the mean over the live nodes."""
         e = obs.d - dot(obs.u, wc)
-        return (e[..., None] * obs.u).mean(axis=1, keepdims=True)
+        return _mean_over_nodes(e[..., None] * obs.u, alive)
 
 
 class _QForm:
@@ -86,12 +87,23 @@ class _QForm:
         return adapt_identity(w, obs.q, table, c_self, c_nbr, mu)
 
     @staticmethod
-    def mean_gradient(obs, wc):
-        return (obs.q - wc).mean(axis=1, keepdims=True)
+    def mean_gradient(obs, wc, alive=None):
+        return _mean_over_nodes(obs.q - wc, alive)
+
+
+def _mean_over_nodes(g, alive):
+    if alive is None:
+        return g.mean(axis=1, keepdims=True)
+    return (g * alive[..., None]).sum(axis=1, keepdims=True) / np.maximum(alive.sum(axis=1), 1)[:, None, None]
 
 
 def _scaled(z, noise_scale):
     return z if noise_scale is None else z * noise_scale[..., None]
+
+
+def _corrupted(sig2, noise_scale):
+    """The true variance of corrupted data: noise scaled by s has variance s^2 sigma^2."""
+    return sig2 if noise_scale is None else sig2 * noise_scale * noise_scale
 
 
 class RangeDirection(_UForm):
@@ -106,7 +118,8 @@ class RangeDirection(_UForm):
         u, d, dn, rho = range_observe(rows(x), np.ascontiguousarray(w_o, float), rows(_scaled(z, noise_scale)),
                                       np.sqrt(kappa), np.ascontiguousarray(sigma_theta, float), eps, N)
         rho = rho.reshape(B, N)
-        return Observation(dn=dn.reshape(B, N), sig2_true=kappa[:, None] * rho * rho, u=u.reshape(B, N, M), d=d.reshape(B, N))
+        return Observation(dn=dn.reshape(B, N), sig2_true=_corrupted(kappa[:, None] * rho * rho, noise_scale),
+                           u=u.reshape(B, N, M), d=d.reshape(B, N))
 
 
 class NoisyPosition(_QForm):
@@ -121,7 +134,7 @@ class NoisyPosition(_QForm):
         rho = norm(r)
         q = w_o + (np.sqrt(kappa)[:, None] * rho)[..., None] * _scaled(z, noise_scale)
         M = x.shape[-1]
-        return Observation(dn=norm(q - x), sig2_true=M * kappa[:, None] * rho * rho, q=q)
+        return Observation(dn=norm(q - x), sig2_true=_corrupted(M * kappa[:, None] * rho * rho, noise_scale), q=q)
 
 
 MEASUREMENT_MODELS = {m.name: m for m in (RangeDirection, NoisyPosition)}
@@ -139,7 +152,7 @@ class Regression:
     def observe(self, w_o, z, noise_scale=None) -> Observation:
         M = z.shape[-1] - 1
         sv = self.sqrt_sv[None, :] if noise_scale is None else self.sqrt_sv[None, :] * noise_scale
-        sig2 = np.broadcast_to(self.sigma_v2, z.shape[:2])
+        sig2 = _corrupted(np.broadcast_to(self.sigma_v2, z.shape[:2]), noise_scale)
         if self.kind == "identity":
             return Observation(sig2_true=sig2, q=w_o[:, None, :] + sv[..., None] * z[..., :M])
         u = z[..., :M]
@@ -152,8 +165,6 @@ class Regression:
 
 def _regress(u, w_o):
     """u_{k,i} w°(i) for every row: (B, N, M) x (B, M) -> (B, N)."""
-    if np.all(w_o == w_o[:1]):  # one target for all rows (static networks): a single matrix product
-        return u @ w_o[0]
     return np.matmul(u, w_o[:, :, None])[..., 0]
 
 

@@ -18,6 +18,7 @@ import inspect
 from dataclasses import dataclass
 import numpy as np
 
+from ..core.batch import take_rows
 from ..core.registry import Registry
 
 from ..core.vec import sq_norm
@@ -75,10 +76,6 @@ def step_sizes(mu, e2, w, x, obs, *, groups):
     """Step 5: every algorithm's policy on its rows. ``groups``: [(policy, rows, params)]."""
     new = np.empty_like(mu)
     for fn, rows, params in groups:
-        ctx = StepContext(e2=_take(e2, rows), w=w[rows], x=_take(x, rows), dn=_take(obs.dn, rows))
+        ctx = StepContext(e2=take_rows(e2, rows), w=w[rows], x=take_rows(x, rows), dn=take_rows(obs.dn, rows))
         new[rows] = fn(mu[rows], ctx, **params)
     return {"mu": new}
-
-
-def _take(a, rows):
-    return None if a is None else a[rows]

@@ -186,6 +186,21 @@ def as_matrix(a_self: np.ndarray, a_nbr: np.ndarray, table, run: int = 0) -> np.
     return A
 
 
+def fixed_weights(table, faults, *, a, c):
+    """Step 6a (static): the fixed A and C of the graph. When links are missing this iteration
+    (failed nodes or links), the weight of each missing link goes to the node itself, so every
+    column still sums to one; with nothing failing, A and C as they are."""
+    if faults.alive is None and faults.link_up is None:
+        return {"a": a, "c": c}
+    return {"a": _keep_mass(a, table), "c": _keep_mass(c, table)}
+
+
+def _keep_mass(w, table):
+    a_self, a_nbr = w
+    lost = slot_sum(np.where(table.valid, 0.0, a_nbr))
+    return a_self + lost, np.where(table.valid, a_nbr, 0.0)
+
+
 def identity_weights(table):
     """A = I (or C = I) on a table: a_kk = 1, no neighbour weights."""
     B, N, K = table.shape
