@@ -1,8 +1,15 @@
-import numpy as np
-import pytest
+import os
 
-import diffswarm
-from diffswarm import presets
+# The kernels' threads buy nothing on the tests' small batches, and two processes that each spin two
+# OpenMP threads on two cores slow each other down many times over; one thread keeps the suite
+# steady on a busy machine. tests/test_engine.py checks that two threads give the same bits.
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import diffswarm  # noqa: E402
+from diffswarm import presets  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -19,12 +19,9 @@ def added():
     section = text[text.index("## Adding to it"):text.index("## Neighbour tables")]
     blocks = re.findall(r"```python\n(.*?)```", section, re.S)
     assert len(blocks) == 4
-    ns = {"np": np, "trajectory": target.trajectory, "fault_model": faults.fault_model, "Availability": faults.Availability,
-          "rule": weights.rule, "_fill_diagonal": weights._fill_diagonal, "policy": stepsize.policy,
-          "register": algorithms.register, "Algorithm": algorithms.Algorithm}
-    for code in blocks:
-        exec(compile(code, str(DESIGN), "exec"), ns)
-    yield ns
+    for code in blocks:  # each block brings its own imports
+        exec(compile(code, str(DESIGN), "exec"), {})
+    yield
     target.TRAJECTORIES.pop("circle"), faults.FAULT_MODELS.pop("scheduled"), weights.COMBINATION_RULES.pop("lazy_uniform")
     stepsize.STEP_SIZE_POLICIES.pop("halving"), algorithms.ALGORITHMS.pop("halving-atc")
 
@@ -43,6 +40,7 @@ def test_a_target_trajectory(added):
     assert np.array_equal(on_the_spot.msd_run.values, still.msd_run.values)
     assert not np.array_equal(circling.msd_run.values, still.msd_run.values)
     assert np.all(np.isfinite(circling.msd_run.values))
+    assert circling.attrs["inputs"] == "target circle(centre=[120.0, 120.0], radius=30.0, omega=0.1)"
 
 
 def test_a_fault_model(added):

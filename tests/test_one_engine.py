@@ -284,3 +284,93 @@ def test_cli_run_overrides(tmp_path, capsys):
         assert main(["run", str(p), "--out", str(tmp_path / "x"), "--quiet", *bad]) == 2
         err = capsys.readouterr().err
         assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+# ----------------------------------------------------------------------------------------------
+# the review's cases
+
+
+def test_mixed_batch_with_interleaved_algorithm_groups():
+    """Five algorithms x two points: the row groups of ATC-order algorithms are not contiguous."""
+    base = presets.paper().replace(**{**SHORT, "simulation.algorithms": ["atc", "cta", "proposed", "centralized", "noncooperative"]})
+    points = [base, base.replace(**{"diffusion.mu": 0.3, "diffusion.delta": 0.4, "neighbors.radius": 5.0})]
+    mixed = mobile.simulate_batch(points, runs=2, keep_runs=True)
+    for p, cfg in enumerate(points):
+        for a, name in enumerate(cfg.simulation.algorithms):
+            alone = diffswarm.simulate(cfg, algorithms=[name], runs=2, keep_runs=True)
+            for var, values in _per_run(alone).items():
+                assert np.array_equal(mixed[var].values[p, a], values[0], equal_nan=True), (p, name, var)
+
+
+def test_static_network_with_a_failed_node():
+    """A dead node leaves the fixed graph: the remaining weights still sum to one (so the estimates
+    stay unbiased), and its own estimate stays where it was."""
+    from diffswarm.stages.faults import Availability
+
+    def node0_dead(i, rows, N):
+        alive = np.ones((rows.B, N), bool)
+        alive[:, 0] = False
+        return Availability(alive=alive)
+
+    faults.FAULT_MODELS["node0-dead"] = node0_dead
+    try:
+        cfg = presets.static().replace(**{"simulation.runs": 20, "simulation.iterations": 800, "strategy.names": ["atc", "cta"]})
+        ds = diffswarm.simulate_static(cfg, inputs=[faults.stage("node0-dead")])
+    finally:
+        faults.FAULT_MODELS.pop("node0-dead")
+    err = ds.w_error.values[:, -200:, 1:].mean(axis=1)  # live nodes, late mean error: zero within noise
+    se = ds.w_error_se.values[:, -200:, 1:].mean(axis=1)
+    assert np.all(np.abs(err) < 5 * se + 1e-3)
+    np.testing.assert_allclose(ds.w_error.values[:, -1, 0], ds.w_error.values[:, 0, 0])  # node 0: w stays at 0
+
+
+def test_corrupted_data_and_links_decided_by_identity():
+    from diffswarm.stages import neighbors, sensing
+
+    x = np.random.default_rng(2).random((2, 20, 2)) * 6
+    w_o = np.full((2, 2), 120.0)
+    z = np.random.default_rng(3).standard_normal((2, 20, 2))
+    scale = np.ones((2, 20))
+    scale[:, 5] = 10.0
+    kappa, zero = np.full(2, 0.01), np.zeros(2)
+    clean = sensing.RangeDirection.observe(x, w_o, z, kappa, zero, 1e-9)
+    dirty = sensing.RangeDirection.observe(x, w_o, z, kappa, zero, 1e-9, scale)
+    np.testing.assert_allclose(dirty.sig2_true[:, 5], 100 * clean.sig2_true[:, 5])
+    assert np.array_equal(dirty.sig2_true[:, :5], clean.sig2_true[:, :5])
+    np.testing.assert_allclose(dirty.dn[:, 5] - clean.sig2_true[:, 5] ** 0.5 * 0, dirty.dn[:, 5])  # shapes agree
+    assert not np.allclose(dirty.dn[:, 5], clean.dn[:, 5])
+    table = neighbors.geometric(x, "radius", 3.0, 4).table
+    no_link_to_3 = lambda t: t.idx != 3  # noqa: E731  (decided by who the neighbour is)
+    cut = neighbors.available(table, None, no_link_to_3)
+    assert not (cut.valid & (cut.idx == 3)).any() and (table.valid & (table.idx == 3)).any()
+
+
+def test_review_refusals():
+    from diffswarm.algorithms import ALGORITHMS, Algorithm, register
+
+    with pytest.raises(ConfigError, match="strategy.names\\[0\\]: must be one of"):
+        diffswarm.simulate_static(presets.static(), strategies=["selective"], runs=2, iterations=5)
+    register(Algorithm("my-cta", "a CTA of my own", order="cta"))
+    try:
+        with pytest.raises(ConfigError, match="not defined for 'my-cta'"):
+            presets.paper().replace(**{"diffusion.combination": "adaptive_relative_variance", "simulation.algorithms": ["my-cta"]})
+    finally:
+        ALGORITHMS.pop("my-cta")
+    with pytest.raises(ConfigError, match="chunk_runs: must be an integer >= 1, got -1"):
+        diffswarm.simulate_static(presets.static(), runs=2, iterations=5, chunk_runs=-1)
+    ds = diffswarm.simulate(presets.paper(), runs=2, iterations=5, seed=np.int64(3))
+    assert ds.attrs["seed"] == 3
+    from diffswarm.scenario import overrides
+
+    cfg, _ = overrides.apply(presets.paper(), sets=["simulation.iterations=100"])
+    assert cfg.simulation.snapshots == (1, 50)
+
+
+def test_static_divergence_keeps_what_it_computed():
+    cfg = presets.static().replace(**{"strategy.combination": "adaptive_relative_variance", "strategy.names": ["atc"],
+                                     "strategy.mu": [40.0], "simulation.runs": 2, "simulation.iterations": 400})
+    ds = diffswarm.simulate_static(cfg, raise_on_divergence=False)
+    i = ds.attrs["diverged_at_iteration"]
+    assert 0 < i < 400 and np.all(np.isfinite(ds.msd.values[0, :i])) and np.all(np.isnan(ds.msd.values[0, i:]))
+    with pytest.raises(diffswarm.SimulationDiverged):
+        diffswarm.simulate_static(cfg)

@@ -33,29 +33,28 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"diffswarm {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    def common(sp, default_out, runs_default=None, iterations_default=None):
+    def common(sp, default_out, example, mobile=True):
         sp.add_argument("--out", default=default_out, help=f"output folder (default: {default_out})")
         sp.add_argument("--force", action="store_true", help="overwrite existing outputs")
         sp.add_argument("--quiet", action="store_true", help="no progress bar")
-        theirs = "the scenario's"
-        sp.add_argument("--runs", type=int, default=runs_default, help=f"Monte Carlo runs (default {runs_default or theirs})")
-        sp.add_argument("--iterations", type=int, default=iterations_default,
-                        help=f"iterations (default {iterations_default or theirs}); later snapshots are dropped")
+        sp.add_argument("--runs", type=int, default=None, help="Monte Carlo runs (default: the scenario's)")
+        sp.add_argument("--iterations", type=int, default=None, help="iterations (default: the scenario's)"
+                        + ("; later snapshots are dropped" if mobile else ""))
         sp.add_argument("--seed", type=int, default=None, help="root seed (default: the scenario's)")
         sp.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                        help="change one field (a TOML value), e.g. --set motion.xi1=0.5; repeatable")
+                        help=f"change one field (a TOML value), e.g. --set {example}; repeatable")
 
-    rp = sub.add_parser("reproduce", help="the seed paper's experiment: results.nc, Figs. 2-5, summary.md")
+    rp = sub.add_parser("reproduce", help="the seed paper's experiment (50 runs x 400 iterations): results.nc, Figs. 2-5, summary.md")
     rp.add_argument("--ablations", action="store_true", help="also run vss, selective and noncooperative")
-    common(rp, "reproduction", 50, 400)
+    common(rp, "reproduction", "motion.xi1=0.5")
 
     run = sub.add_parser("run", help="any scenario from a TOML file")
     run.add_argument("config", help="scenario file (start from `diffswarm config --preset paper`)")
-    common(run, "diffswarm-output")
+    common(run, "diffswarm-output", "motion.xi1=0.5")
 
     st = sub.add_parser("static", help="a static network from a TOML file: simulation and theory")
     st.add_argument("config", help="scenario file (start from `diffswarm config --preset static`)")
-    common(st, "diffswarm-static")
+    common(st, "diffswarm-static", "'strategy.mu=[0.02]'", mobile=False)
 
     cp = sub.add_parser("config", help="print a complete, commented config")
     cp.add_argument("--preset", default="paper", help="one of: " + ", ".join(presets.PRESETS))
@@ -79,19 +78,32 @@ def _execute(out: Path, outputs, force: bool, quiet: bool, compute, write) -> in
     """Check the outputs, compute, and write; a diverged run writes what it computed and returns 3."""
     from .core import dataset as results
 
+    fresh = not out.exists()
     _prepare_out(out, outputs, force)
-    status = 0
     try:
         ds = compute()
-    except SimulationDiverged as exc:
-        ds, status = exc.partial, 3
-        print(f"diffswarm: error: {exc}; results up to iteration {exc.iteration - 1} written to {out / 'results.nc'}",
-              file=sys.stderr)
+    except DiffswarmError as exc:
+        if isinstance(exc, SimulationDiverged):
+            return _diverged(exc, out, force, write)
+        if fresh and not any(out.iterdir()):  # refused before anything was written: leave no empty folder
+            out.rmdir()
+        raise
     results.save(ds, out / "results.nc", force=force)
     write(ds)
-    if status == 0 and not quiet:
+    if not quiet:
         print(f"wrote {', '.join(outputs)} to {out}/", file=sys.stderr)
-    return status
+    return 0
+
+
+def _diverged(exc, out: Path, force: bool, write) -> int:
+    """A diverged run: say where, write what it computed, exit status 3."""
+    from .core import dataset as results
+
+    print(f"diffswarm: error: {exc}; results up to iteration {exc.iteration - 1} written to {out / 'results.nc'}",
+          file=sys.stderr)
+    results.save(exc.partial, out / "results.nc", force=force)
+    write(exc.partial)
+    return 3
 
 
 def _overridden(cfg, args, **kw):
@@ -148,7 +160,7 @@ def main(argv=None) -> int:
             return 0
         if args.command == "reproduce":
             algs = ["atc", "proposed"] + (["vss", "selective", "noncooperative"] if args.ablations else [])
-            cfg = _overridden(presets.paper(), args, algorithms=algs)
+            cfg = _overridden(presets.paper().replace(**{"simulation.algorithms": algs}), args)  # --set may change them
             return _run_mobile(cfg, Path(args.out), args.force, args.quiet)
         if args.command == "run":
             cfg = _overridden(load_config(args.config), args)

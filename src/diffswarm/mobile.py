@@ -296,6 +296,8 @@ def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterati
     finally:
         bar.close()
     ds = dataset(out, resolved, run_ids, keep_runs)
+    if inputs:
+        ds.attrs["inputs"] = "; ".join(st.name for st in inputs)
     if out.diverged is not None:
         out.diverged.partial = ds if len(resolved) > 1 else ds.isel(point=0, drop=True)
         if raise_on_divergence:
@@ -328,7 +330,8 @@ def dataset(out: Outcome, points: Sequence[Config], run_ids, keep_runs: bool) ->
     snap_dims = ("point", "algorithm", "snapshot", "node", "dim")
     data["positions"] = (snap_dims, out.positions, {"long_name": "x_{k,i} of the first run"})
     data["velocities"] = (snap_dims, out.velocities, {"long_name": "v_{k,i} of the first run"})
-    data["target"] = (("point", "dim"), np.array([c.w_o for c in points], float), {"long_name": "w°"})
+    data["target"] = (("point", "dim"), np.array([c.w_o for c in points], float),
+                      {"long_name": "w° at the start (an input stage may move it: see the attribute 'inputs')"})
     coords = {"point": np.arange(len(points)), "algorithm": list(cfg.simulation.algorithms), "iteration": np.arange(T),
               "run": np.asarray(run_ids, dtype=np.int64), "snapshot": np.asarray(cfg.simulation.snapshots, dtype=np.int64),
               "dim": np.arange(cfg.network.dim)}

@@ -215,7 +215,11 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
         bar.close()
     with np.errstate(invalid="ignore", divide="ignore"):
         n = counted[None, :, None, None]
-        ds = _dataset(cfg, net, names, curves.values["msd"][0], keep_runs, err_sum / n, err_sq / n, run_ids)
+        ds = _dataset(cfg, net, names, curves.values["msd"][0], keep_runs, err_sum / n, err_sq / n, run_ids,
+                      theory_applies=not inputs)
+    if inputs:
+        ds.attrs["inputs"] = "; ".join(st.name for st in inputs)
+        ds.attrs["theory"] = "not computed: the theory assumes the scenario's w° and no faults, which the inputs change"
     if diverged is not None:
         diverged = SimulationDiverged(f"static network: {diverged}", iteration=diverged.iteration)
         ds.attrs["diverged_at_iteration"] = diverged.iteration
@@ -255,12 +259,13 @@ def _theory(cfg, net, s):
     return ex.transient, ex.network, first, ly.network
 
 
-def _dataset(cfg, net, names, msd, keep_runs, err_mean, err_sq_mean, run_ids):
+def _dataset(cfg, net, names, msd, keep_runs, err_mean, err_sq_mean, run_ids, theory_applies=True):
     R, T = msd.shape[1:]
     tail = slice(int(T * (1 - cfg.simulation.steady_fraction)), T)
     per_run_tail = np.nanmean(msd[:, :, tail], axis=2)
     steady_se = run_se(per_run_tail, axis=1)
-    th = [_theory(cfg, net, s) if cfg.simulation.theory else (np.full(T, np.nan), np.nan, np.nan, np.nan) for s in names]
+    th = [_theory(cfg, net, s) if cfg.simulation.theory and theory_applies else (np.full(T, np.nan), np.nan, np.nan, np.nan)
+          for s in names]
     N = net.N
     data = curve_variables({"msd": msd}, {"msd": "network MSD, run average"}, ("strategy", "run", "iteration"), keep_runs)
     data.update({

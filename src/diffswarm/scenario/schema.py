@@ -162,6 +162,8 @@ class Section:
 class Scenario:
     """Base of a complete scenario: a frozen dataclass whose fields are sections."""
 
+    command: ClassVar[str] = "run"  # the CLI command that runs it
+
     @classmethod
     def section_types(cls) -> dict:
         return {f.name: f.default_factory for f in fields(cls)}
@@ -226,7 +228,7 @@ class Scenario:
         out = []
         if comments:
             out.append("# diffswarm scenario. Every key is optional; omitted keys take the default shown here.")
-            out.append("# Symbols follow docs/model.md; `diffswarm run THIS.toml` runs it.")
+            out.append(f"# Symbols follow docs/model.md; `diffswarm {self.command} THIS.toml` runs it.")
         for f in fields(self):
             sec = getattr(self, f.name)
             if out:

@@ -78,6 +78,8 @@ class StaticSimulationSection(Section):
 class StaticConfig(Scenario):
     """A static-network scenario (``diffswarm static``)."""
 
+    command: ClassVar[str] = "static"
+
     graph: GraphSection = field(default_factory=GraphSection)
     data: DataSection = field(default_factory=DataSection)
     strategy: StrategySection = field(default_factory=StrategySection)

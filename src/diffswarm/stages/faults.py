@@ -51,6 +51,9 @@ def availability(i, rows, w, *, fn, params):
 
 def stage(name: str, **params):
     """The stage of fault model ``name`` with its parameters, for ``simulate(..., inputs=[...])``."""
-    from ..engine import stage as bind
+    from dataclasses import replace
 
-    return bind(availability, fn=FAULT_MODELS[name], params=params)
+    from ..engine import stage as bind
+    from .target import _label
+
+    return replace(bind(availability, fn=FAULT_MODELS[name], params=params), name=_label("faults", name, params))

@@ -46,6 +46,14 @@ def advance(i, w_o, rows, *, fn, params):
 
 def stage(name: str, **params):
     """The stage of trajectory ``name`` with its parameters, for ``simulate(..., inputs=[...])``."""
+    from dataclasses import replace
+
     from ..engine import stage as bind
 
-    return bind(advance, fn=TRAJECTORIES[name], params=params)
+    return replace(bind(advance, fn=TRAJECTORIES[name], params=params), name=_label("target", name, params))
+
+
+def _label(kind, name, params):
+    """'target circle(radius=30.0, ...)': how an input stage is named in a Dataset's attributes."""
+    args = ", ".join(f"{k}={np.asarray(v).tolist()!r}" for k, v in params.items())
+    return f"{kind} {name}({args})"
