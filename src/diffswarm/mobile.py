@@ -183,10 +183,6 @@ def initial_state(points: Sequence[Config], batch: Batch, gens, base_dir: Path |
     ns = {"x": x, "v": v, "w": w, "vg": vg, "w_o": w_o, "mu": np.broadcast_to(batch.params["mu0"][:, None], (B, N)).copy(),
           "sig2": np.zeros((B, N)), "geom": None, "memory": None, "faults": faults.NOTHING_FAILS}
     if cfg.diffusion.combination == weights.ADAPTIVE_RULE:
-        need = B * N * N * 8
-        if need > weights.ADAPTIVE_MEMORY_LIMIT:
-            raise ConfigError("diffusion.combination", f"'adaptive_relative_variance' keeps one value per pair of nodes: "
-                              f"{B} rows x {N}^2 pairs need {need / 2**30:.1f} GiB; use fewer nodes or runs per chunk")
         ns["memory"] = weights.adaptive_memory(B, N)
     return ns
 

@@ -33,8 +33,7 @@ from .scenario import overrides
 from .scenario.static import StaticConfig
 from .stages import diffusion, faults, neighbors, sensing, stepsize, target, weights
 from .stages.graph import load_adjacency, random_geometric_graph, table_of
-from .stages.weights import (ADAPTIVE_MEMORY_LIMIT, ADAPTIVE_RULE, adaptive_memory, as_matrix, combination_weights, from_matrix,
-                             identity_weights)
+from .stages.weights import ADAPTIVE_RULE, adaptive_memory, as_matrix, combination_weights, from_matrix, identity_weights
 
 
 @dataclass(frozen=True)
@@ -140,11 +139,7 @@ def fixed_matrices(net: Network, batch: Batch):
 def initial_state(cfg: StaticConfig, net: Network, batch: Batch, rows) -> dict:
     """w_{k,-1} = 0, mu = the per-node steps, the fixed graph, w° and (without a fault stage) nothing failing."""
     B, N, M = batch.size, net.N, cfg.data.taps
-    B_N_N = B * N * N * 8
-    if cfg.strategy.combination == ADAPTIVE_RULE and B_N_N > ADAPTIVE_MEMORY_LIMIT:
-        raise ConfigError("strategy.combination", f"'{ADAPTIVE_RULE}' keeps one value per pair of nodes: {B} rows x {N}^2 "
-                          f"pairs need {B_N_N / 2**30:.1f} GiB; use fewer runs per chunk (chunk_runs)")
-    memory = adaptive_memory(B, N) if cfg.strategy.combination == ADAPTIVE_RULE else None
+    memory = adaptive_memory(B, N, "strategy.combination") if cfg.strategy.combination == ADAPTIVE_RULE else None
     return {"w": np.zeros((B, N, M)), "mu": batch.params["mu"].copy(), "sig2": np.zeros((B, N)), "x": None, "v": None,
             "vg": None, "links": table_of(net.adjacency, B), "memory": memory, "w_o": target.initial(net.w_o, B),
             "rank_var": None, "e2": None, "faults": faults.NOTHING_FAILS, "rows": rows}

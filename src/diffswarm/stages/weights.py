@@ -26,6 +26,7 @@ from typing import Callable
 import numpy as np
 
 from ..core.vec import slot_sum, sq_norm
+from ..errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -143,8 +144,13 @@ ADAPTIVE_RULE = "adaptive_relative_variance"
 ADAPTIVE_MEMORY_LIMIT = 2 * 1024**3
 
 
-def adaptive_memory(B: int, N: int) -> np.ndarray:
-    """The initial pair memory gamma^2_lk: NaN = the pair (k, l) was never linked."""
+def adaptive_memory(B: int, N: int, field: str = "diffusion.combination") -> np.ndarray:
+    """The initial pair memory gamma^2_lk: NaN = the pair (k, l) was never linked; refused (naming
+    ``field``) when its B N^2 values pass ADAPTIVE_MEMORY_LIMIT."""
+    need = B * N * N * 8
+    if need > ADAPTIVE_MEMORY_LIMIT:
+        raise ConfigError(field, f"'{ADAPTIVE_RULE}' keeps one value per pair of nodes: {B} rows x {N}^2 pairs need "
+                          f"{need / 2**30:.1f} GiB; use fewer nodes or fewer runs per chunk (chunk_runs)")
     return np.full((B, N, N), np.nan)
 
 
