@@ -34,6 +34,7 @@ ALGORITHMS = {
     "selective": (False, True, True, "atc"),
     "noncooperative": (False, False, False, "atc"),
     "cta": (False, False, True, "cta"),
+    "centralized": (False, False, True, "centralized"),
 }
 
 VAR_FLOOR = 1e-300  # adaptive_relative_variance: 1/max(g2, VAR_FLOOR)
@@ -208,6 +209,24 @@ def naive_run(cfg, algorithm: str, gen) -> dict:
             # 7 combine -> w_{k,i}, v^g_{k,i}
             w = [[sum(a_lk * psi[l][m] for l, a_lk in A[k]) for m in range(M)] for k in range(N)]
             vg = [[sum(a_lk * sv[l][m] for l, a_lk in A[k]) for m in range(M)] for k in range(N)]
+        elif order == "centralized":
+            # a fusion centre averages every node's gradient (and velocity); every node holds the result
+            wc, vgc = w[0], vg[0]
+            grad, vgrad = [0.0] * M, [0.0] * M
+            for l in range(N):
+                if model == "range":
+                    e = d[l] - dot(u[l], wc)
+                    for m in range(M):
+                        grad[m] += e * u[l][m] / N
+                else:
+                    for m in range(M):
+                        grad[m] += (q[l][m] - wc[m]) / N
+                for m in range(M):
+                    vgrad[m] += (v[l][m] - vgc[m]) / N
+            mu_bar = sum(mu) / N
+            w = [[wc[m] + mu_bar * grad[m] for m in range(M)] for _ in range(N)]
+            vg = [[vgc[m] + delta * vgrad[m] for m in range(M)] for _ in range(N)]
+            Nk = [[l for l in range(N) if l != k] for k in range(N)]  # it combines with everyone
         else:
             # cta: combine w_{.,i-1}, v^g_{.,i-1} first, then adapt from the combined estimates
             A = [uniform_a(k) for k in range(N)]

@@ -51,6 +51,8 @@ CASES = [
     ("cta-position", "cta", {"sensing.model": "position"}),
     ("cta-no-share", "cta", {"diffusion.share_data": False}),
     ("cta-radius-3d", "cta", {**RADIUS, "network.dim": 3}),
+    ("centralized", "centralized", {}),
+    ("centralized-position", "centralized", {"sensing.model": "position"}),
     ("adaptive-atc", "atc", ADAPTIVE),
     ("adaptive-proposed", "proposed", ADAPTIVE),
     ("adaptive-radius-atc", "atc", {**ADAPTIVE, **RADIUS, "diffusion.nu": 0.05}),
