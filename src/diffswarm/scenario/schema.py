@@ -19,7 +19,7 @@ import dataclasses
 import difflib
 import math
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import field, fields
 from pathlib import Path
 from typing import Any, ClassVar
 

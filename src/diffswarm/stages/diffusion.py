@@ -173,16 +173,16 @@ def diffuse(w, vg, v, obs, table, a, c, mu, memory, faults, *, form, delta, nu, 
 def _diffuse_groups(w, vg, v, obs, table, a, c, mu, memory, faults, form, delta, nu, groups, adaptive):
     out = {"w": np.empty_like(w), "vg": None if vg is None else np.empty_like(vg),
            "memory": None if memory is None else memory.copy()}
-    for order, rows in groups:
-        pick = lambda x: take_rows(x, rows)  # noqa: E731
-        part = _diffuse(order, w[rows], pick(vg), pick(v), obs.select(rows), table.select(rows),
-                        None if a is None else (a[0][rows], a[1][rows]), (c[0][rows], c[1][rows]), mu[rows],
+    for order, sel in groups:
+        pick = lambda x: take_rows(x, sel)  # noqa: E731
+        part = _diffuse(order, w[sel], pick(vg), pick(v), obs.select(sel), table.select(sel),
+                        None if a is None else (a[0][sel], a[1][sel]), (c[0][sel], c[1][sel]), mu[sel],
                         pick(memory), pick(faults.alive), form, pick(delta), pick(nu), adaptive)
-        out["w"][rows] = part["w"]
+        out["w"][sel] = part["w"]
         if vg is not None:
-            out["vg"][rows] = part["vg"]
+            out["vg"][sel] = part["vg"]
         if memory is not None:
-            out["memory"][rows] = part["memory"]
+            out["memory"][sel] = part["memory"]
     return out
 
 
