@@ -374,3 +374,25 @@ def test_static_divergence_keeps_what_it_computed():
     assert 0 < i < 400 and np.all(np.isfinite(ds.msd.values[0, :i])) and np.all(np.isnan(ds.msd.values[0, i:]))
     with pytest.raises(diffswarm.SimulationDiverged):
         diffswarm.simulate_static(cfg)
+
+
+def test_static_points_share_one_batch():
+    """Static points with their own steps, noise, regressor variances, weights and w° on one batch
+    equal each point alone, bit for bit; a point with another graph is refused."""
+    from diffswarm.static import simulate_static_batch
+
+    base = presets.static().replace(**{"simulation.runs": 3, "simulation.iterations": 80, "data.change_at": 40})
+    points = [base,
+              base.replace(**{"strategy.mu": np.linspace(0.02, 0.06, 10).tolist(), "data.sigma_v2": [0.2]}),
+              base.replace(**{"strategy.combination": "uniform", "strategy.data_sharing": "uniform", "data.sigma_u2": [1.5],
+                              "data.w_o": [1.0, -0.5], "data.w_o_after": [0.0, 2.0]})]
+    mixed = simulate_static_batch(points, keep_runs=True)
+    for p, cfg in enumerate(points):
+        alone = diffswarm.simulate_static(cfg, keep_runs=True)
+        for var in ("msd_run", "w_error", "msd_theory", "A", "C"):
+            assert np.array_equal(mixed[var].values[p], alone[var].values, equal_nan=True), (p, var)
+    assert not np.array_equal(mixed.msd_run.values[0], mixed.msd_run.values[1])
+    with pytest.raises(ConfigError, match="another graph"):
+        simulate_static_batch([base, base.replace(**{"graph.seed": 7})], runs=2, iterations=50)
+    with pytest.raises(ConfigError, match="data.taps"):
+        simulate_static_batch([base, base.replace(**{"data.taps": 3})], runs=2, iterations=50)

@@ -16,8 +16,8 @@ from .scenario import presets
 from .scenario.mobile import Config
 from .scenario import load_config
 from .scenario.static import StaticConfig
-from .static import simulate_static
+from .static import simulate_static, simulate_static_batch
 
 __all__ = ["ALGORITHMS", "Config", "ConfigError", "DiffswarmError", "OutputExistsError", "SimulationDiverged",
            "StaticConfig", "__version__", "load_config", "load_results", "presets", "save_results", "simulate",
-           "simulate_batch", "simulate_static", "theory"]
+           "simulate_batch", "simulate_static", "simulate_static_batch", "theory"]

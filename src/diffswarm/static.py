@@ -30,6 +30,7 @@ from .core.rng import NoiseStream, run_generators
 from .core.stats import accumulate_rows, run_se
 from .errors import ConfigError, SimulationDiverged
 from .scenario import overrides
+from .scenario.schema import batch_key
 from .scenario.static import StaticConfig
 from .stages import diffusion, faults, neighbors, sensing, stepsize, target, weights
 from .stages.graph import load_adjacency, random_geometric_graph, table_of
@@ -91,12 +92,15 @@ def resolve(cfg: StaticConfig, base_dir: Path | None = None) -> Network:
 # the composition
 
 
-def composition(cfg: StaticConfig, net: Network, batch: Batch, data: sensing.Regression, errors, inputs=()):
-    """The stages of a static network (see the module docstring); ``inputs`` run first."""
+def composition(cfg: StaticConfig, nets, batch: Batch, data: sensing.Regression, errors, inputs=()):
+    """The stages of a static network (see the module docstring), for the points ``nets`` (one
+    resolved Network per point); ``inputs`` run first."""
     B = batch.size
     inputs = tuple(inputs)
     if cfg.data.change_at >= 0:  # w° jumps; a static w° needs no stage (it sits in the initial state)
-        inputs = (target.stage("jump", w_before=net.w_o, w_after=net.w_o_after, change_at=cfg.data.change_at),) + inputs
+        before = _per_point(batch, [n.w_o for n in nets])
+        after = _per_point(batch, [n.w_o_after for n in nets])
+        inputs = (target.stage("jump", w_before=before, w_after=after, change_at=cfg.data.change_at),) + inputs
     step_groups = []
     for name, rows in batch.groups(lambda a: a.step_size):
         fn = stepsize.STEP_SIZE_POLICIES[name]
@@ -104,7 +108,7 @@ def composition(cfg: StaticConfig, net: Network, batch: Batch, data: sensing.Reg
         if missing:
             raise ConfigError("strategy.names", f"step-size policy {name!r} needs {missing} that a static network does not have")
         step_groups.append((fn, rows, {k: column(batch.params[k][rows]) for k in stepsize.parameters(fn)}))
-    a, c = fixed_matrices(net, batch)
+    a, c = fixed_matrices(nets, batch)
     stages = inputs + (  # without inputs nothing fails (faults = NOTHING_FAILS in the initial state)
         engine.stage(sensing.measure, data=data),
         engine.stage(neighbors.combining_neighbourhoods, selective_rows=np.zeros(B, bool), cooperative_rows=batch.flag("cooperative")),
@@ -120,33 +124,47 @@ def composition(cfg: StaticConfig, net: Network, batch: Batch, data: sensing.Reg
     return engine.Composition(stages, metrics, ("msd",), observers=(errors,))
 
 
-def fixed_matrices(net: Network, batch: Batch):
-    """(a, c): the per-row (self, neighbour) weights of A and C on the graph's table; A = C = I on
-    the rows of non-cooperative strategies."""
-    B, N = batch.size, net.N
-    links = table_of(net.adjacency, B)
+def _per_point(batch: Batch, values) -> np.ndarray:
+    """One array per point (e.g. w° (M,) or mu (N,)) -> per row (B, ...)."""
+    return batch.tile_points([np.broadcast_to(np.asarray(v, float), (batch.runs,) + np.shape(v)) for v in values])
+
+
+def fixed_matrices(nets, batch: Batch):
+    """(a, c): the per-row (self, neighbour) weights of each point's A and C on the graph's table;
+    A = C = I on the rows of non-cooperative strategies."""
+    B, N = batch.size, nets[0].N
+    links = table_of(nets[0].adjacency, B)
     a_self, a_nbr = np.empty((B, N)), np.empty((B, N, links.shape[2]))
     c_self, c_nbr = np.empty_like(a_self), np.empty_like(a_nbr)
-    for cooperative, rows in batch.groups(lambda alg: alg.cooperative):
-        sub = links.select(rows)
-        n = sub.shape[0]
-        a = from_matrix(net.A, sub, n) if cooperative else identity_weights(sub)
-        c = from_matrix(net.C, sub, n) if cooperative else identity_weights(sub)
-        a_self[rows], a_nbr[rows], c_self[rows], c_nbr[rows] = a[0], a[1], c[0], c[1]
+    block = len(batch.algorithms) * batch.runs
+    for p, net in enumerate(nets):
+        for cooperative, rows in batch.groups(lambda alg: alg.cooperative):
+            rows = np.arange(B)[rows]
+            rows = rows[(rows >= p * block) & (rows < (p + 1) * block)]  # this point's rows of the group
+            sub = links.select(rows)
+            n = sub.shape[0]
+            a = from_matrix(net.A, sub, n) if cooperative else identity_weights(sub)
+            c = from_matrix(net.C, sub, n) if cooperative else identity_weights(sub)
+            a_self[rows], a_nbr[rows], c_self[rows], c_nbr[rows] = a[0], a[1], c[0], c[1]
     return (a_self, a_nbr), (c_self, c_nbr)
 
 
-def initial_state(cfg: StaticConfig, net: Network, batch: Batch, rows) -> dict:
+def initial_state(cfg: StaticConfig, nets, batch: Batch, rows) -> dict:
     """w_{k,-1} = 0, mu = the per-node steps, the fixed graph, w° and (without a fault stage) nothing failing."""
-    B, N, M = batch.size, net.N, cfg.data.taps
+    B, N, M = batch.size, nets[0].N, cfg.data.taps
     memory = adaptive_memory(B, N, "strategy.combination") if cfg.strategy.combination == ADAPTIVE_RULE else None
     return {"w": np.zeros((B, N, M)), "mu": batch.params["mu"].copy(), "sig2": np.zeros((B, N)), "x": None, "v": None,
-            "vg": None, "links": table_of(net.adjacency, B), "memory": memory, "w_o": target.initial(net.w_o, B),
+            "vg": None, "links": table_of(nets[0].adjacency, B), "memory": memory,
+            "w_o": np.ascontiguousarray(_per_point(batch, [n.w_o for n in nets])),
             "rank_var": None, "e2": None, "faults": faults.NOTHING_FAILS, "rows": rows}
 
 
 # ----------------------------------------------------------------------------------------------
-# the front door
+# the front doors
+
+#: fields that points of one static batch may set each on its own (per-row or per-point arrays)
+STATIC_PER_POINT = ("strategy.mu", "strategy.combination", "strategy.data_sharing", "data.sigma_u2", "data.sigma_v2",
+                    "data.w_o", "data.w_o_after")
 
 
 def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
@@ -162,56 +180,89 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
     combination rule. Overrides, ``inputs`` and divergence as in :func:`diffswarm.simulate`.
     """
     cfg = overrides.scenario(cfg, StaticConfig, "diffswarm.presets.static()")
-    cfg, run_ids = overrides.apply(cfg, runs=runs, iterations=iterations, seed=seed, algorithms=strategies,
-                                   algorithms_field="strategy.names")
+    try:
+        ds = simulate_static_batch([cfg], strategies, runs, iterations, seed, base_dir, keep_runs, progress, chunk_runs,
+                                   True, inputs)
+    except SimulationDiverged as exc:
+        exc.partial = exc.partial.isel(point=0, drop=True)
+        if raise_on_divergence:
+            raise
+        return exc.partial
+    return ds.isel(point=0, drop=True)
+
+
+def simulate_static_batch(points, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
+                          keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None,
+                          raise_on_divergence: bool = True, inputs=()) -> xr.Dataset:
+    """Several static scenarios (points) on one batch: the same graph, data model, strategies and
+    simulation, each with its own steps, noise and regressor variances, weights and w°
+    (:data:`STATIC_PER_POINT`). The Dataset gains a ``point`` dimension; row (p, a, r) equals point
+    p simulated alone, bit for bit."""
+    if not points:
+        raise ConfigError("points", "needs at least one scenario")
+    cfgs, run_ids = [], None
+    for c in points:
+        c, run_ids = overrides.apply(overrides.scenario(c, StaticConfig, "diffswarm.presets.static()"), runs=runs,
+                                     iterations=iterations, seed=seed, algorithms=strategies, algorithms_field="strategy.names")
+        cfgs.append(c)
     chunk_runs = overrides.chunk(chunk_runs)
-    net = resolve(cfg, None if base_dir is None else Path(base_dir))
+    base = None if base_dir is None else Path(base_dir)
+    nets = [resolve(c, base) for c in cfgs]
+    cfg = cfgs[0]
+    _same_batch(cfgs, nets)
     names = list(cfg.strategy.names)
     algs = tuple(ALGORITHMS[s] for s in names)
     check_combinations(algs, cfg.strategy.combination == ADAPTIVE_RULE, "strategy.combination")
-    R, T, N, M = len(run_ids), cfg.simulation.iterations, net.N, cfg.data.taps
+    P, S, R, T, N, M = len(cfgs), len(algs), len(run_ids), cfg.simulation.iterations, nets[0].N, cfg.data.taps
     reg = cfg.data.regressors
-    if cfg.strategy.combination != ADAPTIVE_RULE:  # refuse an unstable configuration before simulating
-        for alg in algs:
-            A_s, C_s, mu_s, strat = _matrices(net, alg)
-            if reg == "identity":
-                theory.error_recursion_radius(A_s, C_s, mu_s, theory.isotropic(np.ones(N), M), strat)
-            else:
-                theory.check_stability(A_s, C_s, mu_s, net.sigma_v2, net.sigma_u2, M, reg, strat)
-    S = len(algs)
-    curves = Curves(("msd",), 1, S, R, T)
-    err_sum, err_sq, counted = np.zeros((S, T, N, M)), np.zeros((S, T, N, M)), np.zeros(T)
-    data = sensing.Regression(reg, net.sigma_u2, net.sigma_v2)
-    K = max(1, table_of(net.adjacency).shape[2])
-    chunk = chunk_runs or int(max(1, min(R, 8_000_000 // max(1, S * N * K * M))))
+    for c, net in zip(cfgs, nets):
+        if c.strategy.combination != ADAPTIVE_RULE:  # refuse an unstable configuration before simulating
+            for alg in algs:
+                A_s, C_s, mu_s, strat = _matrices(net, alg)
+                if reg == "identity":
+                    theory.error_recursion_radius(A_s, C_s, mu_s, theory.isotropic(np.ones(N), M), strat)
+                else:
+                    theory.check_stability(A_s, C_s, mu_s, net.sigma_v2, net.sigma_u2, M, reg, strat)
+    curves = Curves(("msd",), P, S, R, T)
+    err_sum, err_sq, counted = np.zeros((P * S, T, N, M)), np.zeros((P * S, T, N, M)), np.zeros(T)
+    K = max(1, table_of(nets[0].adjacency).shape[2])
+    chunk = chunk_runs or int(max(1, min(R, 8_000_000 // max(1, P * S * N * K * M))))
 
     def build(ids, start):
         Rc = len(ids)
-        batch = Batch(1, algs, Rc, {"mu": np.broadcast_to(net.mu, (S * Rc, N)).copy(), "nu": np.full(S * Rc, cfg.strategy.nu)})
+        batch = Batch(P, algs, Rc, {})
+        batch.params.update(mu=_per_point(batch, [n.mu for n in nets]),
+                            nu=np.repeat([c.strategy.nu for c in cfgs], S * Rc).astype(float))
+        data = sensing.Regression(reg, _per_point(batch, [n.sigma_u2 for n in nets]), _per_point(batch, [n.sigma_v2 for n in nets]))
         gens = run_generators(cfg.simulation.seed, ids)
         noise = NoiseStream(gens, (N, M + 1), T)
-        groups = [rows for _, rows in batch.groups(lambda alg: alg.name)]
+        groups = [slice(g * Rc, (g + 1) * Rc) for g in range(P * S)]  # the rows of each (point, strategy)
 
-        def errors(ns, i):  # run sums of w~ and w~^2 per strategy, for the mean recursion (order-fixed)
+        def errors(ns, i):  # run sums of w~ and w~^2 per point and strategy, for the mean recursion (order-fixed)
             err = ns["w_o"][:, None, :] - ns["w"]
-            for a, rows in enumerate(groups):
-                accumulate_rows(err_sum[a, i], err[rows], False)
-                accumulate_rows(err_sq[a, i], err[rows], True)
+            for g, rows in enumerate(groups):
+                accumulate_rows(err_sum[g, i], err[rows], False)
+                accumulate_rows(err_sq[g, i], err[rows], True)
             counted[i] += Rc
 
-        comp = composition(cfg, net, batch, data, errors, inputs)
-        ns = initial_state(cfg, net, batch, batch.rows(ids, cfg.simulation.seed))
+        comp = composition(cfg, nets, batch, data, errors, inputs)
+        ns = initial_state(cfg, nets, batch, batch.rows(ids, cfg.simulation.seed))
         return comp, ns, lambda: batch.tile(noise.next()), lambda b: batch.label(b, run_ids=ids)
 
     bar = progress_bar.bar(T * -(-R // chunk), "diffswarm static", progress)
     try:
-        diverged = engine.run_chunks(run_ids, chunk, build, T, curves, 1, S, bar)
+        diverged = engine.run_chunks(run_ids, chunk, build, T, curves, P, S, bar)
     finally:
         bar.close()
     with np.errstate(invalid="ignore", divide="ignore"):
         n = counted[None, :, None, None]
-        ds = _dataset(cfg, net, names, curves.values["msd"][0], keep_runs, err_sum / n, err_sq / n, run_ids,
-                      theory_applies=not inputs)
+        err_mean, err_sq_mean = (err_sum / n).reshape(P, S, T, N, M), (err_sq / n).reshape(P, S, T, N, M)
+    parts = [_dataset(c, net, names, curves.values["msd"][p], keep_runs, err_mean[p], err_sq_mean[p], run_ids,
+                      theory_applies=not inputs) for p, (c, net) in enumerate(zip(cfgs, nets))]
+    ds = xr.concat(parts, dim="point", combine_attrs="override") if P > 1 else parts[0].expand_dims("point")
+    ds = ds.assign_coords(point=np.arange(P))
+    if P > 1:
+        ds.attrs["points"] = "\n# ---- next point ----\n".join(c.to_toml() for c in cfgs)
     if inputs:
         ds.attrs["inputs"] = "; ".join(st.name for st in inputs)
         ds.attrs["theory"] = "not computed: the theory assumes the scenario's w° and no faults, which the inputs change"
@@ -223,6 +274,21 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
         if raise_on_divergence:
             raise diverged
     return ds
+
+
+def _same_batch(cfgs, nets):
+    """Points of one static batch share the graph and everything but :data:`STATIC_PER_POINT`."""
+    ref = batch_key(cfgs[0], ignore=STATIC_PER_POINT)
+    for p, (c, net) in enumerate(zip(cfgs[1:], nets[1:]), 1):
+        other = batch_key(c, ignore=STATIC_PER_POINT)
+        diff = [k for k in ref if ref[k] != other[k] and not k.startswith("graph.")]
+        if diff:
+            raise ConfigError(diff[0], f"point {p} has {other[diff[0]]!r}, point 0 {ref[diff[0]]!r}: points of one static "
+                              "batch may differ only in " + ", ".join(STATIC_PER_POINT))
+        if not np.array_equal(net.adjacency, nets[0].adjacency):
+            raise ConfigError("graph", f"point {p} has another graph than point 0: points of one batch share the graph")
+        if (c.strategy.combination == ADAPTIVE_RULE) != (cfgs[0].strategy.combination == ADAPTIVE_RULE):
+            raise ConfigError("strategy.combination", "the adaptive rule and fixed rules cannot share a batch")
 
 
 def _matrices(net, alg):

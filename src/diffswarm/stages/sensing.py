@@ -145,13 +145,15 @@ class Regression:
     (normalised), d = u w° + sigma_v z_M; or, for 'identity', q = w° + sigma_v z_{0..M-1}."""
 
     def __init__(self, kind: str, sigma_u2: np.ndarray, sigma_v2: np.ndarray):
-        self.kind, self.sigma_u2, self.sigma_v2 = kind, sigma_u2, sigma_v2
+        """sigma_u2, sigma_v2: per node (N,) or per row and node (B, N)."""
+        self.kind = kind
+        self.sigma_u2, self.sigma_v2 = np.atleast_2d(sigma_u2), np.atleast_2d(sigma_v2)
         self.form = _QForm if kind == "identity" else _UForm
-        self.sqrt_sv = np.sqrt(sigma_v2)
+        self.sqrt_sv = np.sqrt(self.sigma_v2)
 
     def observe(self, w_o, z, noise_scale=None) -> Observation:
         M = z.shape[-1] - 1
-        sv = self.sqrt_sv[None, :] if noise_scale is None else self.sqrt_sv[None, :] * noise_scale
+        sv = self.sqrt_sv if noise_scale is None else self.sqrt_sv * noise_scale
         sig2 = _corrupted(np.broadcast_to(self.sigma_v2, z.shape[:2]), noise_scale)
         if self.kind == "identity":
             return Observation(sig2_true=sig2, q=w_o[:, None, :] + sv[..., None] * z[..., :M])
@@ -159,7 +161,7 @@ class Regression:
         if self.kind == "sphere":
             u = u / norm(u)[..., None]
         else:
-            u = u * np.sqrt(self.sigma_u2)[None, :, None]
+            u = u * np.sqrt(self.sigma_u2)[..., None]
         return Observation(sig2_true=sig2, u=u, d=_regress(u, w_o) + sv * z[..., M])
 
 
