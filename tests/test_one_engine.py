@@ -396,3 +396,15 @@ def test_static_points_share_one_batch():
         simulate_static_batch([base, base.replace(**{"graph.seed": 7})], runs=2, iterations=50)
     with pytest.raises(ConfigError, match="data.taps"):
         simulate_static_batch([base, base.replace(**{"data.taps": 3})], runs=2, iterations=50)
+
+
+def test_static_divergence_on_the_command_line(tmp_path, capsys):
+    from diffswarm.cli import main
+
+    p = tmp_path / "d.toml"
+    p.write_text('[strategy]\nnames = ["atc"]\ncombination = "adaptive_relative_variance"\nmu = [40.0]\n'
+                 '[simulation]\nruns = 2\niterations = 400\n')
+    assert main(["static", str(p), "--out", str(tmp_path / "o"), "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "non-finite at iteration" in err
+    assert "diverged_at_iteration" in diffswarm.load_results(tmp_path / "o" / "results.nc").attrs

@@ -27,7 +27,7 @@ from .core.batch import Batch, column
 from .core.dataset import attributes, curve_variables
 from .core.record import Curves, estimate_msd
 from .core.rng import NoiseStream, run_generators
-from .core.stats import accumulate_rows, run_se
+from .core.stats import accumulate_rows, run_mean, run_se
 from .errors import ConfigError, SimulationDiverged
 from .scenario import overrides
 from .scenario.schema import batch_key
@@ -323,7 +323,7 @@ def _theory(cfg, net, s):
 def _dataset(cfg, net, names, msd, keep_runs, err_mean, err_sq_mean, run_ids, theory_applies=True):
     R, T = msd.shape[1:]
     tail = slice(int(T * (1 - cfg.simulation.steady_fraction)), T)
-    per_run_tail = np.nanmean(msd[:, :, tail], axis=2)
+    per_run_tail = run_mean(msd[:, :, tail], axis=2)  # NaN (quietly) for a run that diverged before the tail
     steady_se = run_se(per_run_tail, axis=1)
     th = [_theory(cfg, net, s) if cfg.simulation.theory and theory_applies else (np.full(T, np.nan), np.nan, np.nan, np.nan)
           for s in names]
