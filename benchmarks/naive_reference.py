@@ -35,6 +35,7 @@ ALGORITHMS = {
     "noncooperative": (False, False, False, "atc"),
     "cta": (False, False, True, "cta"),
     "centralized": (False, False, True, "centralized"),
+    "kwong-johnston": ("kj", False, True, "atc"),  # mu = clip(beta mu + gamma e^2) everywhere (model.md 3.7)
 }
 
 VAR_FLOOR = 1e-300  # adaptive_relative_variance: 1/max(g2, VAR_FLOOR)
@@ -148,7 +149,9 @@ def naive_run(cfg, algorithm: str, gen) -> dict:
 
         # 5 step size
         for k in range(N):
-            if variable:
+            if variable == "kj":
+                mu[k] = min(max(beta * mu[k] + gamma * e2[k], mu_min), mu_max)
+            elif variable:
                 if far_test == "estimate":
                     far = sum((w[k][m] - x[k][m]) ** 2 for m in range(M)) > s
                 else:

@@ -52,6 +52,7 @@ CASES = [
     ("cta-no-share", "cta", {"diffusion.share_data": False}),
     ("cta-radius-3d", "cta", {**RADIUS, "network.dim": 3}),
     ("centralized", "centralized", {}),
+    ("kwong-johnston", "kwong-johnston", {}),
     ("centralized-position", "centralized", {"sensing.model": "position"}),
     ("adaptive-atc", "atc", ADAPTIVE),
     ("adaptive-proposed", "proposed", ADAPTIVE),

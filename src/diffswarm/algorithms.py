@@ -43,6 +43,7 @@ for _a in (
     Algorithm("atc", "ATC (baseline)", networks=BOTH),
     Algorithm("proposed", "proposed (VSS + selective)", step_size="distance", selective=True, networks=("mobile",)),
     Algorithm("vss", "variable step only", step_size="distance", networks=("mobile",)),
+    Algorithm("kwong-johnston", "ATC with Kwong-Johnston VSS-LMS", step_size="kwong_johnston"),
     Algorithm("selective", "selective cooperation only", selective=True),
     Algorithm("noncooperative", "non-cooperative", cooperative=False, networks=BOTH),
     Algorithm("cta", "CTA (combine then adapt)", order="cta", networks=BOTH),
