@@ -30,10 +30,10 @@ from .core.batch import Batch, column
 from .core.dataset import attributes, curve_variables
 from .core.record import Curves, swarm_metrics
 from .core.rng import NoiseStream, run_generators
-from .errors import ConfigError, SimulationDiverged
+from .errors import SimulationDiverged
 from .scenario import overrides
 from .scenario.mobile import Config
-from .scenario.schema import batch_key, row_fields
+from .scenario.schema import check_batchable, row_values
 from .stages import diffusion, faults, motion, neighbors, placement, sensing, stepsize, target, weights
 
 #: per-run scalar curves recorded at every iteration
@@ -70,20 +70,9 @@ PER_POINT = ("initial", "target.position")
 def make_batch(points: Sequence[Config], R: int) -> Batch:
     """The batch of ``points`` (scenarios that differ only in per-row and per-point fields) x their
     algorithms x R runs; refuses points that would need other array shapes or code paths."""
-    ref = batch_key(points[0], ignore=PER_POINT)
-    for p, cfg in enumerate(points[1:], 1):
-        other = batch_key(cfg, ignore=PER_POINT)
-        diff = [k for k in ref if ref[k] != other[k]]
-        if diff:
-            raise ConfigError(diff[0], f"point {p} has {other[diff[0]]!r}, point 0 {ref[diff[0]]!r}: points of one batch "
-                              "may differ only in per-row parameters (simulate them separately)")
+    check_batchable(points, ignore=PER_POINT)
     algs = tuple(ALGORITHMS[a] for a in points[0].simulation.algorithms)
-    A = len(algs)
-    params = {}
-    for path in row_fields(points[0]):
-        vals = np.array([row_fields(c)[path] for c in points], float)
-        params[path.split(".", 1)[1]] = np.repeat(vals, A * R)
-    return Batch(len(points), algs, R, params)
+    return Batch(len(points), algs, R, row_values(points, len(algs) * R))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -264,8 +253,14 @@ def simulate(config: Config | None = None, algorithms: Sequence[str] | None = No
     :class:`SimulationDiverged`, whose ``partial`` holds the Dataset computed until then (or, with
     raise_on_divergence=False, that Dataset is returned with attribute ``diverged_at_iteration``).
     """
-    ds = simulate_batch([_config(config)], algorithms, runs, iterations, seed, keep_runs, progress, chunk_runs,
-                        raise_on_divergence, base_dir, inputs)
+    try:
+        ds = simulate_batch([_config(config)], algorithms, runs, iterations, seed, keep_runs, progress, chunk_runs,
+                            True, base_dir, inputs)
+    except SimulationDiverged as exc:
+        exc.partial = exc.partial.isel(point=0, drop=True)
+        if raise_on_divergence:
+            raise
+        return exc.partial
     return ds.isel(point=0, drop=True)
 
 
@@ -275,14 +270,8 @@ def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterati
     """Simulate several scenarios (points) that differ only in per-row parameters (mu, delta, xi,
     R, kappa, ...) and in their initial state and target, on one batch; the Dataset gains a
     ``point`` dimension. Row (p, a, r) equals point p simulated alone, bit for bit."""
-    if not points:
-        raise ConfigError("points", "needs at least one scenario")
-    resolved = []
-    run_ids = None
-    for c in points:
-        c, ids = overrides.apply(_config(c), runs=runs, iterations=iterations, seed=seed, algorithms=algorithms)
-        resolved.append(c)
-        run_ids = ids
+    resolved, run_ids = overrides.apply_all(points, Config, EXAMPLE, runs=runs, iterations=iterations, seed=seed,
+                                            algorithms=algorithms)
     chunk_runs = overrides.chunk(chunk_runs)
     cfg = resolved[0]
     bar = progress_bar.bar(cfg.simulation.iterations * _n_chunks(cfg, len(run_ids), chunk_runs, len(resolved)),
@@ -295,14 +284,17 @@ def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterati
     if inputs:
         ds.attrs["inputs"] = "; ".join(st.name for st in inputs)
     if out.diverged is not None:
-        out.diverged.partial = ds if len(resolved) > 1 else ds.isel(point=0, drop=True)
+        out.diverged.partial = ds
         if raise_on_divergence:
             raise out.diverged
     return ds
 
 
+EXAMPLE = "diffswarm.presets.paper()"
+
+
 def _config(c):
-    return overrides.scenario(c, Config, "diffswarm.presets.paper()")
+    return overrides.scenario(c, Config, EXAMPLE)
 
 
 def _n_chunks(cfg, R, chunk_runs, P):

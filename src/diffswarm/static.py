@@ -30,7 +30,7 @@ from .core.rng import NoiseStream, run_generators
 from .core.stats import accumulate_rows, run_mean, run_se
 from .errors import ConfigError, SimulationDiverged
 from .scenario import overrides
-from .scenario.schema import batch_key
+from .scenario.schema import check_batchable, row_values
 from .scenario.static import StaticConfig
 from .stages import diffusion, faults, neighbors, sensing, stepsize, target, weights
 from .stages.graph import load_adjacency, random_geometric_graph, table_of
@@ -162,6 +162,8 @@ def initial_state(cfg: StaticConfig, nets, batch: Batch, rows) -> dict:
 # ----------------------------------------------------------------------------------------------
 # the front doors
 
+EXAMPLE = "diffswarm.presets.static()"
+
 #: fields that points of one static batch may set each on its own (per-row or per-point arrays)
 STATIC_PER_POINT = ("strategy.mu", "strategy.combination", "strategy.data_sharing", "data.sigma_u2", "data.sigma_v2",
                     "data.w_o", "data.w_o_after")
@@ -179,7 +181,7 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
     ``w_error_se``; ``A``, ``C`` (node_l, node_k) and ``adjacency``. Theory is NaN for the adaptive
     combination rule. Overrides, ``inputs`` and divergence as in :func:`diffswarm.simulate`.
     """
-    cfg = overrides.scenario(cfg, StaticConfig, "diffswarm.presets.static()")
+    cfg = overrides.scenario(cfg, StaticConfig, EXAMPLE)
     try:
         ds = simulate_static_batch([cfg], strategies, runs, iterations, seed, base_dir, keep_runs, progress, chunk_runs,
                                    True, inputs)
@@ -198,13 +200,8 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
     simulation, each with its own steps, noise and regressor variances, weights and w°
     (:data:`STATIC_PER_POINT`). The Dataset gains a ``point`` dimension; row (p, a, r) equals point
     p simulated alone, bit for bit."""
-    if not points:
-        raise ConfigError("points", "needs at least one scenario")
-    cfgs, run_ids = [], None
-    for c in points:
-        c, run_ids = overrides.apply(overrides.scenario(c, StaticConfig, "diffswarm.presets.static()"), runs=runs,
-                                     iterations=iterations, seed=seed, algorithms=strategies, algorithms_field="strategy.names")
-        cfgs.append(c)
+    cfgs, run_ids = overrides.apply_all(points, StaticConfig, EXAMPLE, runs=runs, iterations=iterations, seed=seed,
+                                        algorithms=strategies, algorithms_field="strategy.names")
     chunk_runs = overrides.chunk(chunk_runs)
     base = None if base_dir is None else Path(base_dir)
     nets = [resolve(c, base) for c in cfgs]
@@ -230,9 +227,8 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
 
     def build(ids, start):
         Rc = len(ids)
-        batch = Batch(P, algs, Rc, {})
-        batch.params.update(mu=_per_point(batch, [n.mu for n in nets]),
-                            nu=np.repeat([c.strategy.nu for c in cfgs], S * Rc).astype(float))
+        batch = Batch(P, algs, Rc, row_values(cfgs, S * Rc))
+        batch.params["mu"] = _per_point(batch, [n.mu for n in nets])  # per node: a tuple field, not a row field
         data = sensing.Regression(reg, _per_point(batch, [n.sigma_u2 for n in nets]), _per_point(batch, [n.sigma_v2 for n in nets]))
         gens = run_generators(cfg.simulation.seed, ids)
         noise = NoiseStream(gens, (N, M + 1), T)
@@ -278,14 +274,9 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
 
 def _same_batch(cfgs, nets):
     """Points of one static batch share the graph and everything but :data:`STATIC_PER_POINT`."""
-    ref = batch_key(cfgs[0], ignore=STATIC_PER_POINT)
+    check_batchable(cfgs, ignore=STATIC_PER_POINT + ("graph",), allowed=", ".join(STATIC_PER_POINT))
     for p, (c, net) in enumerate(zip(cfgs[1:], nets[1:]), 1):
-        other = batch_key(c, ignore=STATIC_PER_POINT)
-        diff = [k for k in ref if ref[k] != other[k] and not k.startswith("graph.")]
-        if diff:
-            raise ConfigError(diff[0], f"point {p} has {other[diff[0]]!r}, point 0 {ref[diff[0]]!r}: points of one static "
-                              "batch may differ only in " + ", ".join(STATIC_PER_POINT))
-        if not np.array_equal(net.adjacency, nets[0].adjacency):
+        if not np.array_equal(net.adjacency, nets[0].adjacency):  # the graph itself, however it was given
             raise ConfigError("graph", f"point {p} has another graph than point 0: points of one batch share the graph")
         if (c.strategy.combination == ADAPTIVE_RULE) != (cfgs[0].strategy.combination == ADAPTIVE_RULE):
             raise ConfigError("strategy.combination", "the adaptive rule and fixed rules cannot share a batch")

@@ -89,3 +89,11 @@ def scenario(cfg, kind, example: str):
     if not isinstance(cfg, kind):
         raise ConfigError("config", f"must be a diffswarm {kind.__name__} (e.g. {example}), got {type(cfg).__name__}")
     return cfg
+
+
+def apply_all(points, kind, example: str, **kw):
+    """([scenario], run_ids): :func:`apply` to every point of a batch (each must be a ``kind``)."""
+    if not points:
+        raise ConfigError("points", "needs at least one scenario")
+    out = [apply(scenario(c, kind, example), **kw) for c in points]
+    return [c for c, _ in out], out[0][1]

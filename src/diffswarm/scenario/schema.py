@@ -23,6 +23,8 @@ from dataclasses import field, fields
 from pathlib import Path
 from typing import Any, ClassVar
 
+import numpy as np
+
 from ..errors import ConfigError
 
 # ----------------------------------------------------------------------------------------------
@@ -254,12 +256,30 @@ def row_fields(scenario) -> dict:
             for s in fields(scenario) for g in fields(getattr(scenario, s.name)) if g.metadata["row"]}
 
 
+def row_values(points, repeat: int) -> dict:
+    """{bare field name: (len(points) * repeat,) array}: each point's per-row parameters, repeated
+    for its ``repeat`` rows (its algorithms x runs)."""
+    per_point = [row_fields(c) for c in points]
+    return {path.split(".", 1)[1]: np.repeat(np.array([v[path] for v in per_point], float), repeat) for path in per_point[0]}
+
+
 def batch_key(scenario, ignore=()) -> dict:
     """{'section.field': value} of every field that is *not* per-row: scenarios can share a batch
     only where these agree (``ignore``: fields the caller handles per point, e.g. the target)."""
     return {f"{s.name}.{g.name}": getattr(getattr(scenario, s.name), g.name)
             for s in fields(scenario) for g in fields(getattr(scenario, s.name))
             if not g.metadata["row"] and f"{s.name}.{g.name}" not in ignore and s.name not in ignore}
+
+
+def check_batchable(points, ignore=(), allowed: str = "per-row parameters") -> None:
+    """Refuse points that differ in a field that fixes array shapes or code paths (naming it)."""
+    ref = batch_key(points[0], ignore)
+    for p, cfg in enumerate(points[1:], 1):
+        other = batch_key(cfg, ignore)
+        diff = [k for k in ref if ref[k] != other[k]]
+        if diff:
+            raise ConfigError(diff[0], f"point {p} has {other[diff[0]]!r}, point 0 {ref[diff[0]]!r}: points of one batch "
+                              f"may differ only in {allowed} (simulate them separately)")
 
 
 def read_scenario(path: str | Path, kind: type) -> Scenario:
