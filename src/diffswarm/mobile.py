@@ -27,7 +27,7 @@ from . import engine
 from .algorithms import ALGORITHMS, check_combinations
 from .core import progress as progress_bar
 from .core.batch import Batch, column
-from .core.dataset import attributes, curve_variables
+from .core.dataset import attributes, curve_variables, one_point
 from .core.record import Curves, swarm_metrics
 from .core.rng import NoiseStream, run_generators
 from .errors import SimulationDiverged
@@ -253,15 +253,9 @@ def simulate(config: Config | None = None, algorithms: Sequence[str] | None = No
     :class:`SimulationDiverged`, whose ``partial`` holds the Dataset computed until then (or, with
     raise_on_divergence=False, that Dataset is returned with attribute ``diverged_at_iteration``).
     """
-    try:
-        ds = simulate_batch([_config(config)], algorithms, runs, iterations, seed, keep_runs, progress, chunk_runs,
-                            True, base_dir, inputs)
-    except SimulationDiverged as exc:
-        exc.partial = exc.partial.isel(point=0, drop=True)
-        if raise_on_divergence:
-            raise
-        return exc.partial
-    return ds.isel(point=0, drop=True)
+    cfg = _config(config)
+    return one_point(lambda: simulate_batch([cfg], algorithms, runs, iterations, seed, keep_runs, progress, chunk_runs,
+                                            True, base_dir, inputs), raise_on_divergence)
 
 
 def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterations=None, seed=None, keep_runs: bool = False,

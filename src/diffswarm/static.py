@@ -24,7 +24,7 @@ from . import engine, theory
 from .algorithms import ALGORITHMS, check_combinations
 from .core import progress as progress_bar
 from .core.batch import Batch, column
-from .core.dataset import attributes, curve_variables
+from .core.dataset import attributes, curve_variables, one_point
 from .core.record import Curves, estimate_msd
 from .core.rng import NoiseStream, run_generators
 from .core.stats import accumulate_rows, run_mean, run_se
@@ -182,15 +182,8 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
     combination rule. Overrides, ``inputs`` and divergence as in :func:`diffswarm.simulate`.
     """
     cfg = overrides.scenario(cfg, StaticConfig, EXAMPLE)
-    try:
-        ds = simulate_static_batch([cfg], strategies, runs, iterations, seed, base_dir, keep_runs, progress, chunk_runs,
-                                   True, inputs)
-    except SimulationDiverged as exc:
-        exc.partial = exc.partial.isel(point=0, drop=True)
-        if raise_on_divergence:
-            raise
-        return exc.partial
-    return ds.isel(point=0, drop=True)
+    return one_point(lambda: simulate_static_batch([cfg], strategies, runs, iterations, seed, base_dir, keep_runs, progress,
+                                                   chunk_runs, True, inputs), raise_on_divergence)
 
 
 def simulate_static_batch(points, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,

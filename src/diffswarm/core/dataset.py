@@ -12,7 +12,7 @@ from pathlib import Path
 import xarray as xr
 
 from .._version import __version__
-from ..errors import OutputExistsError
+from ..errors import OutputExistsError, SimulationDiverged
 from .stats import db, run_mean, run_se
 
 
@@ -39,6 +39,19 @@ def attributes(title: str, scenario, seed: int, runs: int, **extra) -> dict:
             "diffswarm_version": __version__, **extra}
 
 
+def one_point(simulate_batch, raise_on_divergence: bool) -> xr.Dataset:
+    """The Dataset of a batch of one point, without its ``point`` dimension; a diverged run's partial
+    Dataset too (raised, or returned when ``raise_on_divergence`` is false)."""
+    try:
+        ds = simulate_batch()
+    except SimulationDiverged as exc:
+        exc.partial = exc.partial.isel(point=0, drop=True)
+        if raise_on_divergence:
+            raise
+        return exc.partial
+    return ds.isel(point=0, drop=True)
+
+
 def check_writable(paths, force: bool) -> None:
     """Refuse to overwrite existing outputs (unless ``force``) before any work is done."""
     for p in map(Path, paths):
@@ -62,4 +75,4 @@ def load(path) -> xr.Dataset:
         return ds.load()
 
 
-__all__ = ["attributes", "check_writable", "curve_variables", "load", "save"]
+__all__ = ["attributes", "check_writable", "curve_variables", "load", "one_point", "save"]
