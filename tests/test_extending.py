@@ -22,7 +22,7 @@ def added():
     for code in blocks:  # each block brings its own imports
         exec(compile(code, str(DESIGN), "exec"), {})
     yield
-    target.TRAJECTORIES.pop("circle"), faults.FAULT_MODELS.pop("scheduled"), weights.COMBINATION_RULES.pop("lazy_uniform")
+    target.TRAJECTORIES.pop("figure_eight"), faults.FAULT_MODELS.pop("blackout"), weights.COMBINATION_RULES.pop("lazy_uniform")
     stepsize.STEP_SIZE_POLICIES.pop("halving"), algorithms.ALGORITHMS.pop("halving-atc")
 
 
@@ -35,20 +35,24 @@ def _run(cfg=CFG, **kw):
 
 def test_a_target_trajectory(added):
     still = _run()
-    on_the_spot = _run(inputs=[target.stage("circle", centre=[120.0, 120.0], radius=0.0, omega=0.1)])
-    circling = _run(inputs=[target.stage("circle", centre=[120.0, 120.0], radius=30.0, omega=0.1)])
+    on_the_spot = _run(inputs=[target.stage("figure_eight", dt=0.5, size=0.0, omega=0.1)])
+    eight = _run(inputs=[target.stage("figure_eight", dt=0.5, size=30.0, omega=0.1)])
     assert np.array_equal(on_the_spot.msd_run.values, still.msd_run.values)
-    assert not np.array_equal(circling.msd_run.values, still.msd_run.values)
-    assert np.all(np.isfinite(circling.msd_run.values))
-    assert circling.attrs["inputs"] == "target circle(centre=[120.0, 120.0], radius=30.0, omega=0.1)"
+    assert not np.array_equal(eight.msd_run.values, still.msd_run.values)
+    assert np.all(np.isfinite(eight.msd_run.values))
+    t = 0.1 * 0.5 * np.arange(60)
+    np.testing.assert_allclose(eight.target_path.values[0], 120.0 + 30.0 * np.c_[np.sin(t), np.sin(t) * np.cos(t)], rtol=1e-12)
+    assert eight.attrs["inputs"] == "target figure_eight(size=30.0, omega=0.1)"
 
 
 def test_a_fault_model(added):
-    ds = _run(inputs=[faults.stage("scheduled", nodes=[3], at=10)])
+    ds = _run(inputs=[faults.stage("blackout", nodes=[3], start=10, stop=100)])
     x = ds.positions.values[0, :, 3]  # node 3 at i = 0, 20, 40
     assert np.array_equal(x[1], x[2]) and not np.array_equal(x[0], x[1])
-    everyone = _run(inputs=[faults.stage("scheduled", nodes=list(range(50)), at=0)])
-    assert np.all(everyone.neighbors.values == 0) and np.all(everyone.messages.values == 0)
+    np.testing.assert_allclose(ds.live_fraction.values[0, 10:], 49 / 50)
+    everyone = _run(inputs=[faults.stage("blackout", nodes=list(range(50)), start=0, stop=100)])
+    assert np.all(everyone.neighbors.values[0, 1:] != everyone.neighbors.values[0, 1:])  # nobody left to count: NaN
+    assert np.all(everyone.messages.values == 0) and np.all(everyone.live_fraction.values == 0)
 
 
 def test_a_combination_rule(added):

@@ -25,7 +25,7 @@ def test_sanity_item_10(paper_small):
     transit = cfg.motion.xi1 / (1 - cfg.motion.xi2)
     for alg in ("atc", "proposed"):
         d = ds.sel(algorithm=alg)
-        assert np.all((d.arrival.values >= 180) & (d.arrival.values <= 200)), d.arrival.values
+        assert np.all((d.capture.values >= 180) & (d.capture.values <= 200)), d.capture.values
         assert np.all(d.msd_run.values[:, 300] < d.msd_run.values[:, 10])
         assert d.centroid_speed.values[100] > 0.9 * transit  # moving as a swarm in transit
         assert d.centroid_speed.values[-50:].mean() < 0.1 * transit
@@ -97,7 +97,7 @@ def test_options_run_and_arrive(changes):
     ds = diffswarm.simulate(cfg, runs=3, iterations=340)  # the radius rule travels slower (more springs)
     assert np.all(np.isfinite(ds.msd.values))
     assert np.all(ds.msd.values[:, 330] < ds.msd.values[:, 5])
-    assert np.all(np.isfinite(ds.arrival.values))
+    assert np.all(np.isfinite(ds.capture.values))
 
 
 def test_tu_sayed_preset_q_form():
@@ -105,7 +105,7 @@ def test_tu_sayed_preset_q_form():
     ds = diffswarm.simulate(cfg, runs=3, iterations=300)
     atc, nc = ds.msd_db.sel(algorithm="atc").values, ds.msd_db.sel(algorithm="noncooperative").values
     assert atc[-50:].mean() < nc[-50:].mean()  # cooperation helps in the q-form
-    assert np.all(np.isfinite(ds.arrival.values))
+    assert np.all(np.isfinite(ds.capture.values))
 
 
 def test_angle_noise_keeps_range_noise_stream():

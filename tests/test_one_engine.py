@@ -16,7 +16,7 @@ SHORT = {"simulation.iterations": 60, "simulation.snapshots": [0, 30]}
 
 
 def _per_run(ds):
-    return {v: ds[v].values for v in ds.data_vars if v.endswith("_run") or v in ("positions", "velocities", "arrival")}
+    return {v: ds[v].values for v in ds.data_vars if v.endswith("_run") or v in ("positions", "velocities", "capture")}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -79,12 +79,12 @@ def test_centralized_mobile_network_holds_one_estimate():
     assert max(s for s, _ in spread) == 0.0 and max(s for _, s in spread) == 0.0
     ds = diffswarm.simulate(cfg, runs=2, iterations=250)
     assert np.all(ds.neighbors.values == cfg.network.nodes - 1)
-    assert np.all(np.isfinite(ds.arrival.values))
+    assert np.all(np.isfinite(ds.capture.values))
 
 
 def test_cta_and_atc_differ_and_both_arrive():
     ds = diffswarm.simulate(presets.paper(), algorithms=["atc", "cta"], runs=3, iterations=240, keep_runs=True)
-    assert np.all(np.isfinite(ds.arrival.values))
+    assert np.all(np.isfinite(ds.capture.values))
     assert not np.array_equal(ds.msd_run.values[0], ds.msd_run.values[1])
 
 
@@ -154,14 +154,9 @@ def test_failed_nodes_neither_communicate_nor_move():
     """A fault stage that kills node 0: it leaves every table and stays where it is."""
     cfg = presets.paper().replace(**{"simulation.iterations": 30, "simulation.algorithms": ["atc"], "simulation.snapshots": []})
 
-    def node0_dead(i, rows, N):
-        alive = np.ones((rows.B, N), bool)
-        alive[:, 0] = False
-        return faults.Availability(alive=alive)
-
-    fault = engine.stage(faults.availability, fn=node0_dead, params={})
+    fault = faults.with_reset([faults.stage("scheduled", nodes=[0], at=0)])
     x0, tables = [], []
-    _with_stages(cfg, 2, [fault], lambda ns, i: (x0.append(ns["x_next"][:, 0].copy()), tables.append(ns["table"])))
+    _with_stages(cfg, 2, fault, lambda ns, i: (x0.append(ns["x_next"][:, 0].copy()), tables.append(ns["table"])))
     assert all(np.array_equal(x, x0[0]) for x in x0)
     for t in tables:
         assert not t.valid[:, 0].any()  # node 0 hears nobody
@@ -307,8 +302,8 @@ def test_static_network_with_a_failed_node():
     stay unbiased), and its own estimate stays where it was."""
     from diffswarm.stages.faults import Availability
 
-    def node0_dead(i, rows, N):
-        alive = np.ones((rows.B, N), bool)
+    def node0_dead(i, ctx):
+        alive = np.ones((ctx.B, ctx.N), bool)
         alive[:, 0] = False
         return Availability(alive=alive)
 

@@ -31,14 +31,14 @@ def _dataset(msd_ratio=1.0, arrival_shift=0.0, nbrs=(4.0, 4.0), mu_profile="grad
         "msd_run": (("algorithm", "run", "iteration"), msd_run),
         "msd": (("algorithm", "iteration"), msd_run.mean(1)),
         "msd_db": (("algorithm", "iteration"), 10 * np.log10(msd_run.mean(1))),
-        "arrival": (("algorithm", "run"), arrival),
+        "capture": (("algorithm", "run"), arrival),
         "mean_speed": (("algorithm", "iteration"), np.full((2, T), 1.6)),
         "neighbors": (("algorithm", "iteration"), np.array([np.full(T, nbrs[0]), np.full(T, nbrs[1])])),
         "messages": (("algorithm", "iteration"), np.array([np.full(T, 1800.0), np.full(T, 1100.0)])),
         "step_size": (("algorithm", "iteration"), np.array([np.full(T, 0.5), mu])),
     }
     return xr.Dataset(data, coords={"algorithm": ["atc", "proposed"], "iteration": it, "run": np.arange(runs)},
-                      attrs={"arrival_radius": 10.0, "runs": runs})
+                      attrs={"capture_radius": 10.0, "runs": runs})
 
 
 def _verdicts(ds):

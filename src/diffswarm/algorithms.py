@@ -3,7 +3,8 @@
 An algorithm = a step-size policy (:mod:`~diffswarm.stages.stepsize`) + a neighbour filter
 (:mod:`~diffswarm.stages.neighbors`) + an order of adapt and combine (ATC, CTA or centralised,
 :mod:`~diffswarm.stages.diffusion`) + optionally its own combination rule and adapt mode (own or
-shared data); what it leaves as None comes from the scenario. Everything else (sensing, spacing
+shared data) and its combiner (A's weights, or a robust median / trimmed mean); what it leaves
+as None comes from the scenario. Everything else (sensing, spacing
 neighbourhood, motion law) is shared, so a comparison differs only in the named modifications
 (model.md E11, E15). Register a new one with :func:`register`:
 
@@ -15,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .errors import ConfigError
+from .stages.weights import ADAPTIVE_RULE
 
 
 @dataclass(frozen=True)
@@ -27,7 +29,17 @@ class Algorithm:
     order: str = "atc"  # "atc", "cta" or "centralized"
     combination: str | None = None  # None: the scenario's combination rule
     share_data: bool | None = None  # None: the scenario's choice (C = A's rule, or C = I)
+    combiner: str = "weights"  # how the combine step merges w: "weights" (A), "median" or "trimmed_mean"
     networks: tuple = ("mobile",)  # where it runs: "static" too for fixed steps without a per-iteration filter
+
+
+    def rule(self, scenario_rule: str) -> str:
+        """A's rule on this algorithm's rows."""
+        return self.combination or scenario_rule
+
+    def combine_mode(self, scenario_rule: str) -> str:
+        """What its combine step does: 'adaptive' (A learned from psi), or its combiner."""
+        return "adaptive" if self.rule(scenario_rule) == ADAPTIVE_RULE else self.combiner
 
 
 ALGORITHMS: dict[str, Algorithm] = {}
@@ -48,22 +60,18 @@ for _a in (
     Algorithm("noncooperative", "non-cooperative", cooperative=False, networks=BOTH),
     Algorithm("cta", "CTA (combine then adapt)", order="cta", networks=BOTH),
     Algorithm("centralized", "centralised (fusion centre)", order="centralized", networks=BOTH),
+    Algorithm("atc-adaptive", "ATC, adaptive relative-variance weights", combination=ADAPTIVE_RULE, networks=BOTH),
+    Algorithm("atc-median", "ATC, coordinate-wise median combiner", combiner="median", networks=BOTH),
+    Algorithm("atc-trimmed", "ATC, trimmed-mean combiner", combiner="trimmed_mean", networks=BOTH),
 ):
     register(_a)
 
 
-def check_combinations(algorithms, adaptive: bool, field: str) -> None:
-    """Combinations the stages cannot run: the adaptive rule learns from ATC's psi (no CTA), and it is
-    a scenario-wide choice (an algorithm may pick any other rule, not this one)."""
-    from .stages.weights import ADAPTIVE_RULE
-
+def check_combinations(algorithms, rule: str, field: str) -> None:
+    """Combinations the stages cannot run: the adaptive rule learns from psi of adapt-then-combine,
+    so it is not defined for combine-then-adapt (``rule``: the scenario's rule)."""
     for a in algorithms:
-        if a.combination == ADAPTIVE_RULE:
-            raise ConfigError(field, f"algorithm {a.name!r}: the adaptive rule is chosen by the scenario, not by an algorithm")
-        if adaptive and a.combination is not None:
-            raise ConfigError(field, f"algorithm {a.name!r} chooses its own rule {a.combination!r}; "
-                              "the adaptive rule cannot be mixed with it")
-        if adaptive and a.order == "cta":
+        if a.rule(rule) == ADAPTIVE_RULE and a.order == "cta":
             raise ConfigError(field, f"'{ADAPTIVE_RULE}' learns from psi of adapt-then-combine; it is not defined "
                               f"for {a.name!r} (combine then adapt)")
 

@@ -19,9 +19,17 @@ mu         (B, N)       mu_{k,i-1}, the step sizes
 sig2       (B, N)       sigma^2-hat_{k,i-1}, the noise-variance estimates
 x, v       (B, N, M)    x_{k,i}, v_{k,i} (mobile networks; absent on static ones)
 vg         (B, N, M)    v^g_{k,i-1}, the centre-of-gravity velocity estimates (mobile)
+w_o, v_o   (B, M)       w°(i-1) and the target's velocity (w°(i-1) - w°(i-2))/dt (zero at the start)
 memory     any          state a rule keeps across iterations (e.g. adaptive weights' pair memory)
 geom       Geometry     the previous iteration's geometric neighbourhoods (a search hint)
 =========  ===========  ==================================================================
+
+``faults`` is this iteration's :class:`~diffswarm.stages.faults.Availability` (who is alive, which
+links are up, whose data or messages are corrupted): "nothing fails" unless input stages run, in
+which case a reset stage clears it first each iteration and every fault stage adds to it. A stage
+that keeps its own state across iterations (a Markov chain of failures, a random walk's stream)
+declares it in :attr:`Stage.state`; the engine adds those names to the state before the first
+iteration.
 """
 
 from __future__ import annotations
@@ -44,19 +52,26 @@ class Stage:
     name: str
     fn: Callable
     reads: tuple
+    state: dict = field(default_factory=dict)  # names it keeps across iterations -> initial value
+    rename: dict = field(default_factory=dict)  # argument (and output) name -> state name
 
     def __call__(self, ns: dict) -> dict:
-        return self.fn(**{k: ns[k] for k in self.reads})
+        if not self.rename:
+            return self.fn(**{k: ns[k] for k in self.reads})
+        out = self.fn(**{k: ns[self.rename.get(k, k)] for k in self.reads})
+        return {self.rename.get(k, k): v for k, v in out.items()}
 
 
-def stage(fn: Callable, /, **params) -> Stage:
-    """Bind ``params`` to ``fn``; every other argument is read from the state by its name."""
+def stage(fn: Callable, /, state: dict | None = None, rename: dict | None = None, **params) -> Stage:
+    """Bind ``params`` to ``fn``; every other argument is read from the state by its name (or by
+    the state name ``rename`` maps it to, which is also where an output of that name goes).
+    ``state``: names the stage keeps across iterations, with their initial values (immutable)."""
     sig = inspect.signature(fn)
     unknown = set(params) - set(sig.parameters)
     if unknown:
         raise TypeError(f"{fn.__name__} has no parameter(s) {sorted(unknown)}")
     reads = tuple(n for n in sig.parameters if n not in params)
-    return Stage(fn.__name__, functools.partial(fn, **params) if params else fn, reads)
+    return Stage(fn.__name__, functools.partial(fn, **params) if params else fn, reads, dict(state or {}), dict(rename or {}))
 
 
 @dataclass(frozen=True)
@@ -79,6 +94,9 @@ def run(comp: Composition, ns: dict, draw: Callable, iterations: int, curves: Cu
     read a value left over from the previous iteration by mistake. Raises SimulationDiverged,
     after recording every finite iteration, when a guard metric turns non-finite.
     """
+    for st in comp.stages:
+        for name, value in st.state.items():
+            ns.setdefault(name, value)
     state = set(ns) | {"i", "z"}
     for i in range(iterations):
         ns["i"] = i

@@ -3,9 +3,9 @@
 One iteration is model.md section 2.2, steps 1-9, for every row of the batch (point, algorithm,
 run) and every node at once:
 
-    target -> faults -> sense -> a-priori error -> noise variance -> geometric neighbourhoods
+    [faults -> target] -> sense -> a-priori error -> noise variance -> geometric neighbourhoods
     -> combining neighbourhoods -> step sizes -> weights -> diffuse (ATC / CTA / centralised)
-    -> motion; then the metrics of model.md 1.5.
+    -> motion; then the metrics of model.md 1.5, over the live honest nodes.
 
 Randomness (:mod:`diffswarm.core.rng`): run j draws from child j of SeedSequence(seed), in this
 order: N x M uniforms (placement), N x M normals (velocity directions), then M standard normals
@@ -27,8 +27,9 @@ from . import engine
 from .algorithms import ALGORITHMS, check_combinations
 from .core import progress as progress_bar
 from .core.batch import Batch, column
+from .core.stats import run_mean
 from .core.dataset import attributes, curve_variables, one_point
-from .core.record import Curves, swarm_metrics
+from .core.record import DEFINED, Curves, largest_component, swarm_metrics
 from .core.rng import NoiseStream, run_generators
 from .errors import SimulationDiverged
 from .scenario import overrides
@@ -38,29 +39,33 @@ from .stages import diffusion, faults, motion, neighbors, placement, sensing, st
 
 #: per-run scalar curves recorded at every iteration
 METRICS = ("msd", "step_size", "neighbors", "messages", "centroid_distance", "centroid_speed", "mean_speed",
-           "min_separation", "velocity_mse", "disagreement")
+           "min_separation", "velocity_mse", "disagreement", "lag", "live_fraction", "component")
 
+#: sums and means run over the n live honest nodes (all N when nothing fails and nobody lies)
 CURVE_DOCS = {
-    "msd": "network MSD (1/N) sum_k ||w° - w_{k,i}||^2, averaged over runs",
-    "step_size": "network mean step size mu-bar_i = (1/N) sum_k mu_{k,i}",
-    "neighbors": "mean number of other nodes a node combines from, (1/N) sum_k (|N_{k,i}| - 1)",
+    "msd": "network MSD (1/n) sum_k ||w°(i) - w_{k,i}||^2 over the live honest nodes, averaged over runs",
+    "step_size": "network mean step size mu-bar_i = (1/n) sum_k mu_{k,i}",
+    "neighbors": "mean number of other nodes a node combines from, (1/n) sum_k (|N_{k,i}| - 1)",
     "messages": "scalars transmitted per iteration in the whole network (per directed link)",
-    "centroid_distance": "||(1/N) sum_k x_{k,i} - w°||",
-    "centroid_speed": "||v-bar_i||, speed of the centre of gravity, v-bar_i = (1/N) sum_k v_{k,i}",
-    "mean_speed": "(1/N) sum_k ||v_{k,i}||",
+    "centroid_distance": "||x-bar_i - w°(i)||, x-bar_i = (1/n) sum_k x_{k,i}",
+    "centroid_speed": "||v-bar_i||, speed of the centre of gravity, v-bar_i = (1/n) sum_k v_{k,i}",
+    "mean_speed": "(1/n) sum_k ||v_{k,i}||",
     "min_separation": "smallest distance between two geometric neighbours (NaN when none within R)",
-    "velocity_mse": "(1/N) sum_k ||v-bar_i - v^g_{k,i}||^2, v-bar_i = (1/N) sum_k v_{k,i}",
-    "disagreement": "(1/N) sum_k ||v-bar_i - v_{k,i}||^2",
+    "velocity_mse": "(1/n) sum_k ||v-bar_i - v^g_{k,i}||^2",
+    "disagreement": "(1/n) sum_k ||v-bar_i - v_{k,i}||^2",
+    "lag": "tracking lag (w°(i) - x-bar_i) . v°_i / ||v°_i||^2: the time the target needs to cover the along-track gap (NaN: the target stands still)",
+    "live_fraction": "fraction of the N nodes alive",
+    "component": "largest connected component of the live nodes (over the links up), as a fraction of the live nodes",
 }
-
-#: the centroid is "at the target" when within this distance of w° (summary, model.md 5 item 10)
-ARRIVAL_RADIUS = 10.0
 
 #: a NaN or inf in w, v, v^g or x of any node makes one of these non-finite (means of squares and norms)
 GUARDS = ("msd", "mean_speed", "velocity_mse", "centroid_distance")
 
 #: fields that each point of a batch may set on its own (they only enter the initial state and w°)
 PER_POINT = ("initial", "target.position")
+
+#: first-run paths recorded at every iteration: the target and the live honest nodes' centroid
+PATHS = ("target_path", "centroid_path")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -86,17 +91,18 @@ def composition(cfg: Config, batch: Batch, snapshot, inputs=()) -> engine.Compos
     model = sensing.MEASUREMENT_MODELS[cfg.sensing.model]
     nb, mo, sel = cfg.neighbors, cfg.motion, cfg.selective
     rule = cfg.diffusion.combination
-    adaptive = rule == weights.ADAPTIVE_RULE
-    check_combinations(batch.algorithms, adaptive, "diffusion.combination")
+    check_combinations(batch.algorithms, rule, "diffusion.combination")
     step_groups = []
     for name, rows in batch.groups(lambda a: a.step_size):
         fn = stepsize.STEP_SIZE_POLICIES[name]
         kw = {k: (column(P[k][rows]) if k in P else getattr(cfg.stepsize, k)) for k in stepsize.parameters(fn)}
         step_groups.append((fn, rows, kw))
-    weight_groups = batch.groups(lambda a: (a.combination or rule, cfg.diffusion.share_data if a.share_data is None else a.share_data))
-    # without inputs the target stands still and nothing fails: w° and faults = NOTHING_FAILS sit
-    # in the initial state, and the identity stages are left out
-    stages = tuple(inputs) + (
+    weight_groups = batch.groups(lambda a: (a.rule(rule), cfg.diffusion.share_data if a.share_data is None else a.share_data))
+    # the scenario's faults, then its target, then the caller's inputs; with none of them the
+    # target stands still and nothing fails (w° and faults = NOTHING_FAILS sit in the initial state)
+    world = (faults.from_config(cfg.faults, cfg.adversaries, P, cfg.network.dim)
+             + target.from_config(cfg.target, P, column(P["dt"])) + list(inputs))
+    stages = faults.with_reset(world) + (
         engine.stage(sensing.sense, model=model, kappa=P["kappa"], sigma_theta=P["sigma_theta"], eps=cfg.sensing.eps),
         engine.stage(sensing.a_priori_error, form=model),
         engine.stage(sensing.noise_variance, eta=column(P["eta"]), oracle=sel.oracle_variance),
@@ -106,9 +112,9 @@ def composition(cfg: Config, batch: Batch, snapshot, inputs=()) -> engine.Compos
         engine.stage(stepsize.step_sizes, groups=step_groups),
         engine.stage(weights.mixing_weights, groups=weight_groups),
         engine.stage(diffusion.diffuse, form=model, delta=column(P["delta"]), nu=column(P["nu"]),
-                     groups=batch.groups(lambda a: a.order), adaptive=adaptive),
+                     groups=batch.groups(lambda a: (a.order, a.combine_mode(rule))), trim=cfg.diffusion.trim),
         engine.stage(motion.motion, xi1=P["xi1"], xi2=P["xi2"], xi3=P["xi3"], xi_g=P["xi_g"], dt=P["dt"], r=P["r"],
-                     s_h=P["s_h"], h=mo.h, normalize_spacing=mo.normalize_spacing),
+                     s_h=P["s_h"], h=mo.h, normalize_spacing=mo.normalize_spacing, failed=cfg.faults.failed_motion),
     )
     return engine.Composition(stages, _metrics(cfg, batch, model), GUARDS, carry={"x": "x_next", "v": "v_next"},
                               observers=(snapshot,) if snapshot is not None else ())
@@ -128,23 +134,31 @@ def _metrics(cfg: Config, batch: Batch, model):
     per_link = (2 * M + share * (model.data_scalars(M) + M))[batch.algorithm_of_rows()]
     sel_rows = batch.flag("selective") & batch.flag("cooperative")
     central = batch.flag("order") == "centralized"
-    central_msgs = N * (model.data_scalars(M) + M) + N * 2 * M
+    central_per_node = (model.data_scalars(M) + M) + 2 * M
+
+    everyone = np.ones((batch.size, N), bool)
 
     def metrics(ns):
-        table, geom = ns["table"], ns["geom"]
+        table, geom, fl = ns["table"], ns["geom"], ns["faults"]
         B = batch.size
         n_comb = table.count.astype(float)
+        alive = everyone if fl.alive is None else fl.alive
         if central.any():
-            n_comb[central] = N - 1
-        m = swarm_metrics(ns["w"], ns["w_o"], ns["x"], ns["v"], ns["vg"], ns["mu"], n_comb, geom.dist.reshape(B, -1))
+            n_comb[central] = (alive[central].sum(axis=1, keepdims=True) - 1.0) * alive[central]
+        counted = fl.counted()
+        m = swarm_metrics(ns["w"], ns["w_o"], ns["x"], ns["v"], ns["vg"], ns["mu"], n_comb, geom.dist.reshape(B, -1),
+                          everyone if counted is None else counted, ns["v_o"])
         messages = m[:, 3] * per_link + sel_rows * geom.table.count.sum(axis=1)
-        if central.any():
-            messages[central] = central_msgs
+        if central.any():  # every live node sends its data and velocity and receives w and v^g
+            messages[central] = alive[central].sum(axis=1) * central_per_node
+        reach = ns["reachable"]
         return {
             "msd": m[:, 0], "step_size": m[:, 1], "neighbors": m[:, 2], "messages": messages,
             "centroid_distance": m[:, 4], "centroid_speed": m[:, 5], "mean_speed": m[:, 6],
             "min_separation": np.where(np.isfinite(m[:, 7]), m[:, 7], np.nan),
-            "velocity_mse": m[:, 8], "disagreement": m[:, 9],
+            "velocity_mse": m[:, 8], "disagreement": m[:, 9], "lag": m[:, 10],
+            "live_fraction": alive.sum(axis=1) / N, "component": largest_component(reach.idx, reach.valid, alive),
+            DEFINED: m[:, 11] > 0,
         }
 
     return metrics
@@ -169,9 +183,10 @@ def initial_state(points: Sequence[Config], batch: Batch, gens, base_dir: Path |
         w_o.append(target.initial(c.w_o, len(gens)))
     x, v, w, vg, w_o = (batch.tile_points(a) for a in (x, v, w, vg, w_o))
     B = batch.size
-    ns = {"x": x, "v": v, "w": w, "vg": vg, "w_o": w_o, "mu": np.broadcast_to(batch.params["mu0"][:, None], (B, N)).copy(),
+    ns = {"x": x, "v": v, "w": w, "vg": vg, "w_o": w_o, "v_o": np.zeros_like(w_o),
+          "mu": np.broadcast_to(batch.params["mu0"][:, None], (B, N)).copy(),
           "sig2": np.zeros((B, N)), "geom": None, "memory": None, "faults": faults.NOTHING_FAILS}
-    if cfg.diffusion.combination == weights.ADAPTIVE_RULE:
+    if any(a.rule(cfg.diffusion.combination) == weights.ADAPTIVE_RULE for a in batch.algorithms):
         ns["memory"] = weights.adaptive_memory(B, N)
     return ns
 
@@ -185,6 +200,7 @@ class Outcome:
     curves: Curves  # (P, A, R, T)
     positions: np.ndarray  # (P, A, S, N, M) of the first run
     velocities: np.ndarray
+    paths: dict  # PATHS -> (P, A, T, M) of the first run
     diverged: SimulationDiverged | None
 
 
@@ -198,6 +214,7 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
     snaps = {s: j for j, s in enumerate(cfg.simulation.snapshots)}
     pos = np.full((P * A, len(snaps), N, M), np.nan)
     vel = np.full((P * A, len(snaps), N, M), np.nan)
+    paths = {name: np.full((P * A, T, M), np.nan) for name in PATHS}
 
     def build(ids, start):
         batch = make_batch(points, len(ids))
@@ -206,10 +223,22 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
         ns["rows"] = batch.rows(ids, cfg.simulation.seed)
         noise = NoiseStream(gens, (N, M), T)
 
-        def snapshot(ns, i):  # x_{k,i}, v_{k,i} of the first run of each (point, algorithm)
-            if start == 0 and i in snaps:
-                pos[:, snaps[i]] = ns["x"][::len(ids)]
-                vel[:, snaps[i]] = ns["v"][::len(ids)]
+        def snapshot(ns, i):  # x_{k,i}, v_{k,i}, w°(i) and the centroid of the first run of each (point, algorithm)
+            if start != 0:
+                return
+            first = slice(None, None, len(ids))
+            if i in snaps:
+                pos[:, snaps[i]] = ns["x"][first]
+                vel[:, snaps[i]] = ns["v"][first]
+            paths["target_path"][:, i] = ns["w_o"][first]
+            counted = ns["faults"].counted()
+            x = ns["x"][first]
+            if counted is None:
+                paths["centroid_path"][:, i] = x.mean(axis=1)
+            else:
+                c = counted[first][..., None]
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    paths["centroid_path"][:, i] = (x * c).sum(axis=1) / c.sum(axis=1)
 
         return (composition(cfg, batch, snapshot, inputs), ns, lambda: batch.tile(noise.next()),
                 lambda b: batch.label(b, run_ids=ids))
@@ -217,7 +246,8 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
     chunk = chunk_runs or default_chunk(cfg, R, P * A)
     bar = progress if progress is not None else progress_bar.bar(0, "", False)
     diverged = engine.run_chunks(run_ids, chunk, build, T, curves, P, A, bar)
-    return Outcome(curves, pos.reshape(P, A, *pos.shape[1:]), vel.reshape(P, A, *vel.shape[1:]), diverged)
+    return Outcome(curves, pos.reshape(P, A, *pos.shape[1:]), vel.reshape(P, A, *vel.shape[1:]),
+                   {k: v.reshape(P, A, T, M) for k, v in paths.items()}, diverged)
 
 
 def default_chunk(cfg: Config, R: int, rows_per_run: int = 1) -> int:
@@ -226,7 +256,7 @@ def default_chunk(cfg: Config, R: int, rows_per_run: int = 1) -> int:
     N = cfg.network.nodes
     K = cfg.neighbors.n_nn if cfg.neighbors.rule == "nearest" else 32
     c = 8_000_000 // max(1, rows_per_run * N * K * cfg.network.dim)
-    if cfg.diffusion.combination == weights.ADAPTIVE_RULE:
+    if any(ALGORITHMS[a].rule(cfg.diffusion.combination) == weights.ADAPTIVE_RULE for a in cfg.simulation.algorithms):
         c = min(c, weights.ADAPTIVE_MEMORY_LIMIT // 4 // max(1, rows_per_run * N * N * 8))
     return int(max(1, min(R, c)))
 
@@ -298,33 +328,55 @@ def _n_chunks(cfg, R, chunk_runs, P):
 
 def dataset(out: Outcome, points: Sequence[Config], run_ids, keep_runs: bool) -> xr.Dataset:
     """The Dataset of a mobile simulation: curves over (point, algorithm, iteration) (see README),
-    ``arrival(point, algorithm, run)``, the first run's ``positions``/``velocities`` at the snapshots,
+    ``capture(point, algorithm, run)`` and the tracking variables (:func:`tracking_variables`), the first run's ``positions``/``velocities`` at the snapshots,
     and the target."""
     cfg = points[0]
     T = cfg.simulation.iterations
     dims = ("point", "algorithm", "run", "iteration")
     data = curve_variables(out.curves.values, CURVE_DOCS, dims, keep_runs)
-    inside = out.curves.values["centroid_distance"] <= ARRIVAL_RADIUS
-    first = np.where(inside.any(-1), inside.argmax(-1), -1).astype(float)
-    first[first < 0] = np.nan
-    data["arrival"] = (("point", "algorithm", "run"), first,
-                       {"long_name": f"first iteration with the centroid within {ARRIVAL_RADIUS:g} of w° (NaN: never)"})
+    data.update(tracking_variables(out.curves.values["centroid_distance"], out.curves.values["lag"], cfg.target.capture_radius))
     snap_dims = ("point", "algorithm", "snapshot", "node", "dim")
     data["positions"] = (snap_dims, out.positions, {"long_name": "x_{k,i} of the first run"})
     data["velocities"] = (snap_dims, out.velocities, {"long_name": "v_{k,i} of the first run"})
-    data["target"] = (("point", "dim"), np.array([c.w_o for c in points], float),
-                      {"long_name": "w° at the start (an input stage may move it: see the attribute 'inputs')"})
+    data["target"] = (("point", "dim"), np.array([c.w_o for c in points], float), {"long_name": "w°(-1), the start of the target"})
+    path_dims = ("point", "algorithm", "iteration", "dim")
+    data["target_path"] = (path_dims, out.paths["target_path"], {"long_name": "w°(i) of the first run"})
+    data["centroid_path"] = (path_dims, out.paths["centroid_path"], {"long_name": "x-bar_i, the live honest nodes' centroid, of the first run"})
     coords = {"point": np.arange(len(points)), "algorithm": list(cfg.simulation.algorithms), "iteration": np.arange(T),
               "run": np.asarray(run_ids, dtype=np.int64), "snapshot": np.asarray(cfg.simulation.snapshots, dtype=np.int64),
               "dim": np.arange(cfg.network.dim)}
     attrs = attributes("diffswarm mobile adaptive network", cfg, cfg.simulation.seed, len(run_ids),
-                       arrival_radius=float(ARRIVAL_RADIUS), snapshot_run=int(run_ids[0]))
+                       capture_radius=float(cfg.target.capture_radius), snapshot_run=int(run_ids[0]))
     if len(points) > 1:
         attrs["points"] = "\n# ---- next point ----\n".join(c.to_toml() for c in points)
     if out.diverged is not None:
         attrs["diverged_at_iteration"] = int(out.diverged.iteration)
         attrs["diverged"] = str(out.diverged)
     return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def tracking_variables(dist: np.ndarray, lag: np.ndarray, radius: float) -> dict:
+    """Capture and tracking per run and run-averaged, from the per-run centroid distance and lag
+    (..., run, iteration): ``capture`` = the first iteration with ||x-bar_i - w°(i)|| <= radius
+    (NaN: never), ``captured`` = the fraction of runs that capture, and after capture the mean
+    centroid distance and the mean tracking lag (per run, and their run means)."""
+    inside = dist <= radius
+    first = np.where(inside.any(-1), inside.argmax(-1), -1).astype(float)
+    first[first < 0] = np.nan
+    after = np.arange(dist.shape[-1]) >= np.where(np.isnan(first), np.inf, first)[..., None]
+    d_after = run_mean(np.where(after, dist, np.nan), axis=-1)
+    lag_after = run_mean(np.where(after, lag, np.nan), axis=-1)
+    rd = ("point", "algorithm", "run")
+    ad = ("point", "algorithm")
+    return {
+        "capture": (rd, first, {"long_name": f"first iteration with the centroid within {radius:g} of w°(i) (NaN: never)"}),
+        "captured": (ad, np.isfinite(first).mean(axis=-1), {"long_name": "fraction of runs that capture"}),
+        "capture_mean": (ad, run_mean(first, axis=-1), {"long_name": "mean capture iteration of the runs that capture"}),
+        "distance_after_capture": (rd, d_after, {"long_name": "mean ||x-bar_i - w°(i)|| from capture on (NaN: no capture)"}),
+        "distance_after_capture_mean": (ad, run_mean(d_after, axis=-1), {"long_name": "its mean over the runs that capture"}),
+        "tracking_lag": (rd, lag_after, {"long_name": "mean tracking lag from capture on (time units; NaN: no capture or a still target)"}),
+        "tracking_lag_mean": (ad, run_mean(lag_after, axis=-1), {"long_name": "its mean over the runs that capture"}),
+    }
 
 
 __all__ = ["simulate", "simulate_batch", "ALGORITHMS"]

@@ -4,10 +4,12 @@ fixed graph, ``simulate_static()``, and the theory that goes with it.
 A static network is the mobile loop without motion, with fixed-graph neighbourhoods
 (:mod:`~diffswarm.stages.graph`) and regression data (:class:`~diffswarm.stages.sensing.Regression`):
 
-    target (w° or a jump of w°) -> faults -> measure -> combining neighbourhoods -> step sizes
-    -> diffuse (non-cooperative, ATC, CTA or centralised; fixed A and C, or adaptive A)
+    [faults -> target (a jump or a random walk of w°)] -> measure -> combining neighbourhoods
+    -> step sizes -> diffuse (non-cooperative, ATC, CTA or centralised; fixed A and C, adaptive A,
+    or a robust combiner)
 
-and records the network MSD and the run mean of each node's error (for the mean recursion).
+and records the network MSD over the live honest nodes, the live fraction, the largest connected
+component and the run mean of each node's error (for the mean recursion).
 Run j draws from child j of SeedSequence(seed): per iteration N x (M + 1) standard normals (the
 regressors, then the noise), shared by every strategy (common random numbers).
 """
@@ -25,7 +27,7 @@ from .algorithms import ALGORITHMS, check_combinations
 from .core import progress as progress_bar
 from .core.batch import Batch, column
 from .core.dataset import attributes, curve_variables, one_point
-from .core.record import Curves, estimate_msd
+from .core.record import DEFINED, Curves, estimate_msd, largest_component
 from .core.rng import NoiseStream, run_generators
 from .core.stats import accumulate_rows, run_mean, run_se
 from .errors import ConfigError, SimulationDiverged
@@ -79,6 +81,8 @@ def resolve(cfg: StaticConfig, base_dir: Path | None = None) -> Network:
         after = np.asarray(dat.w_o_after, float) if dat.w_o_after else -w_o
         if after.size != M:
             raise ConfigError("data.w_o_after", f"must have data.taps = {M} entries, got {after.size}")
+    cfg.faults.check_nodes(N, "the graph's node count")
+    cfg.adversaries.check_nodes(N, M, "the graph's node count", "data.taps")
     table = table_of(adj)
     su = theory.regressor_variances(su, M, dat.regressors)
     var = (mu**2 * sv * su * M)[None]  # gamma_l^2 = mu_l^2 sigma_l^2 Tr R_l
@@ -96,11 +100,14 @@ def composition(cfg: StaticConfig, nets, batch: Batch, data: sensing.Regression,
     """The stages of a static network (see the module docstring), for the points ``nets`` (one
     resolved Network per point); ``inputs`` run first."""
     B = batch.size
-    inputs = tuple(inputs)
+    world = faults.from_config(cfg.faults, cfg.adversaries, batch.params, cfg.data.taps)
     if cfg.data.change_at >= 0:  # w° jumps; a static w° needs no stage (it sits in the initial state)
         before = _per_point(batch, [n.w_o for n in nets])
         after = _per_point(batch, [n.w_o_after for n in nets])
-        inputs = (target.stage("jump", w_before=before, w_after=after, change_at=cfg.data.change_at),) + inputs
+        world.append(target.stage("jump", w_before=before, w_after=after, change_at=cfg.data.change_at))
+    if (batch.params["q2"] > 0).any():
+        world.append(target.stage("random_walk", q2=column(batch.params["q2"])))
+    rule = cfg.strategy.combination
     step_groups = []
     for name, rows in batch.groups(lambda a: a.step_size):
         fn = stepsize.STEP_SIZE_POLICIES[name]
@@ -109,17 +116,26 @@ def composition(cfg: StaticConfig, nets, batch: Batch, data: sensing.Regression,
             raise ConfigError("strategy.names", f"step-size policy {name!r} needs {missing} that a static network does not have")
         step_groups.append((fn, rows, {k: column(batch.params[k][rows]) for k in stepsize.parameters(fn)}))
     a, c = fixed_matrices(nets, batch)
-    stages = inputs + (  # without inputs nothing fails (faults = NOTHING_FAILS in the initial state)
+    stages = faults.with_reset(world + list(inputs)) + (  # without inputs nothing fails (faults = NOTHING_FAILS)
         engine.stage(sensing.measure, data=data),
         engine.stage(neighbors.combining_neighbourhoods, selective_rows=np.zeros(B, bool), cooperative_rows=batch.flag("cooperative")),
         engine.stage(stepsize.step_sizes, groups=step_groups),
         engine.stage(weights.fixed_weights, a=a, c=c),
         engine.stage(diffusion.diffuse, form=data.form, delta=None, nu=column(batch.params["nu"]),
-                     groups=batch.groups(lambda a: a.order), adaptive=cfg.strategy.combination == ADAPTIVE_RULE),
+                     groups=batch.groups(lambda a: (a.order, a.combine_mode(rule))), trim=cfg.strategy.trim),
     )
+    everyone = np.ones((B, nets[0].N), bool)
 
     def metrics(ns):
-        return {"msd": estimate_msd(ns["w"], ns["w_o"])}
+        fl, reach = ns["faults"], ns["reachable"]
+        counted = fl.counted()
+        alive = everyone if fl.alive is None else fl.alive
+        msd = estimate_msd(ns["w"], ns["w_o"], counted)
+        out = {"msd": msd, "live_fraction": alive.mean(axis=1),
+               "component": largest_component(reach.idx, reach.valid, alive)}
+        if counted is not None:
+            out[DEFINED] = counted.any(axis=1)
+        return out
 
     return engine.Composition(stages, metrics, ("msd",), observers=(errors,))
 
@@ -152,10 +168,11 @@ def fixed_matrices(nets, batch: Batch):
 def initial_state(cfg: StaticConfig, nets, batch: Batch, rows) -> dict:
     """w_{k,-1} = 0, mu = the per-node steps, the fixed graph, w° and (without a fault stage) nothing failing."""
     B, N, M = batch.size, nets[0].N, cfg.data.taps
-    memory = adaptive_memory(B, N, "strategy.combination") if cfg.strategy.combination == ADAPTIVE_RULE else None
+    adaptive = any(a.rule(cfg.strategy.combination) == ADAPTIVE_RULE for a in batch.algorithms)
+    memory = adaptive_memory(B, N, "strategy.combination") if adaptive else None
+    w_o = np.ascontiguousarray(_per_point(batch, [n.w_o for n in nets]))
     return {"w": np.zeros((B, N, M)), "mu": batch.params["mu"].copy(), "sig2": np.zeros((B, N)), "x": None, "v": None,
-            "vg": None, "links": table_of(nets[0].adjacency, B), "memory": memory,
-            "w_o": np.ascontiguousarray(_per_point(batch, [n.w_o for n in nets])),
+            "vg": None, "links": table_of(nets[0].adjacency, B), "memory": memory, "w_o": w_o, "v_o": np.zeros_like(w_o),
             "rank_var": None, "e2": None, "faults": faults.NOTHING_FAILS, "rows": rows}
 
 
@@ -163,6 +180,12 @@ def initial_state(cfg: StaticConfig, nets, batch: Batch, rows) -> dict:
 # the front doors
 
 EXAMPLE = "diffswarm.presets.static()"
+
+#: per-run curves of a static network
+STATIC_METRICS = ("msd", "live_fraction", "component")
+STATIC_DOCS = {"msd": "network MSD (1/n) sum_k ||w°(i) - w_{k,i}||^2 over the n live honest nodes, run average",
+               "live_fraction": "fraction of the nodes alive",
+               "component": "largest connected component of the live nodes (over the links up), as a fraction of them"}
 
 #: fields that points of one static batch may set each on its own (per-row or per-point arrays)
 STATIC_PER_POINT = ("strategy.mu", "strategy.combination", "strategy.data_sharing", "data.sigma_u2", "data.sigma_v2",
@@ -202,18 +225,18 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
     _same_batch(cfgs, nets)
     names = list(cfg.strategy.names)
     algs = tuple(ALGORITHMS[s] for s in names)
-    check_combinations(algs, cfg.strategy.combination == ADAPTIVE_RULE, "strategy.combination")
+    check_combinations(algs, cfg.strategy.combination, "strategy.combination")
     P, S, R, T, N, M = len(cfgs), len(algs), len(run_ids), cfg.simulation.iterations, nets[0].N, cfg.data.taps
     reg = cfg.data.regressors
     for c, net in zip(cfgs, nets):
-        if c.strategy.combination != ADAPTIVE_RULE:  # refuse an unstable configuration before simulating
-            for alg in algs:
+        for alg in algs:  # refuse an unstable configuration before simulating (where theory describes it)
+            if _theory_describes(c, alg):
                 A_s, C_s, mu_s, strat = _matrices(net, alg)
                 if reg == "identity":
                     theory.error_recursion_radius(A_s, C_s, mu_s, theory.isotropic(np.ones(N), M), strat)
                 else:
                     theory.check_stability(A_s, C_s, mu_s, net.sigma_v2, net.sigma_u2, M, reg, strat)
-    curves = Curves(("msd",), P, S, R, T)
+    curves = Curves(STATIC_METRICS, P, S, R, T)
     err_sum, err_sq, counted = np.zeros((P * S, T, N, M)), np.zeros((P * S, T, N, M)), np.zeros(T)
     K = max(1, table_of(nets[0].adjacency).shape[2])
     chunk = chunk_runs or int(max(1, min(R, 8_000_000 // max(1, P * S * N * K * M))))
@@ -246,15 +269,16 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
     with np.errstate(invalid="ignore", divide="ignore"):
         n = counted[None, :, None, None]
         err_mean, err_sq_mean = (err_sum / n).reshape(P, S, T, N, M), (err_sq / n).reshape(P, S, T, N, M)
-    parts = [_dataset(c, net, names, curves.values["msd"][p], keep_runs, err_mean[p], err_sq_mean[p], run_ids,
-                      theory_applies=not inputs) for p, (c, net) in enumerate(zip(cfgs, nets))]
+    parts = [_dataset(c, net, names, {k: v[p] for k, v in curves.values.items()}, keep_runs, err_mean[p], err_sq_mean[p],
+                      run_ids, theory_applies=not inputs and not _faulty(c)) for p, (c, net) in enumerate(zip(cfgs, nets))]
     ds = xr.concat(parts, dim="point", combine_attrs="override") if P > 1 else parts[0].expand_dims("point")
     ds = ds.assign_coords(point=np.arange(P))
     if P > 1:
         ds.attrs["points"] = "\n# ---- next point ----\n".join(c.to_toml() for c in cfgs)
     if inputs:
         ds.attrs["inputs"] = "; ".join(st.name for st in inputs)
-        ds.attrs["theory"] = "not computed: the theory assumes the scenario's w° and no faults, which the inputs change"
+    if inputs or _faulty(cfg):
+        ds.attrs["theory"] = "not computed: the theory assumes the scenario's w° and no faults or adversaries"
     if diverged is not None:
         diverged = SimulationDiverged(f"static network: {diverged}", iteration=diverged.iteration)
         ds.attrs["diverged_at_iteration"] = diverged.iteration
@@ -275,6 +299,17 @@ def _same_batch(cfgs, nets):
             raise ConfigError("strategy.combination", "the adaptive rule and fixed rules cannot share a batch")
 
 
+def _faulty(cfg) -> bool:
+    """Does the scenario fail nodes or links, corrupt data or have adversaries?"""
+    f = cfg.faults
+    return bool(f.nodes) or f.p_fail > 0 or f.p_link > 0 or f.p_outlier > 0 or cfg.adversaries.active
+
+
+def _theory_describes(cfg, alg) -> bool:
+    """The theory (model.md 3) covers fixed combination weights, not learned or robust combining."""
+    return alg.combine_mode(cfg.strategy.combination) == "weights" or not alg.cooperative or alg.order == "centralized"
+
+
 def _matrices(net, alg):
     """(A, C, mu, order) under which the theory describes algorithm ``alg``."""
     N = net.N
@@ -290,21 +325,25 @@ def _theory(cfg, net, s):
     M, T, reg = cfg.data.taps, cfg.simulation.iterations, cfg.data.regressors
     nan = (np.full(T, np.nan), np.nan, np.nan, np.nan)
     alg = ALGORITHMS[s]
-    if cfg.strategy.combination == ADAPTIVE_RULE and alg.cooperative and alg.order != "centralized":
+    if not _theory_describes(cfg, alg):
         return nan
     A, C, mu, strat = _matrices(net, alg)
     change = (cfg.data.change_at, net.w_o_after) if cfg.data.change_at >= 0 else None
-    first = theory.first_order_msd(A, C, mu, net.sigma_v2, net.sigma_u2, M)
+    q2 = cfg.data.q2
+    Q = q2 if q2 > 0 else None  # the random walk's covariance q2 I
+    first = theory.first_order_tracking_msd(A, C, mu, net.sigma_v2, net.sigma_u2, M, Q=q2) if Q else \
+        theory.first_order_msd(A, C, mu, net.sigma_v2, net.sigma_u2, M)
     R = theory.isotropic(net.sigma_u2, M)
     if reg == "identity":  # the q-form: tier 2 is exact
-        ly = theory.lyapunov_msd(A, C, mu, R, net.sigma_v2, strat, iterations=T, w_o=net.w_o, change=change)
+        ly = theory.lyapunov_msd(A, C, mu, R, net.sigma_v2, strat, iterations=T, w_o=net.w_o, change=change, Q=Q)
         return ly.transient, ly.network, first, ly.network
-    ex = theory.exact_msd(A, C, mu, net.sigma_v2, net.sigma_u2, M, reg, strat, iterations=T, w_o=net.w_o, change=change)
-    ly = theory.lyapunov_msd(A, C, mu, R, net.sigma_v2, strat)
+    ex = theory.exact_msd(A, C, mu, net.sigma_v2, net.sigma_u2, M, reg, strat, iterations=T, w_o=net.w_o, change=change, Q=Q)
+    ly = theory.lyapunov_msd(A, C, mu, R, net.sigma_v2, strat, Q=Q)
     return ex.transient, ex.network, first, ly.network
 
 
-def _dataset(cfg, net, names, msd, keep_runs, err_mean, err_sq_mean, run_ids, theory_applies=True):
+def _dataset(cfg, net, names, values, keep_runs, err_mean, err_sq_mean, run_ids, theory_applies=True):
+    msd = values["msd"]
     R, T = msd.shape[1:]
     tail = slice(int(T * (1 - cfg.simulation.steady_fraction)), T)
     per_run_tail = run_mean(msd[:, :, tail], axis=2)  # NaN (quietly) for a run that diverged before the tail
@@ -312,7 +351,7 @@ def _dataset(cfg, net, names, msd, keep_runs, err_mean, err_sq_mean, run_ids, th
     th = [_theory(cfg, net, s) if cfg.simulation.theory and theory_applies else (np.full(T, np.nan), np.nan, np.nan, np.nan)
           for s in names]
     N = net.N
-    data = curve_variables({"msd": msd}, {"msd": "network MSD, run average"}, ("strategy", "run", "iteration"), keep_runs)
+    data = curve_variables(values, STATIC_DOCS, ("strategy", "run", "iteration"), keep_runs)
     data.update({
         "msd_theory": (("strategy", "iteration"), np.array([t[0] for t in th]), {"long_name": "exact theory (tier 3; tier 2 in the q-form)"}),
         "msd_steady": (("strategy",), per_run_tail.mean(axis=1), {"long_name": f"simulated steady state: mean of the last {cfg.simulation.steady_fraction:g} of the iterations"}),

@@ -37,11 +37,11 @@ def checkpoints(ds) -> list[int]:
 def algorithm_table(ds: xr.Dataset) -> str:
     pts = checkpoints(ds)
     head = ["algorithm"] + [f"MSD i={i} (dB)" if i != pts[-1] else f"MSD final i={i} (dB)" for i in pts] + [
-        "mean neighbours", "messages / iteration", "arrival (centroid within %g)" % ds.attrs.get("arrival_radius", 10)]
+        "mean neighbours", "messages / iteration", "arrival (centroid within %g)" % ds.attrs.get("capture_radius", 10)]
     rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for a in ds.algorithm.values:
         d = ds.sel(algorithm=a)
-        arr = d.arrival.values
+        arr = d.capture.values
         ok = np.isfinite(arr)
         if ok.all():
             arrival = f"{arr.mean():.1f} ± {arr.std(ddof=1) / np.sqrt(arr.size) if arr.size > 1 else 0:.1f}"
@@ -71,7 +71,7 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
     atc, prop = ds.sel(algorithm="atc"), ds.sel(algorithm="proposed")
     R = ds.sizes["run"]
     T = ds.sizes["iteration"]
-    arrived = np.isfinite(prop.arrival.values)
+    arrived = np.isfinite(prop.capture.values)
 
     # 1. Fig. 2: lower MSD
     parts, lower = [], 0
@@ -88,7 +88,7 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
     claims.append(Claim("The proposed algorithm has lower MSD than ATC", "Fig. 2", v, head + "; ".join(parts)))
 
     # 2. Fig. 3: moves faster (arrives earlier)
-    a_atc, a_prop = atc.arrival.values, prop.arrival.values
+    a_atc, a_prop = atc.capture.values, prop.capture.values
     both = np.isfinite(a_atc) & np.isfinite(a_prop)
     transit = slice(min(20, T - 1), max(min(150, T), min(20, T - 1) + 1))
     sp_atc, sp_prop = float(atc.mean_speed[transit].mean()), float(prop.mean_speed[transit].mean())
@@ -96,7 +96,7 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
         d = a_prop[both] - a_atc[both]
         m, se = d.mean(), d.std(ddof=1) / np.sqrt(d.size)
         v = "HELD" if m + 2 * se < 0 else "NOT HELD"
-        detail = (f"arrival (centroid within {ds.attrs.get('arrival_radius', 10):g} of w°): proposed {a_prop[both].mean():.1f} vs "
+        detail = (f"arrival (centroid within {ds.attrs.get('capture_radius', 10):g} of w°): proposed {a_prop[both].mean():.1f} vs "
                   f"ATC {a_atc[both].mean():.1f}, paired difference {m:+.2f} ± {se:.2f} iterations over {d.size} runs")
     else:
         v, detail = "CANNOT TELL", (f"both swarms reach the target in {int(both.sum())} of {R} runs within {T} iterations; "
@@ -125,7 +125,7 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
         after = mu[i_max:]
         below = np.flatnonzero(after < 0.5 * (p.mu_max + p.mu_min))
         decays = bool(below.size) and mu[-1] <= low
-        arr = prop.arrival.values
+        arr = prop.capture.values
         arr = f"mean arrival i = {np.nanmean(arr):.0f}" if np.isfinite(arr).any() else "the swarm does not arrive"
         decay = (f"falls below the midpoint at i = {i_max + int(below[0])} ({arr}) and ends at {mu[-1]:.3f}"
                  if below.size else f"does not decay (ends at {mu[-1]:.3f})")

@@ -11,6 +11,15 @@ w~ = w° - w, stacked as col{w~_k}; network MSD = (1/N) sum_k E||w~_k||^2.
   regressors R_l = sigma_{u,l}^2 I, with its transient and steady state.
 - :func:`mean_error` — the exact mean recursion (3.4); :func:`check_stability` — spectral radii.
 - :func:`velocity_fixed_point` — the centre-of-gravity velocity diffusion's limit (3.5).
+- Tracking: ``Q=`` on :func:`single_node`, :func:`lyapunov_msd`, :func:`exact_msd` and
+  :class:`ExactRecursion` adds a random walk w°(i) = w°(i-1) + q_i, q_i ~ N(0, Q) iid, independent
+  of data and noise, w°(-1) = w°; :func:`first_order_tracking_msd` is its tier 1 and
+  :func:`optimal_tracking_step` the common step that minimises the steady-state tracking MSD.
+
+Tracking recursion: the data at iteration i measure w°(i), so node k adapts on w°(i) - w_{k,i-1} =
+w~_{k,i-1} + q_i, and for CTA calA^T (w~_{i-1} + 1 kron q_i) = calA^T w~_{i-1} + 1 kron q_i (A^T 1 = 1).
+q_i is zero-mean and independent of w~_{i-1} and of the data at i, so for both strategies
+W_i = T(W_{i-1} + (1 1^T) kron Q) with T the Q = 0 affine map, and the mean recursion is unchanged.
 
 Strategies: "atc" (adapt then combine), "cta" (combine then adapt); non-cooperative LMS is
 A = C = I, and centralised LMS is A = I, C = 11^T/N (every node runs the same average-gradient
@@ -48,11 +57,17 @@ class SingleNode:
         return self.rho ** (i + 1) * (msd_initial - self.msd) + self.msd
 
 
-def single_node(mu: float, M: int, sigma_v2: float, regressor: str = "gaussian", sigma_u2: float = 1.0) -> SingleNode:
+def single_node(mu: float, M: int, sigma_v2: float, regressor: str = "gaussian", sigma_u2: float = 1.0, *,
+                Q=None) -> SingleNode:
     """Exact single-node LMS (model.md 3.1): Gaussian R = sigma_u^2 I, unit sphere R = I/M, or identity (q-form).
 
     For 'identity', sigma_v2 is the noise variance per coordinate (Tr C_eta = M sigma_v2).
+    With a random walk ``Q`` (tracking): MSD_i = rho (MSD_{i-1} + Tr Q) + b, so the returned b is
+    b + rho Tr Q and MSD_inf = (b + rho Tr Q) / (1 - rho). Exact for any Q: E[(u^T u)^2] =
+    (M + 2) sigma_u^4 I (Gaussian), I/M (sphere), I (identity), so E||(I - mu u^T u) x||^2 =
+    rho E||x||^2 whatever the covariance of x = w~_{i-1} + q_i.
     """
+    Qw = _walk_covariance(Q, M)
     if regressor == "gaussian":
         rho = 1 - 2 * mu * sigma_u2 + mu**2 * (M + 2) * sigma_u2**2
         b = mu**2 * M * sigma_u2 * sigma_v2
@@ -65,6 +80,8 @@ def single_node(mu: float, M: int, sigma_v2: float, regressor: str = "gaussian",
         raise ValueError(f"unknown regressor {regressor!r}")
     if not rho < 1:
         raise UnstableError(f"single-node LMS is mean-square unstable: rho = {rho:.4g} >= 1 (mu = {mu:g})")
+    if Qw is not None:
+        b = b + rho * float(np.trace(Qw))  # the walk enters before the update, so it is filtered by rho
     return SingleNode(rho=rho, b=b, msd=b / (1 - rho), mean_factor=mean)
 
 
@@ -85,6 +102,36 @@ def _vec(x, N, name):
     if x.shape != (N,):
         raise ValueError(f"{name} must be a scalar or have one value per node ({N}), got shape {x.shape}")
     return x
+
+
+def _walk_covariance(Q, M: int) -> np.ndarray | None:
+    """The random-walk covariance as a symmetric PSD M x M array, or None for no walk (None, 0, a zero matrix).
+
+    A scalar q means Q = q I_M."""
+    if Q is None:
+        return None
+    try:
+        Q = np.asarray(Q, float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"Q must be None, a scalar or an {M} x {M} matrix: {exc}") from None
+    if not np.all(np.isfinite(Q)):
+        raise ValueError("Q must be finite")
+    if Q.ndim == 0:
+        if Q < 0:
+            raise ValueError(f"the random-walk variance Q must be >= 0, got {float(Q):g}")
+        return None if Q == 0 else float(Q) * np.eye(M)
+    if Q.shape != (M, M):
+        raise ValueError(f"Q must be a scalar or an {M} x {M} matrix (M = {M}), got shape {Q.shape}")
+    scale = float(np.max(np.abs(Q)))
+    if scale == 0:
+        return None
+    if np.max(np.abs(Q - Q.T)) > 1e-12 * scale:
+        raise ValueError("Q must be symmetric")
+    Q = 0.5 * (Q + Q.T)
+    lam = float(np.min(np.linalg.eigvalsh(Q)))
+    if lam < -1e-12 * scale:
+        raise ValueError(f"Q must be positive semidefinite, its smallest eigenvalue is {lam:.4g}")
+    return Q
 
 
 def regressor_variances(sigma_u2, M: int, regressor: str) -> np.ndarray:
@@ -110,6 +157,31 @@ def first_order_msd(A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2) -> float:
     mu, sv, su = _vec(mu, N, "mu"), _vec(sigma_v2, N, "sigma_v2"), _vec(sigma_u2, N, "sigma_u2")
     q = np.asarray(C, float) @ (mu * perron_vector(A))
     return 0.5 * M * np.sum(q**2 * sv * su) / np.sum(q * su)
+
+
+def first_order_tracking_msd(A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, *, Q) -> float:
+    """Tier 1 with a random walk Q (small mu, small Q; A primitive): q = C diag(mu) p as in
+    :func:`first_order_msd`, and
+
+        MSD ~ 1/2 Tr[H^{-1} (sum_l q_l^2 sigma_{v,l}^2 R_l + Q)],  H = sum_l q_l R_l
+            = (M/2) sum_l q_l^2 sigma_{v,l}^2 sigma_{u,l}^2 / sum_l q_l sigma_{u,l}^2 + Tr Q / (2 sum_l q_l sigma_{u,l}^2).
+
+    Why: near consensus the Perron centroid w~_c = sum_k p_k w~_k obeys
+    w~_{c,i} ~ (I - sum_l q_l R_{l,i})(w~_{c,i-1} + q_i) - sum_l q_l u_l^T v_l, whose steady covariance
+    solves H P + P H ~ G + Q to first order, and Tr P = Tr[H^{-1}(G + Q)]/2.
+    Non-cooperative LMS (A = C = I, identical nodes), R = sigma_u^2 I: MSD ~ mu M sigma_v^2/2 + Tr Q/(2 mu sigma_u^2).
+    For a common step (q = mu C p) MSD ~ a mu + c/mu, minimal at mu* = sqrt(Tr Q / (M sum_l (C p)_l^2
+    sigma_{v,l}^2 sigma_{u,l}^2)) with MSD* = 2 sqrt(a c). (A = I is not primitive: perron_vector then
+    reads node 1, as in first_order_msd.)
+    """
+    base = first_order_msd(A, C, mu, sigma_v2, sigma_u2, M)
+    Qw = _walk_covariance(Q, M)
+    if Qw is None:
+        return base
+    A = np.asarray(A, float)
+    N = A.shape[0]
+    q = np.asarray(C, float) @ (_vec(mu, N, "mu") * perron_vector(A))
+    return base + 0.5 * float(np.trace(Qw)) / float(np.sum(q * _vec(sigma_u2, N, "sigma_u2")))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -158,15 +230,23 @@ class MSDResult:
     transient: np.ndarray | None = None  # network MSD_i, i = 0..iterations-1 (when asked)
 
 
-def lyapunov_msd(A, C, mu, R, sigma_v2, strategy: str = "atc", iterations: int | None = None, w_o=None, change=None) -> MSDResult:
-    """Tier 2: steady state W = B W B^T + Q (scipy's discrete Lyapunov solver) and, if asked, the
-    transient from W_{-1} = (1 1^T) kron w° w°^T (w_{k,-1} = 0), with an optional jump
+def lyapunov_msd(A, C, mu, R, sigma_v2, strategy: str = "atc", iterations: int | None = None, w_o=None, change=None,
+                 *, Q=None) -> MSDResult:
+    """Tier 2: steady state W = B W B^T + Q_v (Q_v: the Q of error_recursion; scipy's discrete
+    Lyapunov solver) and, if asked, the transient from W_{-1} = (1 1^T) kron w° w°^T (w_{k,-1} = 0), with an optional jump
     ``change = (i, w_new)`` of w° (the mean recursion runs alongside). Exact when the regressors
-    are deterministic (R_l = u_l^T u_l) and in the q-form; close to exact for Gaussian data at small mu."""
-    B, Q = error_recursion(A, C, mu, R, sigma_v2, strategy)
+    are deterministic (R_l = u_l^T u_l) and in the q-form; close to exact for Gaussian data at small mu.
+
+    ``Q`` (keyword; None, a scalar q for q I_M, or M x M PSD) adds the random walk of w°:
+    W_i = B (W_{i-1} + (1 1^T) kron Q) B^T + Q_v, i.e. the Lyapunov equation with the forcing
+    B ((1 1^T) kron Q) B^T + Q_v in place of the noise term Q_v."""
+    B, Qv = error_recursion(A, C, mu, R, sigma_v2, strategy)
     _check_radius(B, "mean")
     N, M = np.asarray(R).shape[:2]
-    W = scipy.linalg.solve_discrete_lyapunov(B, Q)
+    Qw = _walk_covariance(Q, M)
+    if Qw is not None:
+        Qv = Qv + B @ np.kron(np.ones((N, N)), Qw) @ B.T
+    W = scipy.linalg.solve_discrete_lyapunov(B, Qv)
     per_node = np.array([np.trace(W[k * M:(k + 1) * M, k * M:(k + 1) * M]) for k in range(N)])
     trans = None
     if iterations is not None:
@@ -179,7 +259,7 @@ def lyapunov_msd(A, C, mu, R, sigma_v2, strategy: str = "atc", iterations: int |
                 dlt = np.tile(np.asarray(change[1], float) - w_o, N)
                 Wi = Wi + np.outer(dlt, m) + np.outer(m, dlt) + np.outer(dlt, dlt)
                 m = m + dlt
-            Wi = B @ Wi @ B.T + Q
+            Wi = B @ Wi @ B.T + Qv
             m = B @ m
             trans[i] = np.trace(Wi) / N
     return MSDResult(network=float(np.trace(W) / N), per_node=per_node, transient=trans)
@@ -224,9 +304,14 @@ class ExactRecursion:
     CTA: the bracket evaluated at X = calA^T W_{i-1} calA, without the outer calA^T . calA.
     E(calR_i X calR_i)_km = r_k r_m X_km + sum_l c_lk c_lm beta_l(X_km), r_k = sum_l c_lk sigma_{u,l}^2,
     beta_l(X) = sigma_{u,l}^4 (X^T + Tr(X) I) (Gaussian) or (X + X^T + Tr(X) I)/(M(M+2)) - X/M^2 (sphere).
+
+    With a random walk ``Q`` (keyword: a scalar q for q I_M, or M x M PSD) the call is
+    T(W_{i-1} + (1 1^T) kron Q), for ATC and CTA alike (calA^T (J kron Q) calA = J kron Q);
+    :meth:`linear` stays the homogeneous part, so :meth:`radius` does not depend on Q.
     """
 
-    def __init__(self, A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", strategy: str = "atc"):
+    def __init__(self, A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", strategy: str = "atc",
+                 *, Q=None):
         A, C = np.asarray(A, float), np.asarray(C, float)
         N = A.shape[0]
         self.A, self.C, self.N, self.M = A, C, N, M
@@ -244,6 +329,8 @@ class ExactRecursion:
             self.S = cc.sum(axis=0)
         G = np.einsum("lkm,l,l->km", cc, self.sv, self.su)  # noise: sum_l c_lk c_lm sigma_v^2 sigma_u^2 (R_l = sigma_u^2 I)
         self.noise = (self.mu[:, None] * self.mu[None, :] * G)[:, :, None, None] * np.eye(M)
+        self.Q = _walk_covariance(Q, M)
+        self._walk = None if self.Q is None else np.broadcast_to(self.Q, (N, N, M, M))  # (1 1^T) kron Q on blocks
 
     def _combine(self, X):
         """calA^T X calA on blocks: (calA^T X calA)_km = sum_{l,n} a_lk a_nm X_ln."""
@@ -262,16 +349,21 @@ class ExactRecursion:
         return (X - (mr[:, None] + mr[None, :])[:, :, None, None] * X
                 + (mu[:, None] * mu[None, :])[:, :, None, None] * ERXR + self.noise)
 
-    def __call__(self, W):
+    def _affine(self, W):
+        """T without the random walk."""
         if self.strategy == "atc":
             return self._combine(self._bracket(W))
         if self.strategy == "cta":
             return self._bracket(self._combine(W))
         raise ValueError(f"unknown strategy {self.strategy!r}")
 
+    def __call__(self, W):
+        """W_i from W_{i-1}: T(W_{i-1}), or T(W_{i-1} + (1 1^T) kron Q) with a random walk."""
+        return self._affine(W if self._walk is None else W + self._walk)
+
     def linear(self, W):
-        """The homogeneous part T(W) - T(0)."""
-        return self(W) - self(np.zeros_like(W))
+        """The homogeneous part T(W) - T(0) (without the walk, which only shifts the constant)."""
+        return self._affine(W) - self._affine(np.zeros_like(W))
 
     def initial(self, w_o):
         """W_{-1} for w_{k,-1} = 0: every block w° w°^T."""
@@ -284,10 +376,11 @@ class ExactRecursion:
         """The homogeneous part of T as a matrix on vec(W) (columns: T applied to unit blocks)."""
         n = self.N * self.M
         T = np.empty((n * n, n * n))
+        zero = self._affine(np.zeros((self.N, self.N, self.M, self.M)))  # = linear(E) column by column, T(0) once
         for j in range(n * n):
             e = np.zeros(n * n)
             e[j] = 1.0
-            T[:, j] = _flat(self.linear(_blocks_of(e, self.N, self.M)))
+            T[:, j] = _flat(self._affine(_blocks_of(e, self.N, self.M)) - zero)
         return T
 
     def radius(self, iters: int = 300) -> float:
@@ -303,7 +396,8 @@ class ExactRecursion:
         return float(lam)
 
     def steady(self, tol: float = 1e-13, max_iter: int = 2_000_000) -> np.ndarray:
-        """The fixed point W = T(W): a direct solve for small N M, else iteration to relative change < tol."""
+        """The fixed point W = T(W) (with a walk, W = T(W + (1 1^T) kron Q)): a direct solve
+        (I - T_lin) vec W = vec T(0) for small N M, else iteration to relative change < tol."""
         n = self.N * self.M
         rad = self.radius()
         if rad >= 1:
@@ -331,15 +425,19 @@ def _blocks_of(x, N, M):
 
 
 def exact_msd(A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", strategy: str = "atc",
-              iterations: int | None = None, w_o=None, change=None) -> MSDResult:
+              iterations: int | None = None, w_o=None, change=None, *, Q=None) -> MSDResult:
     """Tier 3: exact network MSD for iid Gaussian (R = sigma_u^2 I) or unit-sphere regressors.
 
     ``iterations`` with ``w_o`` adds the transient from w_{k,-1} = 0. ``change = (i, w_new)``
     models a jump of w° at iteration i (tracking); the steady state is then that of the new w°
     (the same: it does not depend on w°). The mean recursion runs alongside, since the jump adds
     1 kron delta to E w~ and the matching cross terms to W.
+
+    ``Q`` (keyword; None, a scalar q for q I_M, or M x M PSD) adds the random walk
+    w°(i) = w°(i-1) + q_i: steady state W = T(W + (1 1^T) kron Q) and transient
+    W_i = T(W_{i-1} + (1 1^T) kron Q) from W_{-1} = (1 1^T) kron w° w°^T; the mean is unchanged.
     """
-    rec = ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy)
+    rec = ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy, Q=Q)
     Wss = rec.steady()
     per_node = np.trace(Wss[np.arange(rec.N), np.arange(rec.N)], axis1=1, axis2=2)
     trans = None
@@ -376,6 +474,111 @@ def check_stability(A, C, mu, sigma_v2=1.0, sigma_u2=1.0, M: int = 2, regressor:
     if ms >= 1:
         raise UnstableError(f"the mean-square error recursion is unstable: spectral radius {ms:.6g} >= 1; reduce the step sizes")
     return {"mean": mean, "mean_square": ms}
+
+
+# ----------------------------------------------------------------------------------------------
+# tracking: the common step that minimises the steady-state tracking MSD
+
+
+@dataclass(frozen=True)
+class TrackingStep:
+    mu: float  # the common step minimising the steady-state tracking network MSD
+    msd: float  # that MSD (of the tier asked)
+    mu_edge: float  # the mean-square stability edge of the common step
+
+
+def _tracking_model(A, C, sigma_v2, sigma_u2, M, regressor, strategy, Q, tier):
+    """(msd(mu), radius(mu)) for a common step: the tier's steady-state tracking network MSD and the
+    spectral radius of its mean-square operator (tier 2 and the q-form: rho(B), as W -> B W B^T has rho(B)^2)."""
+    N = np.asarray(A).shape[0]
+    R = isotropic(regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor), M)
+    if tier == "lyapunov" or regressor == "identity":  # tier 2 is exact in the q-form
+        def msd(mu):
+            return lyapunov_msd(A, C, mu, R, sigma_v2, strategy, Q=Q).network
+
+        def radius(mu):
+            B, _ = error_recursion(A, C, mu, R, np.zeros(N), strategy)
+            return float(np.max(np.abs(np.linalg.eigvals(B))))
+        return msd, radius
+
+    def msd(mu):
+        return exact_msd(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy, Q=Q).network
+
+    def radius(mu):
+        return ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy).radius()
+    return msd, radius
+
+
+def _stability_edge(radius, mu0: float, rtol: float = 1e-8) -> tuple[float, float]:
+    """(lo, hi): radius(lo) < 1 <= radius(hi), hi - lo <= rtol hi, by bracketing from mu0 and bisection.
+
+    Assumes one crossing: stable on (0, edge), unstable just above it."""
+    lo, hi = 0.0, mu0
+    for _ in range(200):
+        if radius(hi) >= 1:
+            break
+        lo, hi = hi, 2 * hi
+    else:
+        raise UnstableError("no mean-square stability edge found for the common step")
+    if lo == 0.0:
+        lo = hi
+        for _ in range(200):
+            lo /= 2
+            if radius(lo) < 1:
+                break
+            hi = lo
+        else:
+            raise UnstableError("the error recursion is unstable for every step tried")
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        if radius(mid) < 1:
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
+def optimal_tracking_step(A, C, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", strategy: str = "atc",
+                          *, Q, tier: str = "exact") -> TrackingStep:
+    """The common step mu (every node) minimising the steady-state tracking network MSD.
+
+    The MSD against mu is U-shaped: ~ a mu (noise) + c/mu (lag behind the walk, Tr Q/(2 mu sum q_l sigma_{u,l}^2)),
+    rising to infinity at the mean-square stability edge mu_edge (bisection on the spectral radius of the
+    tier's mean-square operator: tier 3 for 'exact', rho(B) for 'lyapunov' and the identity q-form).
+    tier 'exact' / 'lyapunov': scipy.optimize.minimize_scalar (bounded) over log mu on (0, mu_edge), the
+    lower end far below the tier-1 optimum; 'first_order': the closed form mu* = sqrt(c/a) of
+    :func:`first_order_tracking_msd` (UnstableError if it is not below mu_edge).
+    ``Q`` (keyword, required) must be a nonzero walk: without one the MSD falls to 0 with mu.
+    """
+    import scipy.optimize  # here, not at the top: the package imports theory, and scipy.optimize is slow to import
+
+    A, C = np.asarray(A, float), np.asarray(C, float)
+    N = A.shape[0]
+    if tier not in ("exact", "lyapunov", "first_order"):
+        raise ValueError(f"tier must be 'exact', 'lyapunov' or 'first_order', got {tier!r}")
+    Qw = _walk_covariance(Q, M)
+    if Qw is None:
+        raise ValueError("optimal_tracking_step needs a nonzero random walk Q: with Q = 0 the MSD falls to 0 with mu")
+    su = regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
+    sv = _vec(sigma_v2, N, "sigma_v2")
+    msd, radius = _tracking_model(A, C, sv, sigma_u2, M, regressor, strategy, Qw, "exact" if tier == "first_order" else tier)
+    lo, hi = _stability_edge(radius, 2.0 / float(np.max(C.T @ su)))  # start at 2 / max r_k, the single-node mean edge
+    edge = 0.5 * (lo + hi)
+    # tier 1 for q = mu C p: MSD ~ a mu + c / mu
+    qb = C @ perron_vector(A)
+    a = 0.5 * M * np.sum(qb**2 * sv * su) / np.sum(qb * su)
+    c = 0.5 * float(np.trace(Qw)) / np.sum(qb * su)
+    mu1 = float(np.sqrt(c / a)) if a > 0 else np.inf  # no noise: tier 1 has no interior optimum
+    if tier == "first_order":
+        if not mu1 < lo:
+            raise UnstableError(f"the first-order optimal step {mu1:.4g} is not below the stability edge {edge:.4g}")
+        return TrackingStep(mu=mu1, msd=float(2 * np.sqrt(a * c)), mu_edge=edge)
+    # over log mu: the optimum can sit decades below mu_edge when Q is small; the lower end is far below
+    # the tier-1 optimum, the upper end is the stable side of the bisection
+    res = scipy.optimize.minimize_scalar(lambda t: msd(float(np.exp(t))), bounds=(np.log(1e-4 * min(mu1, lo)), np.log(lo)),
+                                         method="bounded", options={"xatol": 1e-10})
+    mu = float(np.exp(res.x))
+    return TrackingStep(mu=mu, msd=float(msd(mu)), mu_edge=edge)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -23,14 +23,23 @@ class Curves:
 
     def store(self, metrics: dict, i: int, runs: slice, P: int, A: int):
         for name, v in metrics.items():
-            self.values[name][:, :, runs, i] = v.reshape(P, A, -1)
+            if not name.startswith("_"):
+                self.values[name][:, :, runs, i] = v.reshape(P, A, -1)
+
+
+#: a metrics entry (B,) bool: the rows whose guard metrics are defined (a row with no live honest
+#: node has NaN metrics without having diverged)
+DEFINED = "_defined"
 
 
 def guard(metrics: dict, names, i: int, describe) -> None:
-    """Raise SimulationDiverged if a guard metric of any row is not finite (``describe(b)`` names row b)."""
+    """Raise SimulationDiverged if a guard metric of any row is not finite (``describe(b)`` names row b);
+    rows that ``metrics[DEFINED]`` marks False (nobody left to measure) are not checked."""
     ok = np.isfinite(metrics[names[0]])
     for n in names[1:]:
         ok &= np.isfinite(metrics[n])
+    if DEFINED in metrics:
+        ok |= ~metrics[DEFINED]
     if not ok.all():
         bad = np.flatnonzero(~ok)
         where = ", ".join(describe(int(b)) for b in bad[:5])
@@ -38,28 +47,78 @@ def guard(metrics: dict, names, i: int, describe) -> None:
                                  iteration=i)
 
 
-def estimate_msd(w, w_o) -> np.ndarray:
-    """(1/N) sum_k ||w°(i) - w_{k,i}||^2 per row (model.md 3.0), w_o (B, M)."""
-    return sq_norm(w_o[:, None, :] - w).mean(axis=1)
+def estimate_msd(w, w_o, counted=None) -> np.ndarray:
+    """(1/N) sum_k ||w°(i) - w_{k,i}||^2 per row (model.md 3.0), w_o (B, M); with ``counted``
+    (B, N) the mean over those nodes only (NaN where none)."""
+    e = sq_norm(w_o[:, None, :] - w)
+    if counted is None:
+        return e.mean(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(counted, e, 0.0).sum(axis=1) / counted.sum(axis=1)
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def swarm_metrics(w, w_o, x, v, vg, mu, n_comb, dist):
-    """Per-row metrics of a mobile network, one pass (model.md 1.5, 2.2 step 9): columns
-    0 msd = (1/N) sum_k ||w° - w_k||^2     1 mean mu_k        2 mean (|N_k| - 1)   3 sum (|N_k| - 1)
-    4 ||x-bar - w°||                       5 ||v-bar||        6 mean ||v_k||       7 min dist (+inf: none)
-    8 (1/N) sum_k ||v-bar - v^g_k||^2      9 (1/N) sum_k ||v-bar - v_k||^2
-    Arrays (B, N, M) / (B, N) / w_o (B, M) / dist (B, N*K)."""
+def largest_component(idx, valid, alive):
+    """Per row: the largest connected component of the live nodes over the table's links, as a
+    fraction of the live nodes (union-find; NaN with no live node). idx, valid (B, N, K); alive (B, N)."""
+    B, N, K = idx.shape
+    out = np.empty(B)
+    for b in prange(B):
+        parent = np.arange(N)
+        for k in range(N):
+            if not alive[b, k]:
+                continue
+            for j in range(K):
+                if valid[b, k, j]:
+                    l = idx[b, k, j]
+                    rk, rl = k, l
+                    while parent[rk] != rk:
+                        parent[rk] = parent[parent[rk]]
+                        rk = parent[rk]
+                    while parent[rl] != rl:
+                        parent[rl] = parent[parent[rl]]
+                        rl = parent[rl]
+                    if rk != rl:
+                        parent[max(rk, rl)] = min(rk, rl)
+        size = np.zeros(N, np.int64)
+        live = 0
+        for k in range(N):
+            if alive[b, k]:
+                live += 1
+                r = k
+                while parent[r] != r:
+                    r = parent[r]
+                size[r] += 1
+        out[b] = size.max() / live if live > 0 else np.nan
+    return out
+
+
+@njit(parallel=True, cache=True, nogil=True, error_model="numpy")
+def swarm_metrics(w, w_o, x, v, vg, mu, n_comb, dist, counted, v_o):
+    """Per-row metrics of a mobile network, one pass (model.md 1.5, 2.2 step 9), over the n nodes
+    that ``counted`` (B, N) marks (live and honest; all of them when nothing fails): columns
+    0 msd = (1/n) sum_k ||w°(i) - w_k||^2   1 mean mu_k        2 mean (|N_k| - 1)   3 sum over all N of (|N_k| - 1)
+    4 ||x-bar - w°(i)||                      5 ||v-bar||        6 mean ||v_k||       7 min dist over all (+inf: none)
+    8 (1/n) sum_k ||v-bar - v^g_k||^2        9 (1/n) sum_k ||v-bar - v_k||^2
+    10 lag = (w°(i) - x-bar) . v° / ||v°||^2 (time the target needs to cover the along-track gap;
+       NaN when it stands still)            11 n
+    x-bar, v-bar: means over the counted nodes. Arrays (B, N, M) / (B, N) / w_o, v_o (B, M) / dist (B, N*K)."""
     R, N, M = x.shape
-    out = np.empty((R, 10))
+    out = np.empty((R, 12))
     for r in prange(R):
         vbar = np.zeros(M)
         xbar = np.zeros(M)
         msd = 0.0
         smu = 0.0
         links = 0.0
+        all_links = 0.0
         speed = 0.0
+        n = 0
         for k in range(N):
+            all_links += n_comb[r, k]
+            if not counted[r, k]:
+                continue
+            n += 1
             s = 0.0
             sp = 0.0
             for m in range(M):
@@ -74,14 +133,20 @@ def swarm_metrics(w, w_o, x, v, vg, mu, n_comb, dist):
             links += n_comb[r, k]
         cd = 0.0
         cs = 0.0
+        along = 0.0
+        vo2 = 0.0
         for m in range(M):
-            vbar[m] /= N
-            c = xbar[m] / N - w_o[r, m]
+            vbar[m] /= n
+            c = xbar[m] / n - w_o[r, m]
             cd += c * c
             cs += vbar[m] * vbar[m]
+            along += -c * v_o[r, m]
+            vo2 += v_o[r, m] * v_o[r, m]
         vm = 0.0
         dg = 0.0
         for k in range(N):
+            if not counted[r, k]:
+                continue
             for m in range(M):
                 a = vbar[m] - vg[r, k, m]
                 vm += a * a
@@ -90,14 +155,16 @@ def swarm_metrics(w, w_o, x, v, vg, mu, n_comb, dist):
         mind = np.inf
         for j in range(dist.shape[1]):
             mind = min(mind, dist[r, j])
-        out[r, 0] = msd / N
-        out[r, 1] = smu / N
-        out[r, 2] = links / N
-        out[r, 3] = links
+        out[r, 0] = msd / n
+        out[r, 1] = smu / n
+        out[r, 2] = links / n
+        out[r, 3] = all_links
         out[r, 4] = np.sqrt(cd)
         out[r, 5] = np.sqrt(cs)
-        out[r, 6] = speed / N
+        out[r, 6] = speed / n
         out[r, 7] = mind
-        out[r, 8] = vm / N
-        out[r, 9] = dg / N
+        out[r, 8] = vm / n
+        out[r, 9] = dg / n
+        out[r, 10] = along / vo2 if vo2 > 0 else np.nan
+        out[r, 11] = n
     return out

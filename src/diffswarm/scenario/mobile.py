@@ -6,6 +6,7 @@ Fields marked per-row (``row=True``) may differ between the points of one batch;
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -15,8 +16,10 @@ from ..stages.motion import PULLS
 from ..stages.neighbors import BACKENDS, RULES
 from ..stages.placement import PLACEMENTS
 from ..stages.sensing import MEASUREMENT_MODELS
+from ..stages.target import TRAJECTORIES
 from ..stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
 from .schema import Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
+from .world import AdversariesSection, MobileFaultsSection
 
 
 @dataclass(frozen=True)
@@ -49,8 +52,24 @@ class InitialSection(Section):
 @dataclass(frozen=True)
 class TargetSection(Section):
     name: ClassVar[str] = "target"
-    doc: ClassVar[str] = "The target w° that the network estimates and pursues."
-    position: tuple = param((), ListOf(Real()), "w°, one coordinate per dimension; [] means 120 in every dimension")
+    doc: ClassVar[str] = "The target w°(i) that the network estimates and pursues; time t = i motion.dt, speeds per unit time."
+    position: tuple = param((), ListOf(Real()), "w°(0), one coordinate per dimension; [] means 120 in every dimension")
+    trajectory: str = param("static", Choice(lambda: tuple(TRAJECTORIES)),
+                            "'static', 'constant_velocity', 'circle', 'waypoints', 'random_walk' or 'evasive'")
+    velocity: tuple = param([], ListOf(Real()), "constant_velocity: v°; [] means 0")
+    radius: float = param(30.0, Real(0, lo_open=True), "circle: its radius; the circle's centre is position - (radius, 0[, 0])")
+    angular_speed: float = param(0.02, Real(), "circle: radians per unit time (negative: clockwise)", row=True)
+    waypoints: tuple = param([], ListOf(ListOf(Real())), "waypoints: the points visited after position, in order")
+    loop: bool = param(False, Bool(), "waypoints: go back to position and round again (false: stop at the last)")
+    speed: float = param(1.0, Real(0), "waypoints, evasive: the target's speed", row=True)
+    q2: float = param(0.01, Real(0), "random_walk: w°(i) = w°(i-1) + q_i, q_i ~ N(0, q2 I) per iteration", row=True)
+    max_turn: float = param(0.5, Real(0), "evasive: the largest turn, radians per unit time")
+    flee_from: str = param("centroid", Choice(("centroid", "nearest")), "evasive: run from the live nodes' centroid or the nearest live node")
+    capture_radius: float = param(10.0, Real(0, lo_open=True), "capture: the centroid within this distance of w°(i)")
+
+    def check(self):
+        if self.trajectory == "waypoints" and not self.waypoints:
+            raise ConfigError("target.waypoints", "trajectory 'waypoints' needs at least one waypoint")
 
 
 @dataclass(frozen=True)
@@ -88,6 +107,7 @@ class DiffusionSection(Section):
     combination: str = param("uniform", Choice(lambda: tuple(COMBINATION_RULES) + (ADAPTIVE_RULE,)),
                              "combination rule for A^w and A^v (and C when data are shared; uniform C for the adaptive rule)")
     nu: float = param(0.1, Real(0, 1, lo_open=True), "nu, the forgetting factor of the adaptive relative-variance rule", row=True)
+    trim: float = param(0.2, Real(0, 0.5, hi_open=True), "trimmed-mean combiner (atc-trimmed): drop this fraction of the values at each end")
 
 
 @dataclass(frozen=True)
@@ -153,7 +173,7 @@ class SimulationSection(Section):
 
 
 SECTIONS = (NetworkSection, InitialSection, TargetSection, SensingSection, NeighborsSection, DiffusionSection,
-            StepSizeSection, SelectiveSection, MotionSection, SimulationSection)
+            StepSizeSection, SelectiveSection, MotionSection, MobileFaultsSection, AdversariesSection, SimulationSection)
 
 
 @dataclass(frozen=True)
@@ -169,15 +189,24 @@ class Config(Scenario):
     stepsize: StepSizeSection = field(default_factory=StepSizeSection)
     selective: SelectiveSection = field(default_factory=SelectiveSection)
     motion: MotionSection = field(default_factory=MotionSection)
+    faults: MobileFaultsSection = field(default_factory=MobileFaultsSection)
+    adversaries: AdversariesSection = field(default_factory=AdversariesSection)
     simulation: SimulationSection = field(default_factory=SimulationSection)
 
     def __post_init__(self):
-        pos = self.target.position
+        tg = self.target
         M = self.network.dim
-        if len(pos) == 0:
-            object.__setattr__(self, "target", TargetSection(position=(120.0,) * M))
-        elif len(pos) != M:
-            raise ConfigError("target.position", f"must have network.dim = {M} coordinates, got {len(pos)}")
+        if len(tg.position) == 0:
+            object.__setattr__(self, "target", dataclasses.replace(tg, position=(120.0,) * M))
+        elif len(tg.position) != M:
+            raise ConfigError("target.position", f"must have network.dim = {M} coordinates, got {len(tg.position)}")
+        if len(tg.velocity) not in (0, M):
+            raise ConfigError("target.velocity", f"must be [] or have network.dim = {M} coordinates, got {len(tg.velocity)}")
+        for j, p in enumerate(tg.waypoints):
+            if len(p) != M:
+                raise ConfigError(f"target.waypoints[{j}]", f"must have network.dim = {M} coordinates, got {len(p)}")
+        self.faults.check_nodes(self.network.nodes)
+        self.adversaries.check_nodes(self.network.nodes, M)
         for name in ("centre", "w"):
             val = getattr(self.initial, name)
             if len(val) not in (0, M):
@@ -190,7 +219,7 @@ class Config(Scenario):
 
     def _follow(self, new):
         if "network" in new and "target" not in new and len(self.target.position) != new["network"].dim:
-            new["target"] = TargetSection()  # a default target follows the dimension
+            new["target"] = dataclasses.replace(self.target, position=())  # a default target follows the dimension
         return new
 
     @property

@@ -10,6 +10,7 @@ from ..algorithms import ALGORITHMS, names_for
 from ..errors import ConfigError
 from ..stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
 from .schema import Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
+from .world import AdversariesSection, FaultsSection
 
 STRATEGIES = names_for("static")
 DEFAULT_STRATEGIES = ("noncooperative", "atc", "cta", "centralized")
@@ -42,6 +43,11 @@ class DataSection(Section):
     w_o: tuple = param([], ListOf(Real()), "w°; [] means all ones / sqrt(M)")
     change_at: int = param(-1, Int(-1), "iteration at which w° jumps to w_o_after (-1: never)")
     w_o_after: tuple = param([], ListOf(Real()), "w° after the jump; [] means -w°")
+    q2: float = param(0.0, Real(0), "random walk w°(i) = w°(i-1) + q_i, q_i ~ N(0, q2 I) per iteration (0: w° fixed)", row=True)
+
+    def check(self):
+        if self.q2 > 0 and self.change_at >= 0:
+            raise ConfigError("data.q2", "a random walk of w° and a jump (data.change_at) cannot be combined; choose one")
 
 
 @dataclass(frozen=True)
@@ -53,6 +59,7 @@ class StrategySection(Section):
     combination: str = param("metropolis", Choice(lambda: tuple(COMBINATION_RULES) + (ADAPTIVE_RULE,)), "A's rule")
     data_sharing: str = param("none", Choice(lambda: ("none",) + tuple(COMBINATION_RULES)), "C: 'none' (C = I) or a rule for C")
     nu: float = param(0.1, Real(0, 1, lo_open=True), "nu, the forgetting factor of the adaptive relative-variance rule", row=True)
+    trim: float = param(0.2, Real(0, 0.5, hi_open=True), "trimmed-mean combiner (atc-trimmed): drop this fraction of the values at each end")
 
     def check(self):
         if len(set(self.names)) != len(self.names):
@@ -83,6 +90,8 @@ class StaticConfig(Scenario):
     graph: GraphSection = field(default_factory=GraphSection)
     data: DataSection = field(default_factory=DataSection)
     strategy: StrategySection = field(default_factory=StrategySection)
+    faults: FaultsSection = field(default_factory=FaultsSection)
+    adversaries: AdversariesSection = field(default_factory=AdversariesSection)
     simulation: StaticSimulationSection = field(default_factory=StaticSimulationSection)
 
     def __post_init__(self):

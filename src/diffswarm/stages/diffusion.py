@@ -50,11 +50,32 @@ def adapt_identity(w, q, table, c_self, c_nbr, mu):
     return out.reshape(B, N, M)
 
 
-def combine(psi, table, a_self, a_nbr):
-    """w_k = sum_{l in N_k} a_lk psi_l  (A left-stochastic: column k is node k's weights)."""
+def combine(psi, table, a_self, a_nbr, sent=None):
+    """w_k = a_kk psi_k + sum_{l in N_k} a_lk psi'_l  (A left-stochastic: column k is node k's weights);
+    psi'_l is what node l shares (``sent``: forged on adversaries; None: psi itself)."""
     B, N, M = psi.shape
     fi, fv = table.flat()
-    return combine_rows(rows(psi), fi, fv, rows(a_self), rows(a_nbr).reshape(B * N, -1)).reshape(B, N, M)
+    own = rows(psi)
+    return combine_rows(own, own if sent is None else rows(sent), fi, fv, rows(a_self),
+                        rows(a_nbr).reshape(B * N, -1)).reshape(B, N, M)
+
+
+#: how a combine step merges the neighbourhood: with A's weights, or robustly (unweighted)
+COMBINERS = ("weights", "median", "trimmed_mean")
+
+
+def robust_combine(psi, table, combiner, trim, sent=None):
+    """Coordinate-wise over {psi_k} ∪ {psi'_l : l in N_k} (n = |N_k| values per coordinate):
+
+    median: the middle value (the mean of the two middle ones for even n);
+    trimmed_mean: the mean after dropping the floor(trim n) smallest and largest values.
+
+    Unweighted; cost O(M n log n) per node (a sort per coordinate) against O(M n) for weights."""
+    B, N, M = psi.shape
+    fi, fv = table.flat()
+    own = rows(psi)
+    t = 0.5 if combiner == "median" else float(trim)
+    return robust_rows(own, own if sent is None else rows(sent), fi, fv, t, combiner == "median").reshape(B, N, M)
 
 
 def centralized(w, obs, form, mu, alive=None):
@@ -88,8 +109,8 @@ def centralized_identity(w, q, delta, alive=None):
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def combine_rows(psi, idx, valid, a_self, a_nbr):
-    """w_b = a_self[b] psi_b + sum_j a_nbr[b, j] psi[idx[b, j]]   (psi (B, M)) — the combine step.
+def combine_rows(psi, sent, idx, valid, a_self, a_nbr):
+    """w_b = a_self[b] psi_b + sum_j a_nbr[b, j] sent[idx[b, j]]   (psi (B, M)) — the combine step.
 
     Every sum here starts with node b's own term, then its neighbours in slot order."""
     B, K = idx.shape
@@ -100,8 +121,38 @@ def combine_rows(psi, idx, valid, a_self, a_nbr):
             acc = a_self[b] * psi[b, m]
             for j in range(K):
                 if valid[b, j]:
-                    acc += a_nbr[b, j] * psi[idx[b, j], m]
+                    acc += a_nbr[b, j] * sent[idx[b, j], m]
             out[b, m] = acc
+    return out
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def robust_rows(psi, sent, idx, valid, trim, median):
+    """Coordinate-wise median or trimmed mean of {psi_b} ∪ {sent[idx[b, j]] : valid} per flat row b."""
+    B, K = idx.shape
+    M = psi.shape[1]
+    out = np.empty((B, M))
+    for b in prange(B):
+        buf = np.empty(K + 1)
+        for m in range(M):
+            n = 1
+            buf[0] = psi[b, m]
+            for j in range(K):
+                if valid[b, j]:
+                    buf[n] = sent[idx[b, j], m]
+                    n += 1
+            vals = np.sort(buf[:n])
+            if median:
+                h = n // 2
+                out[b, m] = vals[h] if n % 2 == 1 else 0.5 * (vals[h - 1] + vals[h])
+            else:
+                cut = int(np.floor(trim * n))
+                if 2 * cut >= n:
+                    cut = (n - 1) // 2
+                acc = 0.0
+                for q in range(cut, n - cut):
+                    acc += vals[q]
+                out[b, m] = acc / (n - 2 * cut)
     return out
 
 
@@ -150,18 +201,20 @@ def adapt_lms_rows(w, u, d, idx, valid, c_self, c_nbr, mu):
 # the stage
 
 
-def diffuse(w, vg, v, obs, table, a, c, mu, memory, faults, *, form, delta, nu, groups, adaptive):
-    """Steps 6-7: adapt and combine w (and v^g on mobile networks) in each row group's order.
+def diffuse(w, vg, v, obs, table, a, c, mu, memory, faults, *, form, delta, nu, groups, trim=0.2):
+    """Steps 6-7: adapt and combine w (and v^g on mobile networks) in each row group's way.
 
-    ``groups``: [(order, rows)]; ``form`` the measurement model (its adapt step and gradient);
-    ``adaptive``: A is learned from psi (adaptive relative variance, ATC only), its memory in
-    ``memory``. Returns the new w, v^g and memory.
+    ``groups``: [((order, combiner), rows)] with order 'atc', 'cta' or 'centralized' and combiner
+    'weights' (A), 'adaptive' (A learned from psi: adaptive relative variance, ATC only, its pair
+    memory in ``memory``), 'median' or 'trimmed_mean' (:func:`robust_combine`, for w; v^g always
+    combines with A). Adversaries (``faults.forge``) share forged psi (w in CTA); their own
+    update and their v^g stay honest. Returns the new w, v^g and memory.
     """
     if len(groups) == 1:
-        order, rows = groups[0]
-        out = _diffuse(order, w, vg, v, obs, table, a, c, mu, memory, faults.alive, form, delta, nu, adaptive)
+        how, rows = groups[0]
+        out = _diffuse(how, w, vg, v, obs, table, a, c, mu, memory, faults.alive, faults.forge, form, delta, nu, trim)
     else:
-        out = _diffuse_groups(w, vg, v, obs, table, a, c, mu, memory, faults, form, delta, nu, groups, adaptive)
+        out = _diffuse_groups(w, vg, v, obs, table, a, c, mu, memory, faults, form, delta, nu, groups, trim)
     if faults.alive is not None:  # a failed node neither senses nor hears: its estimates stay
         keep = faults.alive[..., None]
         out["w"] = np.where(keep, out["w"], w)
@@ -170,37 +223,54 @@ def diffuse(w, vg, v, obs, table, a, c, mu, memory, faults, *, form, delta, nu, 
     return out
 
 
-def _diffuse_groups(w, vg, v, obs, table, a, c, mu, memory, faults, form, delta, nu, groups, adaptive):
+def _diffuse_groups(w, vg, v, obs, table, a, c, mu, memory, faults, form, delta, nu, groups, trim):
     out = {"w": np.empty_like(w), "vg": None if vg is None else np.empty_like(vg),
            "memory": None if memory is None else memory.copy()}
-    for order, sel in groups:
+    for how, sel in groups:
         pick = lambda x: take_rows(x, sel)  # noqa: E731
-        part = _diffuse(order, w[sel], pick(vg), pick(v), obs.select(sel), table.select(sel),
+        forge = None if faults.forge is None else (lambda values, sel=sel: _forge_rows(faults.forge, values, sel, w.shape))
+        part = _diffuse(how, w[sel], pick(vg), pick(v), obs.select(sel), table.select(sel),
                         None if a is None else (a[0][sel], a[1][sel]), (c[0][sel], c[1][sel]), mu[sel],
-                        pick(memory), pick(faults.alive), form, pick(delta), pick(nu), adaptive)
+                        pick(memory), pick(faults.alive), forge, form, pick(delta), pick(nu), trim)
         out["w"][sel] = part["w"]
         if vg is not None:
             out["vg"][sel] = part["vg"]
-        if memory is not None:
+        if memory is not None and part["memory"] is not None:
             out["memory"][sel] = part["memory"]
     return out
 
 
-def _diffuse(order, w, vg, v, obs, table, a, c, mu, memory, alive, form, delta, nu, adaptive):
+def _forge_rows(forge, values, sel, shape):
+    """Forge the values of some rows: the attack model forges whole batches (B, N, M)."""
+    full = np.zeros(shape)
+    full[sel] = values
+    return forge(full)[sel]
+
+
+def _diffuse(how, w, vg, v, obs, table, a, c, mu, memory, alive, forge, form, delta, nu, trim):
+    order, combiner = how
     mobile = vg is not None
-    if order == "centralized":
+    if order == "centralized":  # nodes send data, not estimates: forged estimates do not reach the centre
         return {"w": centralized(w, obs, form, mu, alive), "vg": centralized_identity(vg, v, delta, alive) if mobile else None,
                 "memory": memory}
+
+    def merge(values, weights):
+        sent = None if forge is None else forge(values)
+        if combiner in ("median", "trimmed_mean"):
+            return robust_combine(values, table, combiner, trim, sent)
+        return combine(values, table, *weights, sent=sent)
+
     if order == "cta":
-        w_new = form.adapt(combine(w, table, *a), obs, table, *c, mu)
+        w_new = form.adapt(merge(w, a), obs, table, *c, mu)
         vg_new = adapt_identity(combine(vg, table, *a), v, table, *c, delta) if mobile else None
         return {"w": w_new, "vg": vg_new, "memory": memory}
     psi = form.adapt(w, obs, table, *c, mu)
-    if adaptive:
+    if combiner == "adaptive":
         from .weights import adaptive_relative_variance
 
-        a_self, a_nbr, memory = adaptive_relative_variance(table, psi, w, memory, nu)
+        shared = psi if forge is None else forge(psi)
+        a_self, a_nbr, memory = adaptive_relative_variance(table, psi, w, memory, nu, shared)
         a = (a_self, a_nbr)
-    w_new = combine(psi, table, *a)
+    w_new = merge(psi, a)
     vg_new = combine(adapt_identity(vg, v, table, *c, delta), table, *a) if mobile else None
     return {"w": w_new, "vg": vg_new, "memory": memory}

@@ -7,8 +7,9 @@ delta_{k,i} = sum_{l in G_k\\{k}} (||x_l - x_k|| - r) (x_l - x_k)/||x_l - x_k|| 
 g_{k,i}     = -sum_{l in G_k\\{k}} (sigma^2_l - sigma^2_k) (x_l - x_k)/||x_l - x_k|| (toward less noise)
 
 The sums run over the geometric neighbourhood G (sensing, not communication: model.md E15).
-All weights are per batch row. A node that is not ``alive`` keeps its position and velocity
-(``frozen``) — the hook of the failure models; None: every node moves.
+All weights are per batch row. A node that is not ``alive`` (the failure models' hook; None:
+every node moves) stops (``failed = "stop"``: x stays, v = 0) or drifts at its last velocity
+(``"drift"``), and live nodes no longer keep their spacing to it (a wreck leaves the swarm).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..core.vec import rows
+from .neighbors import Geometry, available
 
 PULLS = ("unit", "saturated")
 
@@ -91,12 +93,20 @@ def motion_rows(w, x, vg, idx, valid, dist, sig2, xi1, xi2, xi3, xi_g, r, satura
     return v, xn
 
 
-def motion(w, x, vg, geom, rank_var, faults, *, xi1, xi2, xi3, xi_g, dt, r, s_h, h, normalize_spacing):
-    """Step 8: v_{k,i+1} and x_{k,i+1}; a node that is not alive stays where it is, at rest."""
+def motion(w, x, v, vg, geom, rank_var, faults, *, xi1, xi2, xi3, xi_g, dt, r, s_h, h, normalize_spacing, failed="stop"):
+    """Step 8: v_{k,i+1} and x_{k,i+1}; a node that is not alive stops or drifts (``failed``)."""
+    alive = faults.alive
+    if alive is not None:  # the spacing law among live nodes only
+        t = available(geom.table, alive)
+        geom = Geometry(t, np.where(t.valid, geom.dist, np.inf))
     v_next, x_next = move(w, x, vg, geom, rank_var, xi1=xi1, xi2=xi2, xi3=xi3, xi_g=xi_g, dt=dt, r=r, s_h=s_h, h=h,
                           normalize_spacing=normalize_spacing)
-    if faults.alive is not None:
-        dead = ~faults.alive[..., None]
-        x_next = np.where(dead, x, x_next)
-        v_next = np.where(dead, 0.0, v_next)
+    if alive is not None:
+        dead = ~alive[..., None]
+        if failed == "drift":
+            v_next = np.where(dead, v, v_next)
+            x_next = np.where(dead, x + np.reshape(dt, (-1, 1, 1)) * v, x_next)
+        else:
+            x_next = np.where(dead, x, x_next)
+            v_next = np.where(dead, 0.0, v_next)
     return {"v_next": v_next, "x_next": x_next}

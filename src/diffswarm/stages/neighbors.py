@@ -171,14 +171,15 @@ def geometric_neighbourhoods(x, geom, *, rule, radius, n_nn, backend):
 
 
 def combining_neighbourhoods(links, rank_var, faults, *, selective_rows, cooperative_rows):
-    """Step 4b: N_{k,i} per row: the available links, filtered by the selective rule on the rows of
-    selective algorithms, and emptied on the rows of non-cooperative ones."""
-    table = available(links, faults.alive, faults.link_up)
+    """Step 4b: N_{k,i} per row: the available links (``reachable``: who could talk this iteration),
+    filtered by the selective rule on the rows of selective algorithms, and emptied on the rows of
+    non-cooperative ones."""
+    reachable = table = available(links, faults.alive, faults.link_up)
     if selective_rows.any():
         table = selective(table, rank_var, rows=selective_rows)
     if not cooperative_rows.all():
         table = table.restrict(cooperative_rows[:, None, None])
-    return {"table": table}
+    return {"table": table, "reachable": reachable}
 
 
 # ----------------------------------------------------------------------------------------------

@@ -235,10 +235,12 @@ def a_priori_error(obs, w, *, form):
     return {"e2": form.error2(obs, w)}
 
 
-def noise_variance(i, e2, sig2, obs, *, eta, oracle):
+def noise_variance(i, e2, sig2, obs, faults, *, eta, oracle):
     """Step 3 (model.md E4): sigma^2-hat_{k,i} = eta sigma^2-hat_{k,i-1} + (1 - eta) e_k(i)^2,
     with sigma^2-hat_{k,-1} := e_k(0)^2. ``rank_var`` is what the selective rule, the
     variance-based weights and the noise gradient rank nodes by: the estimate, or the true
-    variance when ``oracle`` (selective.oracle_variance)."""
-    sig2 = e2 if i == 0 else eta * sig2 + (1.0 - eta) * e2
+    variance when ``oracle`` (selective.oracle_variance). A failed node senses nothing: its
+    estimate stays."""
+    new = e2 if i == 0 else eta * sig2 + (1.0 - eta) * e2
+    sig2 = new if faults.alive is None or i == 0 else np.where(faults.alive, new, sig2)
     return {"sig2": sig2, "rank_var": obs.sig2_true if oracle else sig2}

@@ -72,10 +72,13 @@ def kwong_johnston(mu_prev, ctx: StepContext, *, beta, gamma, mu_min, mu_max):
     return np.clip(beta * mu_prev + gamma * ctx.e2, mu_min, mu_max)
 
 
-def step_sizes(mu, e2, w, x, obs, *, groups):
-    """Step 5: every algorithm's policy on its rows. ``groups``: [(policy, rows, params)]."""
+def step_sizes(mu, e2, w, x, obs, faults, *, groups):
+    """Step 5: every algorithm's policy on its rows. ``groups``: [(policy, rows, params)]. A failed
+    node's step size stays."""
     new = np.empty_like(mu)
     for fn, rows, params in groups:
         ctx = StepContext(e2=take_rows(e2, rows), w=w[rows], x=take_rows(x, rows), dn=take_rows(obs.dn, rows))
         new[rows] = fn(mu[rows], ctx, **params)
+    if faults.alive is not None:
+        new = np.where(faults.alive, new, mu)
     return {"mu": new}

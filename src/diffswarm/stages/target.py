@@ -1,20 +1,25 @@
 """The target w°(i) that the network estimates (and, when mobile, pursues): a trajectory stage.
 
-A trajectory is ``fn(i, w_prev, rows, *, params...) -> w°(i)``, with w_prev = w°(i-1) (B, M)
-(the initial position at i = 0), ``rows`` (:class:`~diffswarm.core.batch.Rows`: which point,
-algorithm and run each row is, and per-run generators apart from the noise) and its parameters as
-keyword-only arguments that broadcast against (B, M); register it with :func:`trajectory`. The
-measurement at iteration i is of w°(i); the metrics compare against it.
+A trajectory is ``fn(i, w_prev, ctx, *, params...) -> w°(i)`` with w_prev = w°(i-1) (B, M) (the
+start position at i = 0) and ``ctx`` an :class:`~diffswarm.core.inputs.InputContext` (the rows,
+the swarm's positions x_{k,i} and live nodes, the time step dt, the target's last velocity, per-run
+random draws, and the stage's own memory). Parameters are keyword-only and broadcast against
+(B, M); register a trajectory with :func:`trajectory`. The measurement at iteration i is of
+w°(i) and every metric compares against it. Time is t = i dt (dt = motion.dt on mobile networks,
+1 on static ones); speeds are per unit time.
 
     @trajectory("drift")                     # a new trajectory: one function and its name
-    def drift(i, w_prev, rows, *, velocity):
-        return w_prev + velocity if i > 0 else w_prev
+    def drift(i, w_prev, ctx, *, velocity):
+        return w_prev + velocity * ctx.dt if i > 0 else w_prev
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from ..core.inputs import InputContext, purpose_of
 from ..core.registry import Registry
 
 TRAJECTORIES = Registry("target trajectory")
@@ -22,15 +27,141 @@ trajectory = TRAJECTORIES.register  # the decorator: @trajectory("name")
 
 
 @trajectory("static")
-def static(i, w_prev, rows):
+def static(i, w_prev, ctx):
     """w°(i) = w° (the seed's target, and a static network's unknown)."""
     return w_prev
 
 
 @trajectory("jump")
-def jump(i, w_prev, rows, *, w_before, w_after, change_at):
+def jump(i, w_prev, ctx, *, w_before, w_after, change_at):
     """w°(i) = w_before for i < change_at, w_after from then on (tracking a sudden change)."""
     return w_after if i >= change_at else w_before
+
+
+@trajectory("constant_velocity")
+def constant_velocity(i, w_prev, ctx, *, velocity):
+    """w°(0) = the start, w°(i) = w°(i-1) + dt v° (a target that cruises)."""
+    return w_prev + np.asarray(velocity, float) * ctx.dt if i > 0 else w_prev
+
+
+@trajectory("circle")
+def circle(i, w_prev, ctx, *, radius, omega, centre=None):
+    """w°(t) = c + radius (cos omega t, sin omega t[, 0]), t = i dt: a circle in the first two
+    coordinates, omega in radians per unit time; c = centre, or (None) start - (radius, 0[, 0]) so
+    that the circle starts where the target stands."""
+    start = _start(ctx, w_prev)
+    if centre is None:
+        c = start.copy()
+        c[:, 0] -= radius
+    else:
+        c = np.broadcast_to(np.asarray(centre, float), w_prev.shape).copy()
+    ang = np.asarray(omega, float) * i * np.broadcast_to(ctx.dt, (w_prev.shape[0], 1))
+    c[:, :1] += radius * np.cos(ang)
+    c[:, 1:2] += radius * np.sin(ang)
+    return c
+
+
+@trajectory("waypoints")
+def waypoints(i, w_prev, ctx, *, waypoints, speed, loop):
+    """Piecewise linear from the start through ``waypoints`` (P, M) at ``speed``: w°(t) is the
+    point at arc length speed t (t = i dt) along the path; at its end the target stays (or, with
+    ``loop``, heads back to the start and goes round again)."""
+    start = _start(ctx, w_prev)
+    pts = np.asarray(waypoints, float)
+    B = w_prev.shape[0]
+    path = np.concatenate([start[:, None, :], np.broadcast_to(pts, (B,) + pts.shape)], axis=1)  # (B, P + 1, M)
+    if loop:
+        path = np.concatenate([path, start[:, None, :]], axis=1)
+    seg = np.linalg.norm(np.diff(path, axis=1), axis=2)  # (B, P)
+    cum = np.concatenate([np.zeros((B, 1)), np.cumsum(seg, axis=1)], axis=1)
+    total = cum[:, -1]
+    s = (np.asarray(speed, float) * i * np.broadcast_to(ctx.dt, (B, 1)))[:, 0]
+    s = np.where(total > 0, np.mod(s, np.where(total > 0, total, 1.0)), 0.0) if loop else np.minimum(s, total)
+    j = np.clip((cum[:, 1:] <= s[:, None]).sum(axis=1), 0, seg.shape[1] - 1)
+    b = np.arange(B)
+    frac = np.where(seg[b, j] > 0, (s - cum[b, j]) / np.where(seg[b, j] > 0, seg[b, j], 1.0), 0.0)
+    frac = np.clip(frac, 0.0, 1.0)
+    return path[b, j] + frac[:, None] * (path[b, j + 1] - path[b, j])
+
+
+def _start(ctx, w_prev):
+    """w°(-1), the start, remembered from the first call."""
+    if "start" not in ctx.memory:
+        ctx.memory["start"] = np.array(w_prev, float)
+    return ctx.memory["start"]
+
+
+@trajectory("random_walk")
+def random_walk(i, w_prev, ctx, *, q2):
+    """w°(i) = w°(i-1) + q_i, q_i ~ N(0, q2 I) (the tracking model; q2 per coordinate and iteration),
+    q_i from the run's input stream, the same for every algorithm of the run."""
+    return w_prev + np.sqrt(q2) * ctx.normal(ctx.M)
+
+
+@trajectory("evasive")
+def evasive(i, w_prev, ctx, *, speed, max_turn, flee_from="centroid"):
+    """Runs away at ``speed`` from the live nodes' centroid (or the nearest live node), turning at
+    most ``max_turn`` radians per unit time: heading h_i = h_{i-1} rotated towards the escape
+    direction (w°(i-1) - c)/||.|| by min(angle, max_turn dt); w°(i) = w°(i-1) + speed dt h_i
+    (w°(0) = the start; the first heading is the escape direction)."""
+    if i == 0 or ctx.x is None:
+        return w_prev
+    B = w_prev.shape[0]
+    live = np.ones(ctx.x.shape[:2], bool) if ctx.alive is None else ctx.alive
+    if flee_from == "nearest":
+        d2 = np.where(live, ((ctx.x - w_prev[:, None, :]) ** 2).sum(-1), np.inf)
+        c = ctx.x[np.arange(B), d2.argmin(axis=1)]
+    else:
+        c = (ctx.x * live[..., None]).sum(1) / np.maximum(live.sum(1), 1)[:, None]
+    away = _unit(w_prev - c)
+    dt = np.broadcast_to(np.asarray(ctx.dt, float), (B, 1))
+    v = ctx.v_prev if ctx.v_prev is not None else np.zeros_like(w_prev)
+    moving = np.linalg.norm(v, axis=1) > 0
+    head = np.where(moving[:, None], _turn(_unit(v), away, np.asarray(max_turn, float) * dt[:, 0]), away)
+    return w_prev + np.asarray(speed, float) * dt * head
+
+
+def _unit(y):
+    n = np.linalg.norm(y, axis=-1, keepdims=True)
+    out = np.zeros_like(y)
+    np.divide(y, n, out=out, where=n > 0)
+    return out
+
+
+def _turn(h, d, max_angle):
+    """Rotate unit h towards unit d by at most max_angle (B,) in their common plane (slerp)."""
+    cos = np.clip((h * d).sum(-1), -1.0, 1.0)
+    theta = np.arccos(cos)
+    step = np.minimum(theta, max_angle)
+    # the unit vector in the plane of h and d, perpendicular to h (any perpendicular when d = -h)
+    perp = d - cos[:, None] * h
+    n = np.linalg.norm(perp, axis=1)
+    flat = n < 1e-12
+    if flat.any():
+        alt = np.zeros_like(h[flat])
+        alt[:, 0], alt[:, 1] = -h[flat, 1], h[flat, 0]
+        perp[flat] = alt
+        n[flat] = np.linalg.norm(alt, axis=1)
+    perp = perp / np.where(n > 0, n, 1.0)[:, None]
+    return np.cos(step)[:, None] * h + np.sin(step)[:, None] * perp
+
+
+def from_config(tg, params: dict, dt) -> list:
+    """The trajectory stage a scenario's ``target`` section asks for (none for 'static');
+    ``params``: the batch's per-row values (speed, q2, angular_speed as (B,) arrays)."""
+    col = lambda name: params[name][:, None]  # noqa: E731
+    name = tg.trajectory
+    kw = {
+        "static": None,
+        "constant_velocity": lambda: {"velocity": tg.velocity or (0.0,) * len(tg.position)},
+        "circle": lambda: {"radius": tg.radius, "omega": col("angular_speed")},
+        "waypoints": lambda: {"waypoints": tg.waypoints, "speed": col("speed"), "loop": tg.loop},
+        "random_walk": lambda: {"q2": col("q2")},
+        "evasive": lambda: {"speed": col("speed"), "max_turn": tg.max_turn, "flee_from": tg.flee_from},
+    }
+    if name not in kw:  # a registered trajectory without config fields: no parameters
+        return [stage(name, dt=dt)]
+    return [] if kw[name] is None else [stage(name, dt=dt, **kw[name]())]
 
 
 def initial(position, B: int) -> np.ndarray:
@@ -39,18 +170,26 @@ def initial(position, B: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(w, (B, w.shape[-1])))
 
 
-def advance(i, w_o, rows, *, fn, params):
-    """The trajectory stage: w°(i) (B, M) from w°(i-1); parameters broadcast against (B, M)."""
-    return {"w_o": np.broadcast_to(fn(i, w_o, rows, **params), w_o.shape)}
+def advance(i, w_o, v_o, w, x, faults, rows, memory, *, fn, params, dt, purpose):
+    """The trajectory stage: w°(i) (B, M) from w°(i-1), and the target's velocity (w°(i) - w°(i-1))/dt."""
+    memory = {} if memory is None else memory
+    ctx = InputContext(rows, w.shape[1], w_o.shape[1], memory, purpose, x=x, alive=faults.alive, dt=dt, v_prev=v_o)
+    w = np.ascontiguousarray(np.broadcast_to(fn(i, w_o, ctx, **params), w_o.shape), dtype=float)
+    return {"w_o": w, "v_o": (w - w_o) / dt, "memory": memory}
 
 
-def stage(name: str, **params):
-    """The stage of trajectory ``name`` with its parameters, for ``simulate(..., inputs=[...])``."""
-    from dataclasses import replace
-
+def stage(name: str, dt=1.0, **params):
+    """The stage of trajectory ``name`` with its parameters (``dt``: the time step, per row (B, 1)
+    or one value), for ``simulate(..., inputs=[...])``."""
     from ..engine import stage as bind
 
-    return replace(bind(advance, fn=TRAJECTORIES[name], params=params), name=_label("target", name, params))
+    label = _label("target", name, params)
+    key = f"memory of {label}"
+    # the stream depends on the trajectory's name only, so points that differ in a parameter (q2)
+    # share their draws (common random numbers across a sweep)
+    st = bind(advance, state={key: None}, rename={"memory": key}, fn=TRAJECTORIES[name], params=params, dt=dt,
+              purpose=purpose_of(f"target {name}"))
+    return replace(st, name=label)
 
 
 def _label(kind, name, params):

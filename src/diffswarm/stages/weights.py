@@ -154,7 +154,7 @@ def adaptive_memory(B: int, N: int, field: str = "diffusion.combination") -> np.
     return np.full((B, N, N), np.nan)
 
 
-def adaptive_relative_variance(table, psi, w_prev, memory, nu):
+def adaptive_relative_variance(table, psi, w_prev, memory, nu, shared=None):
     """Adaptive relative variance (model.md 4), per pair of node identities (k, l), self included:
 
     gamma^2_lk(i) = (1 - nu) gamma^2_lk(i-1) + nu ||psi_l - w_{k,i-1}||^2   (l in N_{k,i} ∪ {k})
@@ -162,12 +162,13 @@ def adaptive_relative_variance(table, psi, w_prev, memory, nu):
 
     A pair linked for the first time starts at ||psi_l - w_{k,i-1}||^2. A pair not linked this
     iteration keeps its value, so a neighbour that leaves and returns resumes its memory.
-    memory (B, N, N) is memory[b, k, l] = gamma^2_lk; nu (B, 1). Returns (a_self, a_nbr, memory).
+    memory (B, N, N) is memory[b, k, l] = gamma^2_lk; nu (B, 1). ``shared``: the psi_l the neighbours
+    sent (forged by adversaries; None: psi). Returns (a_self, a_nbr, memory).
     """
     B, N, K = table.shape
     diag = np.arange(N)
     cur_self = sq_norm(psi - w_prev)
-    cur_nbr = sq_norm(table.gather(psi) - w_prev[:, :, None, :])
+    cur_nbr = sq_norm(table.gather(psi if shared is None else shared) - w_prev[:, :, None, :])
     old_self = memory[:, diag, diag]
     old_nbr = np.take_along_axis(memory, table.idx, axis=2)
     keep = 1.0 - nu
@@ -228,7 +229,7 @@ def mixing_weights(table, mu, rank_var, *, groups):
         for dst, src in ((a, ar), (c, cr)):
             if src is not None:
                 dst[0][rows], dst[1][rows] = src
-    return {"a": None if groups[0][0][0] == ADAPTIVE_RULE else a, "c": c}
+    return {"a": None if all(g[0][0] == ADAPTIVE_RULE for g in groups) else a, "c": c}
 
 
 def _weights(rule, share, table, mu, rank_var):
