@@ -119,35 +119,56 @@ def _overridden(cfg, args, **kw):
 
 
 def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool, base_dir: Path | None = None) -> int:
-    from . import plots, summary
+    """The scenario, and for a moving target, faults or adversaries also its baselines (the same
+    seed without the change: diffswarm.pursuit) and their figures."""
+    from . import plots, pursuit, summary
     from .mobile import simulate
 
-    def write(ds):
-        (out / "summary.md").write_text(summary.render(ds, cfg), encoding="utf-8")
-        plots.paper_figures(ds, out)
+    kinds = pursuit.changes(cfg)
+    outputs = MOBILE_OUTPUTS + tuple(plots.WORLD_FIGURES[k][0] for k in kinds)
+    baselines = {}
 
-    return _execute(out, MOBILE_OUTPUTS, force, quiet,
-                    lambda: simulate(cfg, keep_runs=True, progress=not quiet, base_dir=base_dir), write)
+    def compute():
+        ds = simulate(cfg, keep_runs=True, progress=not quiet, base_dir=base_dir)
+        baselines.update(pursuit.baselines(cfg, simulate, progress=not quiet, base_dir=base_dir))
+        return ds
+
+    def write(ds):
+        (out / "summary.md").write_text(summary.render(ds, cfg) + summary.world_summary(ds, baselines), encoding="utf-8")
+        plots.paper_figures(ds, out)
+        plots.world_figures(ds, baselines, out)
+
+    return _execute(out, outputs, force, quiet, compute, write)
 
 
 STATIC_OUTPUTS = ("results.nc", "fig_static_msd.png", "summary.md")
 
 
 def _run_static(path: str, args) -> int:
-    from .plots import static_figure
+    from .plots import static_figure, tracking_figure
     from .scenario.static import StaticConfig
-    from .static import simulate_static
-    from .summary import static_summary
+    from .static import simulate_static, tracking_sweep
+    from .summary import static_summary, tracking_summary
 
     cfg = _overridden(load_config(path, StaticConfig), args)
     out, force, quiet = Path(args.out), args.force, args.quiet
+    tracking = cfg.data.q2 > 0  # a random walk of w°: also MSD against the step size
+    sweep = {}
+    base = Path(path).resolve().parent
+
+    def compute():
+        ds = simulate_static(cfg, base_dir=base, progress=not quiet)
+        if tracking:
+            sweep["ds"] = tracking_sweep(cfg, base_dir=base, progress=not quiet)
+        return ds
 
     def write(ds):
-        (out / "summary.md").write_text(static_summary(ds), encoding="utf-8")
+        (out / "summary.md").write_text(static_summary(ds) + (tracking_summary(sweep["ds"]) if sweep else ""), encoding="utf-8")
         static_figure(ds, out / "fig_static_msd.png")
+        if sweep:
+            tracking_figure(sweep["ds"], out / "fig_tracking.png")
 
-    base = Path(path).resolve().parent
-    return _execute(out, STATIC_OUTPUTS, force, quiet, lambda: simulate_static(cfg, base_dir=base, progress=not quiet), write)
+    return _execute(out, STATIC_OUTPUTS + (("fig_tracking.png",) if tracking else ()), force, quiet, compute, write)
 
 
 def main(argv=None) -> int:

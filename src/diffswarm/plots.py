@@ -14,7 +14,9 @@ from .algorithms import ALGORITHMS  # noqa: E402
 
 _STYLE = {"atc": dict(color="tab:blue", marker="*"), "proposed": dict(color="tab:red", marker="o"),
           "vss": dict(color="tab:green", marker="^"), "selective": dict(color="tab:purple", marker="s"),
-          "noncooperative": dict(color="tab:gray", marker="x")}
+          "noncooperative": dict(color="tab:gray", marker="x"), "atc-adaptive": dict(color="tab:orange", marker="D"),
+          "atc-median": dict(color="tab:brown", marker="v"), "atc-trimmed": dict(color="tab:olive", marker="P"),
+          "cta": dict(color="tab:cyan", marker="<"), "centralized": dict(color="k", marker=">")}
 
 
 def _label(name):
@@ -72,6 +74,7 @@ def fig_maneuvers(ds, path):
     rows = -(-n // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.8 * rows), squeeze=False)
     w_o = ds.target.values
+    w_path = ds.target_path.values[0] if "target_path" in ds else None  # w°(i) of the first run
     allx = ds.positions.values[..., :2]
     finite = allx[np.isfinite(allx).all(-1)]
     lo = np.minimum(finite.min(0) if finite.size else 0, w_o[:2]) - 8
@@ -82,6 +85,8 @@ def fig_maneuvers(ds, path):
             if j < n:
                 ax.set_title(f"i = {snaps[j]}: not reached", fontsize=10)
             continue
+        if w_path is not None and np.isfinite(w_path[snaps[j]]).all():
+            w_o = w_path[snaps[j]]
         inset = ax.inset_axes([0.56, 0.04, 0.42, 0.42])
         centre = np.nanmean(ds.positions.values[:, j, :, :2].reshape(-1, 2), axis=0)
         for a in ds.algorithm.values:
@@ -144,6 +149,133 @@ def static_figure(ds, path):
     plt.close(fig)
     return Path(path)
 
+
+def _style(a):
+    return _STYLE.get(a, dict(color=None, marker="."))
+
+
+def _msd_panel(ax, ds, base, title, base_label):
+    """MSD (dB) per algorithm: the scenario (solid) and its baseline (dashed, same seed)."""
+    it = ds.iteration.values
+    for a in ds.algorithm.values:
+        st = _style(a)
+        ax.plot(it, ds.msd_db.sel(algorithm=a), color=st["color"], lw=1.3, label=_label(a), marker=st["marker"],
+                markevery=max(1, len(it) // 8), ms=5)
+        if base is not None and a in base.algorithm.values:
+            ax.plot(base.iteration, base.msd_db.sel(algorithm=a), color=st["color"], lw=1.0, ls="--", alpha=0.8)
+    if base is not None:
+        ax.plot([], [], color="0.3", ls="--", label=base_label)
+    ax.set_xlabel("iteration i")
+    ax.set_ylabel("network MSD (dB)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+
+
+def pursuit_figure(ds, base, path):
+    """A moving target: (a) the target's path and each algorithm's centroid path (first run);
+    (b) MSD against w°(i), with the still-target baseline dashed; (c) the centroid distance and
+    the capture radius."""
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
+    ax = axes[0]
+    tp = ds.target_path.values
+    ax.plot(tp[0, :, 0], tp[0, :, 1], color="k", lw=2.0, label="target w°(i)")
+    for j, a in enumerate(ds.algorithm.values):
+        st = _style(a)
+        c = ds.centroid_path.sel(algorithm=a).values
+        ax.plot(c[:, 0], c[:, 1], color=st["color"], lw=1.2, label=f"centroid, {_label(a)}", marker=st["marker"],
+                markevery=max(1, len(c) // 10), ms=5)
+        if not np.allclose(tp[j], tp[0], equal_nan=True):  # an evasive target runs from each swarm its own way
+            ax.plot(tp[j, :, 0], tp[j, :, 1], color=st["color"], lw=2.0, ls=":")
+    ax.scatter(*tp[0, 0, :2], marker="s", color="k", s=40, zorder=5)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x_1")
+    ax.set_ylabel("x_2")
+    ax.set_title(f"(a) target and centroid paths, run {ds.attrs.get('snapshot_run', 0)}", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    _msd_panel(axes[1], ds, base, "(b) MSD against w°(i); dashed: the target stands still", "still target (baseline)")
+    ax = axes[2]
+    for a in ds.algorithm.values:
+        st = _style(a)
+        cap = ds.captured.sel(algorithm=a).item()
+        lab = f"{_label(a)}: {cap:.0%} capture" + (f" at i = {ds.capture_mean.sel(algorithm=a).item():.0f}" if cap > 0 else "")
+        ax.plot(ds.iteration, ds.centroid_distance.sel(algorithm=a), color=st["color"], lw=1.3, label=lab)
+        if base is not None:
+            ax.plot(base.iteration, base.centroid_distance.sel(algorithm=a), color=st["color"], lw=1.0, ls="--", alpha=0.8)
+    ax.axhline(ds.attrs["capture_radius"], color="k", lw=0.8, ls=":", label=f"capture radius {ds.attrs['capture_radius']:g}")
+    ax.set_yscale("log")
+    ax.set_xlabel("iteration i")
+    ax.set_ylabel("||centroid - w°(i)||")
+    ax.set_title("(c) centroid distance (run mean); dashed: still target", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def faults_figure(ds, base, path):
+    """Faults: (a) MSD over the live honest nodes, with the fault-free baseline dashed; (b) the live
+    fraction and the largest connected component's fraction of the live nodes."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    _msd_panel(axes[0], ds, base, "(a) MSD over live nodes; dashed: nothing fails", "nothing fails (baseline)")
+    ax = axes[1]
+    for a in ds.algorithm.values:
+        st = _style(a)
+        ax.plot(ds.iteration, ds.component.sel(algorithm=a), color=st["color"], lw=1.2, label=f"largest component, {_label(a)}")
+    ax.plot(ds.iteration, ds.live_fraction.isel(algorithm=0), color="k", lw=1.6, ls="--", label="live fraction")
+    ax.set_ylim(0, 1.05)
+    ax.set_xlabel("iteration i")
+    ax.set_ylabel("fraction")
+    ax.set_title("(b) live nodes and connectivity (run mean)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def attack_figure(ds, base, path):
+    """Adversaries: MSD of the honest nodes for every combiner, with the attack-free baseline dashed."""
+    fig, ax = plt.subplots(figsize=(7.2, 4.6))
+    _msd_panel(ax, ds, base, "MSD of the honest nodes under attack; dashed: nobody lies", "nobody lies (baseline)")
+    return _save(fig, path)
+
+
+def tracking_figure(sweep, path):
+    """Tracking MSD against the step size: theory curves (exact tier), simulated points with +-2 SE."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for j, s in enumerate(sweep.strategy.values):
+        c = f"C{j}"
+        ax.plot(sweep.mu_grid, 10 * np.log10(sweep.msd_theory_grid.sel(strategy=s)), color=c, lw=1.4, label=f"{s} (theory)")
+        m, se = sweep.msd_steady.sel(strategy=s).values, sweep.msd_steady_se.sel(strategy=s).values
+        ax.errorbar(sweep.mu.values, 10 * np.log10(m), yerr=[10 * np.log10(m / np.maximum(m - 2 * se, m * 1e-3)),
+                                                              10 * np.log10((m + 2 * se) / m)],
+                    fmt="o", color=c, ms=5, capsize=2, label=f"{s} (simulated, ±2 SE)")
+        best = sweep.mu_opt.sel(strategy=s).item()
+        ax.axvline(best, color=c, lw=0.8, ls=":")
+    ax.set_xscale("log")
+    ax.set_xlabel("step size mu")
+    ax.set_ylabel("steady-state tracking MSD (dB)")
+    ax.set_title(f"Random walk q2 = {sweep.attrs['q2']:g}: too small a step lags, too large a step is noisy\n"
+                 "(dotted: the step that minimises the tracking MSD)", fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+#: the figure of each kind of change (diffswarm.pursuit.KINDS)
+WORLD_FIGURES = {"pursuit": ("fig_pursuit.png", pursuit_figure), "faults": ("fig_faults.png", faults_figure),
+                 "attack": ("fig_attack.png", attack_figure)}
+
+
+def world_figures(ds, baselines: dict, out_dir) -> list[Path]:
+    out = Path(out_dir)
+    return [WORLD_FIGURES[k][1](ds, b, out / WORLD_FIGURES[k][0]) for k, b in baselines.items()]
 
 
 FIGURES = {"fig2_msd.png": fig_msd, "fig3_maneuvers.png": fig_maneuvers, "fig4_step_size.png": fig_step_size,

@@ -369,3 +369,56 @@ def _dataset(cfg, net, names, values, keep_runs, err_mean, err_sq_mean, run_ids,
                                     "node": np.arange(N), "tap": np.arange(cfg.data.taps),
                                     "node_l": np.arange(N), "node_k": np.arange(N)},
                       attrs=attributes("diffswarm static network", cfg, cfg.simulation.seed, R))
+
+
+# ----------------------------------------------------------------------------------------------
+# tracking a random walk: MSD against the step size
+
+
+def tracking_sweep(cfg: StaticConfig, factors=(0.25, 0.5, 1.0, 2.0, 4.0), grid: int = 25, base_dir: Path | None = None,
+                   progress: bool = False) -> xr.Dataset:
+    """Steady-state tracking MSD against a common step mu, for a scenario with a random walk of w°
+    (data.q2 > 0): simulated at mu = factor x the step that minimises ATC's exact tracking MSD
+    (one batch, one point per step), and the exact theory on a log grid, with each strategy's own
+    optimal step (:func:`diffswarm.theory.optimal_tracking_step`). Steps at or past the
+    mean-square stability edge are left out."""
+    cfg = overrides.scenario(cfg, StaticConfig, EXAMPLE)
+    q2 = cfg.data.q2
+    if q2 <= 0:
+        raise ConfigError("data.q2", f"a tracking sweep needs a random walk of w° (data.q2 > 0), got {q2:g}")
+    net = resolve(cfg, base_dir)
+    M, reg = cfg.data.taps, cfg.data.regressors
+    names = [s for s in cfg.strategy.names if _theory_describes(cfg, ALGORITHMS[s]) and ALGORITHMS[s].order != "centralized"]
+    if not names:
+        raise ConfigError("strategy.names", "a tracking sweep needs a non-cooperative, ATC or CTA strategy with fixed weights")
+    opts = {}
+    for s in names:
+        A, C, _, strat = _matrices(net, ALGORITHMS[s])
+        opts[s] = theory.optimal_tracking_step(A, C, net.sigma_v2, net.sigma_u2, M, reg if reg != "identity" else "gaussian",
+                                               strat, Q=q2, tier="exact" if reg != "identity" else "lyapunov")
+    ref = opts["atc"] if "atc" in opts else opts[names[0]]
+    mus = [f * ref.mu for f in factors if f * ref.mu < 0.9 * min(o.mu_edge for o in opts.values())]
+    points = [cfg.replace(**{"strategy.mu": [float(mu)], "strategy.names": names}) for mu in mus]
+    ds = simulate_static_batch(points, base_dir=base_dir, progress=progress)
+    lo, hi = min(mus) / 2, min(max(mus) * 2, 0.95 * min(o.mu_edge for o in opts.values()))
+    mu_grid = np.geomspace(lo, hi, grid)
+    curve = np.full((len(names), grid), np.nan)
+    for j, s in enumerate(names):
+        A, C, _, strat = _matrices(net, ALGORITHMS[s])
+        for g, mu in enumerate(mu_grid):
+            if reg == "identity":
+                curve[j, g] = theory.lyapunov_msd(A, C, np.full(net.N, mu), theory.isotropic(net.sigma_u2, M), net.sigma_v2,
+                                                  strat, Q=q2).network
+            else:
+                curve[j, g] = theory.exact_msd(A, C, np.full(net.N, mu), net.sigma_v2, net.sigma_u2, M, reg, strat, Q=q2).network
+    out = xr.Dataset(
+        {"msd_steady": (("strategy", "mu"), ds.msd_steady.values.T, {"long_name": "simulated steady-state tracking MSD"}),
+         "msd_steady_se": (("strategy", "mu"), ds.msd_steady_se.values.T, {"long_name": "its standard error over runs"}),
+         "msd_steady_theory": (("strategy", "mu"), ds.msd_steady_theory.values.T, {"long_name": "exact theory at the simulated steps"}),
+         "msd_theory_grid": (("strategy", "mu_grid"), curve, {"long_name": "exact theory on a log grid of steps"}),
+         "mu_opt": (("strategy",), np.array([opts[s].mu for s in names]), {"long_name": "the step minimising the tracking MSD"}),
+         "msd_opt": (("strategy",), np.array([opts[s].msd for s in names]), {"long_name": "the minimal tracking MSD"}),
+         "mu_edge": (("strategy",), np.array([opts[s].mu_edge for s in names]), {"long_name": "mean-square stability edge"})},
+        coords={"strategy": names, "mu": np.array(mus), "mu_grid": mu_grid},
+        attrs={**ds.attrs, "q2": float(q2), "title": "diffswarm static network: tracking MSD against the step size"})
+    return out

@@ -148,7 +148,13 @@ def render(ds: xr.Dataset, cfg) -> str:
              algorithm_table(ds), ""]
     if "diverged" in ds.attrs:
         lines += [f"**The simulation stopped early:** {ds.attrs['diverged']}.", ""]
-    claims = check_claims(ds, cfg)
+    from .pursuit import changes
+
+    claims = check_claims(ds, cfg) if not changes(cfg) else []
+    if changes(cfg):
+        lines += ["The paper's claims concern a target that stands still while nothing fails and nobody lies; this "
+                  f"scenario changes that ({', '.join(changes(cfg))}), so they are not checked here: see the comparison "
+                  "with the baseline below.", ""]
     if claims:
         lines += ["## The paper's claims in this run", ""]
         for c in claims:
@@ -178,3 +184,78 @@ def static_summary(ds) -> str:
               "The first-order formula holds for mu << 1 - |lambda_2(A)|.", ""]
     return "\n".join(lines)
 
+
+
+def _tail_db(ds, a, frac=0.25):
+    """The run-mean MSD over the last ``frac`` of the iterations, in dB."""
+    m = ds.msd.sel(algorithm=a).values
+    tail = m[int(len(m) * (1 - frac)):]
+    return 10 * np.log10(np.nanmean(tail)) if np.isfinite(tail).any() else float("nan")
+
+
+def _se(x):
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return x.std(ddof=1) / np.sqrt(x.size) if x.size > 1 else float("nan")
+
+
+def world_summary(ds, baselines: dict) -> str:
+    """The comparison of a scenario with a moving target, faults or adversaries against its
+    baselines (diffswarm.pursuit): the same seed without the change."""
+    if not baselines:
+        return ""
+    lines = ["## Against the baseline", "",
+             "Each baseline is this scenario on the same seed without the change (same placements and noise per run). "
+             "MSD is over the live honest nodes; 'late' is the run mean over the last quarter of the iterations.", ""]
+    algs = list(ds.algorithm.values)
+    if "pursuit" in baselines:
+        b = baselines["pursuit"]
+        lines += ["### Moving target (baseline: the target stands still at its start)", "",
+                  "| algorithm | capture | capture i (mean ± s.e.) | still target: capture i | distance after capture | "
+                  "tracking lag (time) | late MSD (dB) | still target: late MSD (dB) |", "|---|---|---|---|---|---|---|---|"]
+        for a in algs:
+            d, e = ds.sel(algorithm=a), b.sel(algorithm=a)
+            lines.append(f"| {a} | {float(d.captured):.0%} | {float(d.capture_mean):.1f} ± {_se(d.capture.values):.1f} | "
+                         f"{float(e.capture_mean):.1f} | {float(d.distance_after_capture_mean):.2f} | {float(d.tracking_lag_mean):.2f} | "
+                         f"{_tail_db(ds, a):.1f} | {_tail_db(b, a):.1f} |")
+        best = min(algs, key=lambda a: _tail_db(ds, a))
+        lines += ["", f"Lowest late MSD while tracking: **{best}**.", ""]
+    if "faults" in baselines:
+        b = baselines["faults"]
+        lines += ["### Faults (baseline: nothing fails)", "",
+                  "| algorithm | mean live fraction | mean largest component | capture | late MSD (dB) | nothing fails: late MSD (dB) | cost (dB) |",
+                  "|---|---|---|---|---|---|---|"]
+        for a in algs:
+            d = ds.sel(algorithm=a)
+            lines.append(f"| {a} | {float(d.live_fraction.mean()):.3f} | {float(d.component.mean()):.3f} | {float(d.captured):.0%} | "
+                         f"{_tail_db(ds, a):.1f} | {_tail_db(b, a):.1f} | {_tail_db(ds, a) - _tail_db(b, a):+.1f} |")
+        lines.append("")
+    if "attack" in baselines:
+        b = baselines["attack"]
+        lines += ["### Adversaries (baseline: nobody lies)", "",
+                  "| algorithm | capture | late MSD of honest nodes (dB) | nobody lies (dB) | cost (dB) |", "|---|---|---|---|---|"]
+        for a in algs:
+            d = ds.sel(algorithm=a)
+            lines.append(f"| {a} | {float(d.captured):.0%} | {_tail_db(ds, a):.1f} | {_tail_db(b, a):.1f} | "
+                         f"{_tail_db(ds, a) - _tail_db(b, a):+.1f} |")
+        order = sorted(algs, key=lambda a: _tail_db(ds, a))
+        lines += ["", "Under attack, from most to least resistant (late MSD of the honest nodes): " + ", ".join(order) + ".", ""]
+    return "\n".join(lines)
+
+
+def tracking_summary(sweep) -> str:
+    """The tracking sweep (static networks): simulated steady-state MSD against the exact theory per step."""
+    lines = ["## Tracking a random walk: MSD against the step size", "",
+             f"w°(i) = w°(i-1) + q_i, q_i ~ N(0, {sweep.attrs['q2']:g} I). Steps are multiples of ATC's optimal step.", "",
+             "| strategy | mu | simulated (dB) | ± 2 s.e. (dB) | exact theory (dB) | sim / theory |", "|---|---|---|---|---|---|"]
+    for s in sweep.strategy.values:
+        for mu in sweep.mu.values:
+            d = sweep.sel(strategy=s, mu=mu)
+            m, se, th = float(d.msd_steady), float(d.msd_steady_se), float(d.msd_steady_theory)
+            lines.append(f"| {s} | {mu:.4g} | {10 * np.log10(m):.2f} | {10 * np.log10((m + 2 * se) / m):.2f} | "
+                         f"{10 * np.log10(th):.2f} | {m / th:.3f} |")
+    lines += ["", "| strategy | optimal mu | minimal tracking MSD (dB) | stability edge |", "|---|---|---|---|"]
+    for s in sweep.strategy.values:
+        d = sweep.sel(strategy=s)
+        lines.append(f"| {s} | {float(d.mu_opt):.4g} | {10 * np.log10(float(d.msd_opt)):.2f} | {float(d.mu_edge):.4g} |")
+    return "\n".join(lines) + "\n"

@@ -38,4 +38,24 @@ def static():
     return StaticConfig().replace(**{"strategy.mu": [0.05], "simulation.iterations": 1500, "simulation.steady_fraction": 0.5})
 
 
-PRESETS = {"paper": paper, "paper-3d": paper_3d, "tu-sayed": tu_sayed, "static": static}
+def tracking():
+    """A static network tracking a random walk of w° (q2 = 1e-5 per iteration): the step size that
+    minimises the tracking MSD (about 0.028 for ATC) balances noise against lag."""
+    return static().replace(**{"data.q2": 1e-5, "strategy.mu": [0.028], "strategy.names": ["noncooperative", "atc", "cta"],
+                               "simulation.iterations": 3000, "simulation.steady_fraction": 0.6, "simulation.runs": 100})
+
+
+def _world(name):
+    def make():
+        from .. import pursuit
+
+        return getattr(pursuit, name)()
+
+    make.__doc__ = f"See :func:`diffswarm.pursuit.{name}`."
+    return make
+
+
+pursuit, pursuit_evasive, faults, attack = (_world(n) for n in ("pursuit", "pursuit_evasive", "faults", "attack"))
+
+PRESETS = {"paper": paper, "paper-3d": paper_3d, "tu-sayed": tu_sayed, "static": static, "tracking": tracking,
+           "pursuit": pursuit, "pursuit-evasive": pursuit_evasive, "faults": faults, "attack": attack}
