@@ -1,8 +1,10 @@
 """Engine against the naive per-node reference (benchmarks/naive_reference.py) on every optional path.
 
-Same draws (run 2 of the paper's seed), independent implementation: agreement to round-off through the
-transit phase (i < 150; after arrival the compressed swarm chatters and round-off grows chaotically,
-model.md E16). One run and 150 iterations per case.
+Same draws (run 2 of the paper's seed, and its input streams for targets, faults and attacks),
+independent implementation: agreement to round-off through the transit phase (i < 150; after
+arrival the compressed swarm chatters and round-off grows chaotically, model.md E16). One run and
+150 iterations per case; every case compares msd, step_size, neighbors, centroid_distance,
+live_fraction and target_path.
 """
 
 import numpy as np
@@ -60,8 +62,62 @@ CASES = [
     ("adaptive-position-proposed", "proposed", {**ADAPTIVE, "sensing.model": "position", "stepsize.far_test": "range"}),
 ]
 
+# Pursuit in a changing world: moving targets, faults, adversaries, robust and adaptive combiners.
+# An evasive target is kept ahead of the swarm (speed 1.6 > the swarm's ~1.3): once caught, the
+# swarm chatters around it and round-off grows chaotically, as after arrival at a still target.
+SCHEDULED = {"faults.nodes": [3, 10, 27], "faults.fail_at": 20, "faults.recover_at": 90}
+MARKOV = {"faults.p_fail": 0.02, "faults.p_recover": 0.1}
+WORLD_CASES = [
+    # every trajectory
+    ("constant-velocity-proposed", "proposed", {"target.trajectory": "constant_velocity", "target.velocity": [0.3, -0.2]}),
+    ("circle-atc", "atc", {"target.trajectory": "circle"}),
+    ("waypoints-end-atc", "atc", {"target.trajectory": "waypoints", "target.waypoints": [[60.0, 120.0], [60.0, 60.0]],
+                                  "target.speed": 2.0}),  # at the last waypoint from i = 120
+    ("waypoints-loop-proposed", "proposed", {"target.trajectory": "waypoints", "target.loop": True,
+                                             "target.waypoints": [[100.0, 120.0], [100.0, 100.0]]}),  # round once
+    ("random-walk-proposed", "proposed", {"target.trajectory": "random_walk", "target.q2": 0.5}),
+    ("evasive-centroid-atc", "atc", {"target.trajectory": "evasive", "target.position": [30.0, 5.0], "target.speed": 1.6,
+                                     "target.max_turn": 0.01}),  # the turn is capped at 78 iterations
+    ("evasive-nearest-atc", "atc", {"target.trajectory": "evasive", "target.flee_from": "nearest", "target.position": [25.0, 8.0],
+                                    "target.speed": 1.6, "target.max_turn": 0.05}),
+    # every fault model
+    ("scheduled-recover-atc", "atc", SCHEDULED),
+    ("scheduled-drift-proposed", "proposed", {"faults.nodes": [5, 6], "faults.fail_at": 30, "faults.failed_motion": "drift"}),
+    ("markov-atc", "atc", MARKOV),
+    ("markov-drift-proposed", "proposed", {**MARKOV, "faults.failed_motion": "drift"}),
+    ("links-atc", "atc", {"faults.p_link": 0.3}),
+    ("links-proposed", "proposed", {"faults.p_link": 0.3}),
+    ("outliers-proposed", "proposed", {"faults.p_outlier": 0.1}),
+    ("outliers-oracle-selective-position", "selective", {"faults.p_outlier": 0.1, "sensing.model": "position",
+                                                         "selective.oracle_variance": True}),
+    # every attack
+    ("decoy-atc", "atc", {"adversaries.nodes": [0, 5]}),
+    ("bias-late-atc", "atc", {"adversaries.fraction": 0.1, "adversaries.attack": "bias", "adversaries.start_at": 30}),
+    ("noise-proposed", "proposed", {"adversaries.fraction": 0.1, "adversaries.attack": "noise", "adversaries.sigma": 5.0}),
+    ("bias-cta", "cta", {"adversaries.nodes": [1, 2], "adversaries.attack": "bias"}),
+    # robust and adaptive combiners
+    ("median", "atc-median", {}),
+    ("median-decoy", "atc-median", {"adversaries.nodes": [0, 5]}),
+    ("trimmed-bias", "atc-trimmed", {"adversaries.fraction": 0.1, "adversaries.attack": "bias", "diffusion.trim": 0.25}),
+    ("atc-adaptive", "atc-adaptive", {}),
+    ("atc-adaptive-noise", "atc-adaptive", {"adversaries.fraction": 0.1, "adversaries.attack": "noise"}),
+    ("centralized-scheduled", "centralized", {"faults.nodes": [3, 10], "faults.fail_at": 20, "faults.recover_at": 90}),
+    # 3-D, and everything at once
+    ("3d-circle-markov-links-proposed", "proposed", {"network.dim": 3, "target.position": [120.0, 120.0, 120.0],
+                                                     "target.trajectory": "circle", **MARKOV, "faults.p_link": 0.2}),
+    ("combined-proposed", "proposed", {"target.trajectory": "circle", **MARKOV, "faults.p_link": 0.2,
+                                       "adversaries.fraction": 0.1, "adversaries.attack": "noise"}),
+]
 
-@pytest.mark.parametrize("alg, changes", [pytest.param(a, c, id=name) for name, a, c in CASES])
+# Two paths the reference found wrong in the engine, now fixed: a failed node's adaptive pair
+# memory learned from data it did not sense, and the fusion centre stepped from node 0's frozen copy.
+FIXED_CASES = [
+    pytest.param("atc-adaptive", SCHEDULED, id="atc-adaptive-scheduled-recover"),
+    pytest.param("centralized", {"faults.nodes": [0], "faults.fail_at": 20, "faults.recover_at": 90}, id="centralized-node-0-fails"),
+]
+
+
+@pytest.mark.parametrize("alg, changes", [pytest.param(a, c, id=name) for name, a, c in CASES + WORLD_CASES] + FIXED_CASES)
 def test_engine_matches_naive_reference_on_path(alg, changes):
     cfg = presets.paper().replace(**{"simulation.iterations": ITERATIONS, "simulation.snapshots": [], **changes})
     ref = naive_run(cfg, alg, run_generators(cfg.simulation.seed, [RUN])[0])
@@ -69,3 +125,23 @@ def test_engine_matches_naive_reference_on_path(alg, changes):
     np.testing.assert_allclose(ds.msd.values[0], ref["msd"], rtol=1e-9)
     np.testing.assert_allclose(ds.step_size.values[0], ref["step_size"], rtol=1e-12)
     np.testing.assert_array_equal(ds.neighbors.values[0], ref["neighbors"])
+    np.testing.assert_allclose(ds.centroid_distance.values[0], ref["centroid_distance"], rtol=1e-9)
+    np.testing.assert_array_equal(ds.live_fraction.values[0], ref["live_fraction"])
+    np.testing.assert_allclose(ds.target_path.values[0], ref["target_path"], rtol=1e-9, atol=1e-9)
+
+
+def test_run_does_not_depend_on_its_batch():
+    """Run 2 alone equals run 2 among runs 0-3 bit for bit, with every random input of the world:
+    its target, failures, links, outliers and liars come from its own input streams."""
+    cfg = presets.paper().replace(**{
+        "simulation.iterations": ITERATIONS, "simulation.snapshots": [],
+        "target.position": [40.0, 40.0], "target.trajectory": "random_walk", "target.q2": 0.5,
+        **MARKOV, "faults.p_link": 0.2, "faults.p_outlier": 0.1,
+        "adversaries.fraction": 0.1, "adversaries.attack": "noise",
+    })
+    alone = diffswarm.simulate(cfg, algorithms=["atc", "proposed"], runs=[RUN], keep_runs=True)
+    among = diffswarm.simulate(cfg, algorithms=["atc", "proposed"], runs=[0, 1, 2, 3], keep_runs=True).sel(run=[RUN])
+    assert np.isfinite(alone.capture.values).all()  # both algorithms capture: the comparison covers it
+    for name in ("msd_run", "live_fraction_run", "capture"):
+        np.testing.assert_array_equal(alone[name].values, among[name].values, err_msg=name)
+    assert (alone.live_fraction_run.values < 1).any()

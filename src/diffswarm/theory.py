@@ -321,6 +321,8 @@ class ExactRecursion:
             raise ValueError(f"exact recursion: regressor must be 'gaussian' or 'sphere', got {regressor!r}")
         self.su = regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
         self.regressor, self.strategy = regressor, strategy
+        # the contraction path of _combine, found once (optimize=True each call spent most of the time finding it)
+        self._path = np.einsum_path("lk,nm,lnab->kmab", A, A, np.empty((N, N, M, M)), optimize=True)[0]
         self.r = C.T @ self.su  # r_k
         cc = C[:, :, None] * C[:, None, :]  # (l, k, m): c_lk c_lm
         if regressor == "gaussian":
@@ -334,7 +336,7 @@ class ExactRecursion:
 
     def _combine(self, X):
         """calA^T X calA on blocks: (calA^T X calA)_km = sum_{l,n} a_lk a_nm X_ln."""
-        return np.einsum("lk,nm,lnab->kmab", self.A, self.A, X, optimize=True)
+        return np.einsum("lk,nm,lnab->kmab", self.A, self.A, X, optimize=self._path)
 
     def _bracket(self, X):
         mu, r, M = self.mu, self.r, self.M

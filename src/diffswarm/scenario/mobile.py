@@ -54,7 +54,7 @@ class TargetSection(Section):
     name: ClassVar[str] = "target"
     doc: ClassVar[str] = "The target w°(i) that the network estimates and pursues; time t = i motion.dt, speeds per unit time."
     position: tuple = param((), ListOf(Real()), "w°(0), one coordinate per dimension; [] means 120 in every dimension")
-    trajectory: str = param("static", Choice(lambda: tuple(TRAJECTORIES)),
+    trajectory: str = param("static", Choice(lambda: tuple(t for t in TRAJECTORIES if t != "jump")),
                             "'static', 'constant_velocity', 'circle', 'waypoints', 'random_walk' or 'evasive'")
     velocity: tuple = param([], ListOf(Real()), "constant_velocity: v°; [] means 0")
     radius: float = param(30.0, Real(0, lo_open=True), "circle: its radius; the circle's centre is position - (radius, 0[, 0])")

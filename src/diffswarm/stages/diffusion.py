@@ -78,11 +78,17 @@ def robust_combine(psi, table, combiner, trim, sent=None):
     return robust_rows(own, own if sent is None else rows(sent), fi, fv, t, combiner == "median").reshape(B, N, M)
 
 
+def _centre(w, alive):
+    """The fusion centre's estimate (B, 1, M). The centre sends it to every node, a failed one too
+    (which ignores it until it recovers), so node 0's copy always holds it."""
+    return w[:, :1]
+
+
 def centralized(w, obs, form, mu, alive=None):
-    """w <- w_c + mu-bar (1/N) sum_l u_l^T (d_l - u_l w_c) for every node (w_c: node 0's copy);
-    with ``alive`` (B, N) the centre hears, and averages over, the live nodes only."""
+    """w <- w_c + mu-bar (1/N) sum_l u_l^T (d_l - u_l w_c) for every node (w_c: the centre's
+    estimate); with ``alive`` (B, N) the centre hears, and averages over, the live nodes only."""
     B, N, M = w.shape
-    wc = w[:, :1]
+    wc = _centre(w, alive)
     if alive is None:
         mu_bar = mu.mean(axis=1)[:, None, None]
         return np.broadcast_to(wc + mu_bar * form.mean_gradient(obs, wc), (B, N, M)).copy()
@@ -95,7 +101,7 @@ def centralized(w, obs, form, mu, alive=None):
 def centralized_identity(w, q, delta, alive=None):
     """v^g <- v^g_c + delta (1/N) sum_l (v_l - v^g_c) for every node (delta per row; live nodes only)."""
     B, N, M = w.shape
-    wc = w[:, :1]
+    wc = _centre(w, alive)
     delta = np.reshape(delta, (-1, 1, 1)) if np.ndim(delta) else delta
     if alive is None:
         step = (q - wc).mean(axis=1, keepdims=True)
@@ -216,7 +222,11 @@ def diffuse(w, vg, v, obs, table, a, c, mu, memory, faults, *, form, delta, nu, 
     else:
         out = _diffuse_groups(w, vg, v, obs, table, a, c, mu, memory, faults, form, delta, nu, groups, trim)
     if faults.alive is not None:  # a failed node neither senses nor hears: its estimates stay
-        keep = faults.alive[..., None]
+        keep = faults.alive.copy()
+        for (order, _), rows in groups:
+            if order == "centralized":  # ... except the centre's copy (see _centre)
+                keep[rows] = True
+        keep = keep[..., None]
         out["w"] = np.where(keep, out["w"], w)
         if vg is not None:
             out["vg"] = np.where(keep, out["vg"], vg)
@@ -269,7 +279,9 @@ def _diffuse(how, w, vg, v, obs, table, a, c, mu, memory, alive, forge, form, de
         from .weights import adaptive_relative_variance
 
         shared = psi if forge is None else forge(psi)
-        a_self, a_nbr, memory = adaptive_relative_variance(table, psi, w, memory, nu, shared)
+        a_self, a_nbr, learned = adaptive_relative_variance(table, psi, w, memory, nu, shared)
+        # a failed node senses nothing, so it learns nothing: its own row of the pair memory stays
+        memory = learned if alive is None else np.where(alive[:, :, None], learned, memory)
         a = (a_self, a_nbr)
     w_new = merge(psi, a)
     vg_new = combine(adapt_identity(vg, v, table, *c, delta), table, *a) if mobile else None

@@ -15,6 +15,7 @@ w°(i) and every metric compares against it. Time is t = i dt (dt = motion.dt on
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import replace
 
 import numpy as np
@@ -159,7 +160,15 @@ def from_config(tg, params: dict, dt) -> list:
         "random_walk": lambda: {"q2": col("q2")},
         "evasive": lambda: {"speed": col("speed"), "max_turn": tg.max_turn, "flee_from": tg.flee_from},
     }
-    if name not in kw:  # a registered trajectory without config fields: no parameters
+    if name not in kw:  # a registered trajectory without config fields: it must need no parameters
+        from ..errors import ConfigError
+        from .stepsize import parameters
+
+        fn = TRAJECTORIES[name]
+        needs = [k for k in parameters(fn) if inspect.signature(fn).parameters[k].default is inspect.Parameter.empty]
+        if needs:
+            raise ConfigError("target.trajectory", f"trajectory {name!r} needs parameters {needs} that the config has no "
+                              "fields for; pass it as simulate(..., inputs=[target.stage(name, ...)])")
         return [stage(name, dt=dt)]
     return [] if kw[name] is None else [stage(name, dt=dt, **kw[name]())]
 
