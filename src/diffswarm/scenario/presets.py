@@ -45,17 +45,41 @@ def tracking():
                                "simulation.iterations": 3000, "simulation.steady_fraction": 0.6, "simulation.runs": 100})
 
 
-def _world(name):
-    def make():
-        from .. import pursuit
-
-        return getattr(pursuit, name)()
-
-    make.__doc__ = f"See :func:`diffswarm.pursuit.{name}`."
-    return make
+def _base(**changes) -> Config:
+    return Config().replace(**{"simulation.snapshots": [1, 100, 300, 599], "simulation.iterations": 600, **changes})
 
 
-pursuit, pursuit_evasive, faults, attack = (_world(n) for n in ("pursuit", "pursuit_evasive", "faults", "attack"))
+def pursuit() -> Config:
+    """The seed's swarm after a target that circles (radius 40, 0.015 rad per unit time: speed 0.6,
+    the swarm's cruising speed is 1.6), 600 iterations; ATC against the proposed algorithm."""
+    return _base(**{"target.trajectory": "circle", "target.radius": 40.0, "target.angular_speed": 0.015})
+
+
+def pursuit_evasive() -> Config:
+    """A target that runs from the swarm's centroid at speed 1.0 (turning at most 0.5 rad per unit
+    time), starting at [60, 60]."""
+    return _base(**{"target.trajectory": "evasive", "target.position": [60.0, 60.0], "target.speed": 1.0,
+                    "target.max_turn": 0.5})
+
+
+def faults() -> Config:
+    """The seed's scenario with everything failing at once: nodes 0-9 down during i = 100..249,
+    random failures (p_fail 0.002, p_recover 0.02: about 9 % of the nodes down), links down with
+    probability 0.1, 5 % of the measurements with 10 x the noise."""
+    return _base(**{"faults.nodes": list(range(10)), "faults.fail_at": 100, "faults.recover_at": 250,
+                    "faults.p_fail": 0.002, "faults.p_recover": 0.02, "faults.p_link": 0.1,
+                    "faults.p_outlier": 0.05, "faults.outlier_scale": 10.0, "simulation.iterations": 400,
+                    "simulation.snapshots": [1, 150, 300, 399]})
+
+
+def attack() -> Config:
+    """10 % of the nodes (drawn per run) share a decoy point [0, 120] instead of their estimate;
+    uniform ATC, the proposed algorithm (selective cooperation), adaptive relative-variance
+    weights, and the median and trimmed-mean combiners."""
+    return _base(**{"adversaries.fraction": 0.1, "adversaries.attack": "decoy", "adversaries.decoy": [0.0, 120.0],
+                    "simulation.algorithms": ["atc", "proposed", "atc-adaptive", "atc-median", "atc-trimmed"],
+                    "simulation.iterations": 400, "simulation.snapshots": [1, 150, 300, 399]})
+
 
 PRESETS = {"paper": paper, "paper-3d": paper_3d, "tu-sayed": tu_sayed, "static": static, "tracking": tracking,
            "pursuit": pursuit, "pursuit-evasive": pursuit_evasive, "faults": faults, "attack": attack}
