@@ -32,7 +32,6 @@ class Algorithm:
     combiner: str = "weights"  # how the combine step merges w: "weights" (A), "median" or "trimmed_mean"
     networks: tuple = ("mobile",)  # where it runs: "static" too for fixed steps without a per-iteration filter
 
-
     def rule(self, scenario_rule: str) -> str:
         """A's rule on this algorithm's rows."""
         return self.combination or scenario_rule
@@ -40,6 +39,11 @@ class Algorithm:
     def combine_mode(self, scenario_rule: str) -> str:
         """What its combine step does: 'adaptive' (A learned from psi), or its combiner."""
         return "adaptive" if self.rule(scenario_rule) == ADAPTIVE_RULE else self.combiner
+
+
+def any_adaptive(algorithms, scenario_rule: str) -> bool:
+    """Does any of these algorithms learn A (and so need the adaptive rule's pair memory)?"""
+    return any(a.combine_mode(scenario_rule) == "adaptive" for a in algorithms)
 
 
 ALGORITHMS: dict[str, Algorithm] = {}

@@ -28,8 +28,8 @@ geom       Geometry     the previous iteration's geometric neighbourhoods (a sea
 links are up, whose data or messages are corrupted): "nothing fails" unless input stages run, in
 which case a reset stage clears it first each iteration and every fault stage adds to it. A stage
 that keeps its own state across iterations (a Markov chain of failures, a random walk's stream)
-declares it in :attr:`Stage.state`; the engine adds those names to the state before the first
-iteration.
+names it with ``keeps``: its argument ``memory`` is read from, and its output ``memory`` written
+to, that state name, which starts as None.
 """
 
 from __future__ import annotations
@@ -52,26 +52,26 @@ class Stage:
     name: str
     fn: Callable
     reads: tuple
-    state: dict = field(default_factory=dict)  # names it keeps across iterations -> initial value
-    rename: dict = field(default_factory=dict)  # argument (and output) name -> state name
+    keeps: str | None = None  # the state name of its own memory (its argument and output ``memory``)
 
     def __call__(self, ns: dict) -> dict:
-        if not self.rename:
+        if self.keeps is None:
             return self.fn(**{k: ns[k] for k in self.reads})
-        out = self.fn(**{k: ns[self.rename.get(k, k)] for k in self.reads})
-        return {self.rename.get(k, k): v for k, v in out.items()}
+        out = self.fn(**{k: ns[self.keeps if k == "memory" else k] for k in self.reads})
+        if "memory" in out:
+            out[self.keeps] = out.pop("memory")
+        return out
 
 
-def stage(fn: Callable, /, state: dict | None = None, rename: dict | None = None, **params) -> Stage:
-    """Bind ``params`` to ``fn``; every other argument is read from the state by its name (or by
-    the state name ``rename`` maps it to, which is also where an output of that name goes).
-    ``state``: names the stage keeps across iterations, with their initial values (immutable)."""
+def stage(fn: Callable, /, *, label: str | None = None, keeps: str | None = None, **params) -> Stage:
+    """Bind ``params`` to ``fn``; every other argument is read from the state by its name.
+    ``label`` names the stage (default: the function's name); ``keeps``: see :class:`Stage`."""
     sig = inspect.signature(fn)
     unknown = set(params) - set(sig.parameters)
     if unknown:
         raise TypeError(f"{fn.__name__} has no parameter(s) {sorted(unknown)}")
     reads = tuple(n for n in sig.parameters if n not in params)
-    return Stage(fn.__name__, functools.partial(fn, **params) if params else fn, reads, dict(state or {}), dict(rename or {}))
+    return Stage(label or fn.__name__, functools.partial(fn, **params) if params else fn, reads, keeps)
 
 
 @dataclass(frozen=True)
@@ -95,8 +95,8 @@ def run(comp: Composition, ns: dict, draw: Callable, iterations: int, curves: Cu
     after recording every finite iteration, when a guard metric turns non-finite.
     """
     for st in comp.stages:
-        for name, value in st.state.items():
-            ns.setdefault(name, value)
+        if st.keeps is not None:
+            ns.setdefault(st.keeps, None)
     state = set(ns) | {"i", "z"}
     for i in range(iterations):
         ns["i"] = i

@@ -24,7 +24,7 @@ import numpy as np
 import xarray as xr
 
 from . import engine
-from .algorithms import ALGORITHMS, check_combinations
+from .algorithms import ALGORITHMS, any_adaptive, check_combinations
 from .core import progress as progress_bar
 from .core.batch import Batch, column
 from .core.stats import run_mean
@@ -186,7 +186,7 @@ def initial_state(points: Sequence[Config], batch: Batch, gens, base_dir: Path |
     ns = {"x": x, "v": v, "w": w, "vg": vg, "w_o": w_o, "v_o": np.zeros_like(w_o),
           "mu": np.broadcast_to(batch.params["mu0"][:, None], (B, N)).copy(),
           "sig2": np.zeros((B, N)), "geom": None, "memory": None, "faults": faults.NOTHING_FAILS}
-    if any(a.rule(cfg.diffusion.combination) == weights.ADAPTIVE_RULE for a in batch.algorithms):
+    if any_adaptive(batch.algorithms, cfg.diffusion.combination):
         ns["memory"] = weights.adaptive_memory(B, N)
     return ns
 
@@ -231,14 +231,10 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
                 pos[:, snaps[i]] = ns["x"][first]
                 vel[:, snaps[i]] = ns["v"][first]
             paths["target_path"][:, i] = ns["w_o"][first]
-            counted = ns["faults"].counted()
-            x = ns["x"][first]
-            if counted is None:
-                paths["centroid_path"][:, i] = x.mean(axis=1)
-            else:
-                c = counted[first][..., None]
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    paths["centroid_path"][:, i] = (x * c).sum(axis=1) / c.sum(axis=1)
+            x, counted = ns["x"][first], ns["faults"].counted()
+            live = np.ones(x.shape[:2], bool) if counted is None else counted[first]
+            with np.errstate(invalid="ignore", divide="ignore"):  # NaN when nobody is left
+                paths["centroid_path"][:, i] = (x * live[..., None]).sum(axis=1) / live.sum(axis=1)[:, None]
 
         return (composition(cfg, batch, snapshot, inputs), ns, lambda: batch.tile(noise.next()),
                 lambda b: batch.label(b, run_ids=ids))
@@ -256,7 +252,7 @@ def default_chunk(cfg: Config, R: int, rows_per_run: int = 1) -> int:
     N = cfg.network.nodes
     K = cfg.neighbors.n_nn if cfg.neighbors.rule == "nearest" else 32
     c = 8_000_000 // max(1, rows_per_run * N * K * cfg.network.dim)
-    if any(ALGORITHMS[a].rule(cfg.diffusion.combination) == weights.ADAPTIVE_RULE for a in cfg.simulation.algorithms):
+    if any_adaptive((ALGORITHMS[a] for a in cfg.simulation.algorithms), cfg.diffusion.combination):
         c = min(c, weights.ADAPTIVE_MEMORY_LIMIT // 4 // max(1, rows_per_run * N * N * 8))
     return int(max(1, min(R, c)))
 

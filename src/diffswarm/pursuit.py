@@ -21,11 +21,10 @@ KINDS = ("pursuit", "faults", "attack")
 
 def changes(cfg: Config) -> tuple:
     """The kinds of change a scenario has: a moving target, faults, adversaries."""
-    f = cfg.faults
     out = []
     if cfg.target.trajectory != "static":
         out.append("pursuit")
-    if f.nodes or f.p_fail > 0 or f.p_link > 0 or f.p_outlier > 0:
+    if cfg.faults.active:
         out.append("faults")
     if cfg.adversaries.active:
         out.append("attack")

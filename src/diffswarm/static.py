@@ -23,7 +23,7 @@ import numpy as np
 import xarray as xr
 
 from . import engine, theory
-from .algorithms import ALGORITHMS, check_combinations
+from .algorithms import ALGORITHMS, any_adaptive, check_combinations
 from .core import progress as progress_bar
 from .core.batch import Batch, column
 from .core.dataset import attributes, curve_variables, one_point
@@ -168,8 +168,7 @@ def fixed_matrices(nets, batch: Batch):
 def initial_state(cfg: StaticConfig, nets, batch: Batch, rows) -> dict:
     """w_{k,-1} = 0, mu = the per-node steps, the fixed graph, w° and (without a fault stage) nothing failing."""
     B, N, M = batch.size, nets[0].N, cfg.data.taps
-    adaptive = any(a.rule(cfg.strategy.combination) == ADAPTIVE_RULE for a in batch.algorithms)
-    memory = adaptive_memory(B, N, "strategy.combination") if adaptive else None
+    memory = adaptive_memory(B, N, "strategy.combination") if any_adaptive(batch.algorithms, cfg.strategy.combination) else None
     w_o = np.ascontiguousarray(_per_point(batch, [n.w_o for n in nets]))
     return {"w": np.zeros((B, N, M)), "mu": batch.params["mu"].copy(), "sig2": np.zeros((B, N)), "x": None, "v": None,
             "vg": None, "links": table_of(nets[0].adjacency, B), "memory": memory, "w_o": w_o, "v_o": np.zeros_like(w_o),
@@ -301,8 +300,7 @@ def _same_batch(cfgs, nets):
 
 def _faulty(cfg) -> bool:
     """Does the scenario fail nodes or links, corrupt data or have adversaries?"""
-    f = cfg.faults
-    return bool(f.nodes) or f.p_fail > 0 or f.p_link > 0 or f.p_outlier > 0 or cfg.adversaries.active
+    return cfg.faults.active or cfg.adversaries.active
 
 
 def _theory_describes(cfg, alg) -> bool:
@@ -397,10 +395,11 @@ def tracking_sweep(cfg: StaticConfig, factors=(0.25, 0.5, 1.0, 2.0, 4.0), grid: 
         opts[s] = theory.optimal_tracking_step(A, C, net.sigma_v2, net.sigma_u2, M, reg if reg != "identity" else "gaussian",
                                                strat, Q=q2, tier="exact" if reg != "identity" else "lyapunov")
     ref = opts["atc"] if "atc" in opts else opts[names[0]]
-    mus = [f * ref.mu for f in factors if f * ref.mu < 0.9 * min(o.mu_edge for o in opts.values())]
+    edge = min(o.mu_edge for o in opts.values())
+    mus = [f * ref.mu for f in factors if f * ref.mu < 0.9 * edge]
     points = [cfg.replace(**{"strategy.mu": [float(mu)], "strategy.names": names}) for mu in mus]
     ds = simulate_static_batch(points, base_dir=base_dir, progress=progress)
-    lo, hi = min(mus) / 2, min(max(mus) * 2, 0.95 * min(o.mu_edge for o in opts.values()))
+    lo, hi = min(mus) / 2, min(max(mus) * 2, 0.95 * edge)
     mu_grid = np.geomspace(lo, hi, grid)
     curve = np.full((len(names), grid), np.nan)
     for j, s in enumerate(names):

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
+from .core.stats import run_se
+
 CHECKPOINTS = (10, 100, 200, 300)
 
 
@@ -193,12 +195,6 @@ def _tail_db(ds, a, frac=0.25):
     return 10 * np.log10(np.nanmean(tail)) if np.isfinite(tail).any() else float("nan")
 
 
-def _se(x):
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return x.std(ddof=1) / np.sqrt(x.size) if x.size > 1 else float("nan")
-
-
 def world_summary(ds, baselines: dict) -> str:
     """The comparison of a scenario with a moving target, faults or adversaries against its
     baselines (diffswarm.pursuit): the same seed without the change."""
@@ -215,7 +211,7 @@ def world_summary(ds, baselines: dict) -> str:
                   "tracking lag (time) | late MSD (dB) | still target: late MSD (dB) |", "|---|---|---|---|---|---|---|---|"]
         for a in algs:
             d, e = ds.sel(algorithm=a), b.sel(algorithm=a)
-            lines.append(f"| {a} | {float(d.captured):.0%} | {float(d.capture_mean):.1f} ± {_se(d.capture.values):.1f} | "
+            lines.append(f"| {a} | {float(d.captured):.0%} | {float(d.capture_mean):.1f} ± {float(run_se(d.capture.values, axis=-1)):.1f} | "
                          f"{float(e.capture_mean):.1f} | {float(d.distance_after_capture_mean):.2f} | {float(d.tracking_lag_mean):.2f} | "
                          f"{_tail_db(ds, a):.1f} | {_tail_db(b, a):.1f} |")
         best = min(algs, key=lambda a: _tail_db(ds, a))

@@ -24,6 +24,13 @@ def purpose_of(name: str) -> int:
     return zlib.crc32(name.encode("utf-8"))
 
 
+def label(kind: str, name: str, params: dict) -> str:
+    """'target circle(radius=30.0, ...)': how an input stage is named (in a Dataset's attributes,
+    and in the state name of its memory)."""
+    args = ", ".join(f"{k}={np.asarray(v).tolist()!r}" for k, v in params.items())
+    return f"{kind} {name}({args})"
+
+
 @dataclass
 class InputContext:
     """The batch and the swarm as an input stage sees them at the start of iteration i."""
@@ -48,14 +55,14 @@ class InputContext:
             gens = self.memory["_generators"] = self.rows.generators(self.purpose)
         return gens
 
-    def normal(self, *shape) -> np.ndarray:
-        """Standard normals (B, *shape): one block per run from its input stream, tiled to rows."""
-        return self.rows.tile(np.stack([g.standard_normal(shape) for g in self._generators()]))
-
-    def uniform(self, *shape) -> np.ndarray:
-        """Uniforms on [0, 1) (B, *shape), per run as :meth:`normal`."""
-        return self.rows.tile(np.stack([g.random(shape) for g in self._generators()]))
-
     def per_run(self, fn) -> np.ndarray:
         """fn(generator) -> array for each run, stacked and tiled to rows (B, ...): any per-run draw."""
         return self.rows.tile(np.stack([fn(g) for g in self._generators()]))
+
+    def normal(self, *shape) -> np.ndarray:
+        """Standard normals (B, *shape): one block per run from its input stream, tiled to rows."""
+        return self.per_run(lambda g: g.standard_normal(shape))
+
+    def uniform(self, *shape) -> np.ndarray:
+        """Uniforms on [0, 1) (B, *shape), per run as :meth:`normal`."""
+        return self.per_run(lambda g: g.random(shape))

@@ -70,14 +70,7 @@ def largest_component(idx, valid, alive):
                 continue
             for j in range(K):
                 if valid[b, k, j]:
-                    l = idx[b, k, j]
-                    rk, rl = k, l
-                    while parent[rk] != rk:
-                        parent[rk] = parent[parent[rk]]
-                        rk = parent[rk]
-                    while parent[rl] != rl:
-                        parent[rl] = parent[parent[rl]]
-                        rl = parent[rl]
+                    rk, rl = _root(parent, k), _root(parent, idx[b, k, j])
                     if rk != rl:
                         parent[max(rk, rl)] = min(rk, rl)
         size = np.zeros(N, np.int64)
@@ -85,12 +78,18 @@ def largest_component(idx, valid, alive):
         for k in range(N):
             if alive[b, k]:
                 live += 1
-                r = k
-                while parent[r] != r:
-                    r = parent[r]
-                size[r] += 1
+                size[_root(parent, k)] += 1
         out[b] = size.max() / live if live > 0 else np.nan
     return out
+
+
+@njit(cache=True, inline="always")
+def _root(parent, k):
+    """The root of k's tree, halving the path on the way."""
+    while parent[k] != k:
+        parent[k] = parent[parent[k]]
+        k = parent[k]
+    return k
 
 
 @njit(parallel=True, cache=True, nogil=True, error_model="numpy")

@@ -30,10 +30,13 @@ class FaultsSection(Section):
         if len(set(self.nodes)) != len(self.nodes):
             raise ConfigError("faults.nodes", f"lists a node twice: {list(self.nodes)}")
 
+    @property
+    def active(self) -> bool:
+        """Does anything fail (a scheduled node, random failures, links, outliers)?"""
+        return bool(self.nodes) or self.p_fail > 0 or self.p_link > 0 or self.p_outlier > 0
+
     def check_nodes(self, N: int, field: str = "network.nodes"):
-        bad = [k for k in self.nodes if k >= N]
-        if bad:
-            raise ConfigError("faults.nodes", f"node ids must be < {field} ({N}), got {bad[0]}")
+        _check_ids(self.nodes, N, "faults.nodes", field)
 
 
 @dataclass(frozen=True)
@@ -64,9 +67,7 @@ class AdversariesSection(Section):
         return bool(self.nodes) or self.fraction > 0
 
     def check_nodes(self, N: int, M: int, field: str = "network.nodes", dim_field: str = "network.dim"):
-        bad = [k for k in self.nodes if k >= N]
-        if bad:
-            raise ConfigError("adversaries.nodes", f"node ids must be < {field} ({N}), got {bad[0]}")
+        _check_ids(self.nodes, N, "adversaries.nodes", field)
         if len(self.nodes) >= N and N > 0:
             raise ConfigError("adversaries.nodes", f"lists every node ({N}): at least one must be honest")
         if self.fraction > 0 and round(self.fraction * N) >= N:
@@ -79,3 +80,9 @@ class AdversariesSection(Section):
     def point(self, name: str, M: int) -> tuple:
         v = getattr(self, name)
         return v if v else ((0.0,) * M if name == "decoy" else (30.0,) * M)
+
+
+def _check_ids(nodes, N: int, path: str, field: str) -> None:
+    bad = [k for k in nodes if k >= N]
+    if bad:
+        raise ConfigError(path, f"node ids must be < {field} ({N}), got {bad[0]}")

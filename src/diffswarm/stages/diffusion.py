@@ -78,7 +78,7 @@ def robust_combine(psi, table, combiner, trim, sent=None):
     return robust_rows(own, own if sent is None else rows(sent), fi, fv, t, combiner == "median").reshape(B, N, M)
 
 
-def _centre(w, alive):
+def _centre(w):
     """The fusion centre's estimate (B, 1, M). The centre sends it to every node, a failed one too
     (which ignores it until it recovers), so node 0's copy always holds it."""
     return w[:, :1]
@@ -88,7 +88,7 @@ def centralized(w, obs, form, mu, alive=None):
     """w <- w_c + mu-bar (1/N) sum_l u_l^T (d_l - u_l w_c) for every node (w_c: the centre's
     estimate); with ``alive`` (B, N) the centre hears, and averages over, the live nodes only."""
     B, N, M = w.shape
-    wc = _centre(w, alive)
+    wc = _centre(w)
     if alive is None:
         mu_bar = mu.mean(axis=1)[:, None, None]
         return np.broadcast_to(wc + mu_bar * form.mean_gradient(obs, wc), (B, N, M)).copy()
@@ -101,7 +101,7 @@ def centralized(w, obs, form, mu, alive=None):
 def centralized_identity(w, q, delta, alive=None):
     """v^g <- v^g_c + delta (1/N) sum_l (v_l - v^g_c) for every node (delta per row; live nodes only)."""
     B, N, M = w.shape
-    wc = _centre(w, alive)
+    wc = _centre(w)
     delta = np.reshape(delta, (-1, 1, 1)) if np.ndim(delta) else delta
     if alive is None:
         step = (q - wc).mean(axis=1, keepdims=True)

@@ -27,12 +27,12 @@ None means "nothing of this kind", and every consumer then does exactly what it 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
 
-from ..core.inputs import InputContext, purpose_of
+from ..core.inputs import InputContext, label, purpose_of
 from ..core.registry import Registry
 
 FAULT_MODELS = Registry("fault model")
@@ -219,13 +219,10 @@ def availability(i, rows, w, x, faults, memory, *, fn, params, purpose):
 def stage(name: str, **params):
     """The stage of fault model ``name`` with its parameters, for ``simulate(..., inputs=[...])``."""
     from ..engine import stage as bind
-    from .target import _label
 
-    label = _label("faults", name, params)
-    key = f"memory of {label}"
-    st = bind(availability, state={key: None}, rename={"memory": key}, fn=FAULT_MODELS[name], params=params,
-              purpose=purpose_of(f"faults {name}"))
-    return replace(st, name=label)
+    title = label("faults", name, params)
+    return bind(availability, label=title, keeps=f"memory of {title}", fn=FAULT_MODELS[name], params=params,
+                purpose=purpose_of(f"faults {name}"))
 
 
 def from_config(faults, adversaries, params: dict, M: int) -> list:

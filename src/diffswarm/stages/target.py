@@ -16,11 +16,10 @@ w°(i) and every metric compares against it. Time is t = i dt (dt = motion.dt on
 from __future__ import annotations
 
 import inspect
-from dataclasses import replace
 
 import numpy as np
 
-from ..core.inputs import InputContext, purpose_of
+from ..core.inputs import InputContext, label, purpose_of
 from ..core.registry import Registry
 
 TRAJECTORIES = Registry("target trajectory")
@@ -192,16 +191,8 @@ def stage(name: str, dt=1.0, **params):
     or one value), for ``simulate(..., inputs=[...])``."""
     from ..engine import stage as bind
 
-    label = _label("target", name, params)
-    key = f"memory of {label}"
+    title = label("target", name, params)
     # the stream depends on the trajectory's name only, so points that differ in a parameter (q2)
     # share their draws (common random numbers across a sweep)
-    st = bind(advance, state={key: None}, rename={"memory": key}, fn=TRAJECTORIES[name], params=params, dt=dt,
-              purpose=purpose_of(f"target {name}"))
-    return replace(st, name=label)
-
-
-def _label(kind, name, params):
-    """'target circle(radius=30.0, ...)': how an input stage is named in a Dataset's attributes."""
-    args = ", ".join(f"{k}={np.asarray(v).tolist()!r}" for k, v in params.items())
-    return f"{kind} {name}({args})"
+    return bind(advance, label=title, keeps=f"memory of {title}", fn=TRAJECTORIES[name], params=params, dt=dt,
+                purpose=purpose_of(f"target {name}"))
