@@ -11,6 +11,10 @@
     independent and cost the same, so by default it times --naive-runs runs of each algorithm and
     scales linearly to 50 (say --naive-runs 50 to time all of it).
 
+(d) studies: a 20-point sweep (diffusion.mu, 2 algorithms x 50 runs x 400 iterations x 50 nodes)
+    run inline, against the single-scenario engine on the same 2000 rows (1000 runs) and against a
+    shell-style loop of 20 separate runs; and the per-task overhead of the process pool and of Dask.
+
     python benchmarks/run.py --baseline DIR  # also: (a) and the (b) cases on another checkout
                                              # (e.g. `git worktree add DIR <rev>`), interleaved
                                              # with this one in the same run, --rounds times
@@ -65,6 +69,106 @@ def bench_a(repeats: int = 3) -> dict:
         diffswarm.simulate(cfg, algorithms=["atc", "proposed"], runs=50, iterations=400)
         times.append(time.perf_counter() - t)
     return {"best_s": min(times), "median_s": sorted(times)[len(times) // 2], "repeats": repeats}
+
+
+STUDY_D = """
+[study]
+base = "paper"
+algorithms = ["atc", "proposed"]
+runs = 50
+seed = 1
+[sweep]
+"diffusion.mu" = { linspace = [0.1, 0.6, 20] }
+"""
+
+TINY_D = """
+[study]
+base = "paper"
+algorithms = ["atc"]
+runs = 16
+runs_per_task = 1
+seed = 1
+[sweep]
+"simulation.iterations" = [2]
+"""
+
+
+def bench_d(repeats: int = 3) -> dict:
+    """Sweep throughput (node-iterations per second) against the engine, and executor overheads."""
+    import tempfile
+
+    import diffswarm
+    from diffswarm.study import execute, from_toml
+
+    study = from_toml(STUDY_D)
+    cfg = diffswarm.presets.paper().replace(**{"simulation.snapshots": []})
+    rows, N, T = 20 * 2 * 50, 50, 400
+    diffswarm.simulate(cfg, runs=2, iterations=3)
+    best = {"engine": math.inf, "sweep": math.inf, "loop": math.inf}
+    ratios = []
+    for _ in range(repeats):  # interleaved, so that a slow spell of the machine hits all three
+        t = time.perf_counter()
+        diffswarm.simulate(cfg, runs=1000)
+        engine_s = time.perf_counter() - t
+        best["engine"] = min(best["engine"], engine_s)
+        with tempfile.TemporaryDirectory() as tmp:
+            t = time.perf_counter()
+            execute.run(study, Path(tmp) / "s")
+            diffswarm.open_study(Path(tmp) / "s")
+            sweep_s = time.perf_counter() - t
+            best["sweep"] = min(best["sweep"], sweep_s)
+        ratios.append(engine_s / sweep_s)
+        t = time.perf_counter()
+        for mu in study.dims[0].axes[0].values:
+            diffswarm.simulate(cfg.replace(**{"diffusion.mu": mu}), runs=50)
+        best["loop"] = min(best["loop"], time.perf_counter() - t)
+    work = rows * N * T
+    out = {k + "_s": v for k, v in best.items()}
+    out.update({k + "_node_it_per_s": work / v for k, v in best.items()})
+    out["sweep_vs_engine"] = best["engine"] / best["sweep"]
+    out["sweep_vs_engine_rounds"] = ratios  # engine / sweep time in each round, measured back to back
+    out["sweep_vs_loop"] = best["loop"] / best["sweep"]
+    # few runs per point, where a loop pays Python's per-iteration overhead 20 times over
+    few = from_toml(STUDY_D.replace("runs = 50", "runs = 2"))
+    small = {"sweep": math.inf, "loop": math.inf}
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            t = time.perf_counter()
+            execute.run(few, Path(tmp) / "s")
+            small["sweep"] = min(small["sweep"], time.perf_counter() - t)
+        t = time.perf_counter()
+        for mu in few.dims[0].axes[0].values:
+            diffswarm.simulate(cfg.replace(**{"diffusion.mu": mu}), runs=2)
+        small["loop"] = min(small["loop"], time.perf_counter() - t)
+    out["few_runs_sweep_s"], out["few_runs_loop_s"] = small["sweep"], small["loop"]
+    # per-task overhead: 16 tasks of one run x 2 iterations, on warm executors
+    tiny = from_toml(TINY_D)
+    with tempfile.TemporaryDirectory() as tmp:
+        t = time.perf_counter()
+        execute.run(tiny, Path(tmp) / "i")
+        inline = time.perf_counter() - t
+        for kind in ("processes", "dask"):
+            try:
+                t = time.perf_counter()
+                ex, close, n = execute.make_executor(kind, workers=2)
+                list(ex.map(_warm, range(n)))  # start the workers and load the kernels
+                start = time.perf_counter() - t
+                t = time.perf_counter()
+                execute.run(tiny, Path(tmp) / kind, ex)
+                out[f"{kind}_start_s"] = start
+                out[f"{kind}_per_task_ms"] = 1000 * max(0.0, (time.perf_counter() - t) - inline / 2) * 2 / 16
+                close()
+            except Exception as exc:  # noqa: BLE001 (dask is an optional extra)
+                out[f"{kind}_error"] = str(exc)
+    out["inline_per_task_ms"] = 1000 * inline / 16
+    return out
+
+
+def _warm(_):
+    import diffswarm
+
+    diffswarm.simulate(diffswarm.presets.paper(), runs=1, iterations=2)
+    return os.getpid()
 
 
 def _scaled_config(N: int, M: int, rule: str, iterations: int):
@@ -204,12 +308,34 @@ def table(res: dict) -> str:
         lines += ["(c) naive per-node reference on the work of (a)",
                   f"    naive {c['naive_full_s']:.1f} s ({how}); engine {c['engine_s']:.3f} s; "
                   f"speed-up {c['speedup']:.0f}x   target >= 200x: {ok}", ""]
+    if "d" in res:
+        d = res["d"]
+        ok = "met" if d["sweep_vs_engine"] >= 0.9 else "MISSED"
+        lines += ["(d) studies: 20-point diffusion.mu sweep, 2 algorithms x 50 runs x 400 iterations x 50 nodes",
+                  "    | how | seconds | node-iterations / s |", "    |---|---|---|"]
+        for k, label in (("engine", "single-scenario engine, 1000 runs (the same 2000 rows)"), ("sweep", "diffswarm sweep, inline (one batch)"),
+                         ("loop", "20 separate runs (a shell loop)")):
+            lines.append(f"    | {label} | {d[k + '_s']:.3f} | {d[k + '_node_it_per_s']:.3g} |")
+        if "few_runs_sweep_s" in d:
+            lines.append(f"    | the same sweep with 2 runs per point: sweep | {d['few_runs_sweep_s']:.3f} | |")
+            lines.append(f"    | ... and as 20 separate runs | {d['few_runs_loop_s']:.3f} | |")
+        lines.append(f"    sweep / engine throughput {d['sweep_vs_engine']:.2f} (best times; per round "
+                     + ", ".join(f"{r:.2f}" for r in d.get("sweep_vs_engine_rounds", [])) + f"; target >= 0.90: {ok}); "
+                     f"batching pays {d['sweep_vs_loop']:.1f}x over the loop at 50 runs a point"
+                     + (f", {d['few_runs_loop_s'] / d['few_runs_sweep_s']:.1f}x at 2" if "few_runs_sweep_s" in d else ""))
+        for kind in ("processes", "dask"):
+            if f"{kind}_per_task_ms" in d:
+                lines.append(f"    {kind}: start {d[kind + '_start_s']:.2f} s, overhead {d[kind + '_per_task_ms']:.0f} ms per task "
+                             f"(inline task {d['inline_per_task_ms']:.0f} ms)")
+            elif f"{kind}_error" in d:
+                lines.append(f"    {kind}: {d[kind + '_error']}")
+        lines.append("")
     return "\n".join(lines)
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--only", default="a,b,c", help="comma-separated subset of a,b,c")
+    p.add_argument("--only", default="a,b,c,d", help="comma-separated subset of a,b,c,d")
     p.add_argument("--sizes", default="1e3,1e4,1e5,1e6")
     p.add_argument("--dims", default="2,3", help="comma-separated dimensions for (b)")
     p.add_argument("--rules", default="nearest,radius", help="comma-separated neighbour rules for (b)")
@@ -227,12 +353,25 @@ def main(argv=None):
         res["b"] = bench_b(sizes, tuple(int(d) for d in args.dims.split(",")), tuple(args.rules.split(",")))
     if "c" in which:
         res["c"] = bench_c(args.naive_runs, res.get("a", {}).get("best_s"))
+    if "d" in which:
+        res["d"] = bench_d()
     if args.baseline:
         res["baseline"] = {"tree": str(Path(args.baseline).resolve()), "rows": bench_baseline(
             Path(args.baseline).resolve(), [int(float(x)) for x in args.sizes.split(",")],
             tuple(int(d) for d in args.dims.split(",")), tuple(args.rules.split(",")), args.rounds)}
-    Path(args.json).write_text(json.dumps(res, indent=2))
-    print(table(res))
+    path = Path(args.json)
+    if path.exists():  # sections not rerun keep their earlier results (each with its date)
+        try:
+            old = json.loads(path.read_text())
+        except ValueError:
+            old = {}
+        for k in ("a", "b", "c", "d"):
+            if k in res:
+                res[f"{k}_date"] = res["date"]
+            elif k in old:
+                res[k], res[f"{k}_date"] = old[k], old.get(f"{k}_date", old.get("date"))
+    path.write_text(json.dumps(res, indent=2))
+    print(table({k: v for k, v in res.items() if k in which or k in ("machine", "date")}))
     if "baseline" in res:
         print(baseline_table(res["baseline"]["rows"]))
     print(f"\n(written to {args.json})")

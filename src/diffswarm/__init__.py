@@ -17,7 +17,8 @@ from .scenario.mobile import Config
 from .scenario import load_config
 from .scenario.static import StaticConfig
 from .static import simulate_static, simulate_static_batch
+from .study import load_study, open_study, sweep
 
 __all__ = ["ALGORITHMS", "Config", "ConfigError", "DiffswarmError", "OutputExistsError", "SimulationDiverged",
            "StaticConfig", "__version__", "load_config", "load_results", "presets", "save_results", "simulate",
-           "simulate_batch", "simulate_static", "simulate_static_batch", "theory"]
+           "simulate_batch", "simulate_static", "simulate_static_batch", "theory", "load_study", "open_study", "sweep"]

@@ -56,8 +56,21 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("config", help="scenario file (start from `diffswarm config --preset static`)")
     common(st, "diffswarm-static", "'strategy.mu=[0.02]'", mobile=False)
 
+    sw = sub.add_parser("sweep", help="a study: a scenario swept over a grid (start from `diffswarm config --preset study`)")
+    sw.add_argument("study", nargs="?", help="study file (TOML with [study] and [sweep])")
+    sw.add_argument("--out", default=None, help="study folder (default: the study file's name without .toml)")
+    sw.add_argument("--executor", default="inline", help="inline (default), processes or dask")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    sw.add_argument("--workers", type=int, default=None, help="worker processes (processes, or a local Dask cluster; default: the cores)")
+    sw.add_argument("--threads", type=int, default=None, help="numba threads per worker process (default 1; inline: all cores)")
+    sw.add_argument("--resume", action="store_true", help="continue the study in --out: compute only the tasks not done")
+    sw.add_argument("--force", action="store_true", help="start the study in --out over")
+    sw.add_argument("--status", metavar="DIR", default=None, help="say how many tasks of the study in DIR are done, running and left")
+    sw.add_argument("--format", default="png", help="figure formats, comma-separated (png, pdf, svg)")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+
     cp = sub.add_parser("config", help="print a complete, commented config")
-    cp.add_argument("--preset", default="paper", help="one of: " + ", ".join(presets.PRESETS))
+    cp.add_argument("--preset", default="paper", help="one of: " + ", ".join(presets.PRESETS) + ", study (a study file)")
     return p
 
 
@@ -171,12 +184,79 @@ def _run_static(path: str, args) -> int:
     return _execute(out, STATIC_OUTPUTS + (("fig_tracking.png",) if tracking else ()), force, quiet, compute, write)
 
 
+FORMATS = ("png", "pdf", "svg")
+
+
+def _sweep(args) -> int:
+    """diffswarm sweep: run (or resume) a study, then write its figures and summary.md."""
+    from .study import execute, store
+    from .study.spec import load_study
+
+    if args.status is not None:
+        if args.study is not None:
+            raise UsageError("--status takes the study folder only (no study file)")
+        st = store.status(Path(args.status))
+        state = "running" if st["active"] else "not running"
+        print(f"{args.status}: {st['done']} of {st['total']} tasks done, {st['running']} running, {st['left']} left ({state})")
+        return 0
+    if args.study is None:
+        raise UsageError("the study file is missing (diffswarm sweep STUDY.toml --out DIR)")
+    formats = tuple(f.strip() for f in args.format.split(",") if f.strip())
+    bad = [f for f in formats if f not in FORMATS]
+    if bad or not formats:
+        raise UsageError(f"--format: must be a comma-separated list of {', '.join(FORMATS)}, got {args.format!r}")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers: must be an integer >= 1, got {args.workers}")
+    if args.threads is not None and args.threads < 1:
+        raise UsageError(f"--threads: must be an integer >= 1, got {args.threads}")
+    if args.executor not in execute.EXECUTORS:
+        raise UsageError(f"--executor: must be one of {', '.join(execute.EXECUTORS)}, got {args.executor!r}")
+    study = load_study(args.study)
+    out = Path(args.out) if args.out else Path(args.study).with_suffix("")
+    try:
+        info = execute.run(study, out, args.executor, resume=args.resume, force=args.force, workers=args.workers,
+                           scheduler=args.scheduler, threads=args.threads, progress=not args.quiet)
+    except KeyboardInterrupt:
+        st = store.status(out) if store.is_study(out) else None
+        where = f"; {st['done']} of {st['total']} tasks are done: continue with --resume" if st else ""
+        print(f"diffswarm: interrupted{where}", file=sys.stderr)
+        return 130
+    ds = store.open_study(out, runs=True)
+    written = _write_study_outputs(ds, out, formats)
+    if not args.quiet:
+        print(f"study: {info['computed']} task(s) computed, {info['skipped']} already done, {info['seconds']:.1f} s; "
+              f"wrote {out / store.ZARR}, summary.md and {len(written)} figure(s) to {out}/", file=sys.stderr)
+    return 0
+
+
+def _write_study_outputs(ds, out: Path, formats) -> list:
+    """Figures and summary.md of a complete study (written through temporary files)."""
+    from .study import figures, report
+
+    tmp = out / ".figures.tmp"
+    tmp.mkdir(exist_ok=True)
+    paths = figures.write_figures(ds, tmp, formats)
+    (tmp / "summary.md").write_text(report.summary(ds), encoding="utf-8")
+    final = []
+    for p in list(paths) + [tmp / "summary.md"]:
+        target = out / p.name
+        p.replace(target)
+        final.append(target)
+    tmp.rmdir()
+    return final[:-1]
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command == "config":
+            if args.preset == "study":
+                from .study import example
+
+                sys.stdout.write(example())
+                return 0
             if args.preset not in presets.PRESETS:
-                raise UsageError(f"--preset: must be one of {', '.join(presets.PRESETS)}, got {args.preset!r}")
+                raise UsageError(f"--preset: must be one of {', '.join(presets.PRESETS)}, study; got {args.preset!r}")
             sys.stdout.write(presets.PRESETS[args.preset]().to_toml(comments=True))
             return 0
         if args.command == "reproduce":
@@ -188,6 +268,8 @@ def main(argv=None) -> int:
             return _run_mobile(cfg, Path(args.out), args.force, args.quiet, Path(args.config).resolve().parent)
         if args.command == "static":
             return _run_static(args.config, args)
+        if args.command == "sweep":
+            return _sweep(args)
     except DiffswarmError as exc:
         print(f"diffswarm: error: {exc}", file=sys.stderr)
         return 2

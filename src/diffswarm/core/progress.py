@@ -18,3 +18,12 @@ def bar(total: int, desc: str, enabled: bool):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, desc=desc, unit="it", delay=1.0, leave=False)
+
+
+def tasks_bar(total: int, done: int, desc: str, enabled: bool):
+    """A tqdm bar over the tasks of a study (those already done counted from the start), with ETA."""
+    if not enabled:
+        return _Silent()
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, initial=done, desc=desc, unit="task", leave=False, smoothing=0.1)

@@ -284,15 +284,21 @@ def check_batchable(points, ignore=(), allowed: str = "per-row parameters") -> N
 
 def read_scenario(path: str | Path, kind: type) -> Scenario:
     """Read and validate a TOML scenario file as a ``kind`` (a :class:`Scenario` subclass)."""
+    return read_file(path, "config", kind.from_toml)
+
+
+def read_file(path: str | Path, what: str, parse):
+    """``parse(text)`` of a file; a missing or unreadable file, or a parse error, is a ConfigError
+    that names the file."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ConfigError("", f"config file not found: {p}") from None
+        raise ConfigError("", f"{what} file not found: {p}") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError("", f"cannot read config file {p}: {exc}") from None
+        raise ConfigError("", f"cannot read {what} file {p}: {exc}") from None
     try:
-        return kind.from_toml(text)
+        return parse(text)
     except ConfigError as exc:
         raise ConfigError("", f"{p}: {exc}") from None
 

@@ -1,0 +1,62 @@
+"""What a study's numbers say: paired differences (common random numbers) and Pareto fronts.
+
+Run j of every point and algorithm uses the draws of child j of SeedSequence(seed): the same
+initial positions, velocities and noise. A difference between two points or two algorithms is
+therefore best estimated run by run, d_j = x_j(a) - x_j(b); its standard error comes from the
+spread of d_j, which is far smaller than sqrt(se_a^2 + se_b^2) when the runs are positively
+correlated.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from ..core.stats import run_mean, run_se
+from ..errors import ConfigError
+
+
+def difference(ds: xr.Dataset, variable: str, dim: str, a, b) -> xr.Dataset:
+    """The paired difference ``variable`` at ``dim = a`` minus at ``dim = b``, run by run:
+    ``mean``, ``se`` (standard error of the paired mean), ``se_unpaired`` (what independent runs
+    would give) and ``z = mean / se``. ``ds`` must come from ``open_study(..., runs=True)``."""
+    name = f"{variable}_run"
+    if name not in ds:
+        raise ConfigError("variable", f"{name!r} is not in the Dataset: open the study with runs=True "
+                          f"(per-run values: {', '.join(v for v in ds.data_vars if v.endswith('_run')) or 'none'})")
+    if dim not in ds[name].dims:
+        raise ConfigError("dim", f"must be one of {', '.join(ds[name].dims)}, got {dim!r}")
+    x = ds[name]
+    xa, xb = x.sel({dim: a}, drop=True), x.sel({dim: b}, drop=True)
+    with np.errstate(invalid="ignore"):
+        d = xa - xb
+    axis = d.dims.index("run")
+    dims = tuple(k for k in d.dims if k != "run")
+    mean = run_mean(d.values, axis)
+    se = run_se(d.values, axis)
+    unpaired = np.sqrt(run_se(xa.values, axis) ** 2 + run_se(xb.values, axis) ** 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z = mean / se
+    coords = {k: c for k, c in d.coords.items() if "run" not in c.dims}
+    return xr.Dataset({"mean": (dims, mean, {"long_name": f"run mean of {variable}({dim}={a}) - {variable}({dim}={b})"}),
+                       "se": (dims, se, {"long_name": "standard error of the paired differences"}),
+                       "se_unpaired": (dims, unpaired, {"long_name": "standard error if the runs were independent"}),
+                       "z": (dims, z, {"long_name": "mean / se"})}, coords=coords)
+
+
+def pareto_front(cost, error) -> np.ndarray:
+    """Mask of the points no other point beats on both ``cost`` and ``error`` (lower is better;
+    a point with a non-finite value is never on the front)."""
+    cost, error = np.asarray(cost, float).ravel(), np.asarray(error, float).ravel()
+    ok = np.isfinite(cost) & np.isfinite(error)
+    front = np.zeros(cost.shape, bool)
+    order = np.lexsort((error, cost))  # by cost, ties by error
+    best = np.inf
+    for k in order:
+        if ok[k] and error[k] < best:
+            front[k] = True
+            best = error[k]
+    return front
+
+
+__all__ = ["difference", "pareto_front"]

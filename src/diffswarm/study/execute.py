@@ -1,0 +1,203 @@
+"""Running a study: tasks to an executor, results into the store as they arrive, resumable.
+
+The executor is anything with ``submit`` that returns :class:`concurrent.futures.Future`: inline
+(this process), a process pool started with *spawn* (numba's OpenMP layer aborts in a forked
+child), a Dask ``distributed.Client``'s executor, or the caller's own (an MPIPoolExecutor, loky's
+reusable executor). Workers compute; only this process writes the store, one task at a time,
+so a worker needs no access to the study folder. Every worker process uses ``threads`` numba
+threads (default 1), so that W workers keep to W cores; inline, a study uses this process's
+threads (all cores unless NUMBA_NUM_THREADS or ``threads`` says otherwise).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+from concurrent.futures.process import BrokenProcessPool
+import multiprocessing
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from ..core import progress as progress_bar
+from ..errors import ConfigError, DiffswarmError
+from . import plan as planning
+from . import store
+from .spec import Study, load_study
+from .task import run_task, set_threads
+
+EXECUTORS = ("inline", "processes", "dask")
+
+
+class _Inline(cf.Executor):
+    """Runs each task when submitted, in this process."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        f = cf.Future()
+        try:
+            f.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 (handed to the caller through the future)
+            f.set_exception(exc)
+        return f
+
+
+def _workers(workers) -> int:
+    if workers is None:
+        return max(1, os.cpu_count() or 1)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError("workers", f"must be an integer >= 1, got {workers!r}")
+    return workers
+
+
+def make_executor(kind: str, workers=None, scheduler: str | None = None, threads: int | None = None):
+    """(executor, close, n_workers) for ``inline``, ``processes`` or ``dask`` (a LocalCluster of
+    ``workers`` single-threaded worker processes, or the scheduler at ``scheduler``)."""
+    if kind == "inline":
+        if scheduler:
+            raise ConfigError("--scheduler", "needs --executor dask")
+        return _Inline(), lambda: None, 1
+    if kind == "processes":
+        if scheduler:
+            raise ConfigError("--scheduler", "needs --executor dask")
+        n = _workers(workers)
+        ex = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
+                                    initializer=set_threads, initargs=(threads or 1,))
+        return ex, lambda: ex.shutdown(wait=True, cancel_futures=True), n
+    if kind == "dask":
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise ConfigError("--executor", "dask needs the dask extra: pip install 'diffswarm[dask]'") from None
+        if scheduler:
+            try:
+                client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise ConfigError("--scheduler", f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+            cluster = None
+        else:
+            cluster = LocalCluster(n_workers=_workers(workers), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, host="127.0.0.1")
+            client = Client(cluster)
+        n = max(1, len(client.scheduler_info().get("workers", {})))
+
+        def close():
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+        return client.get_executor(pure=False), close, n
+    raise ConfigError("--executor", f"must be one of {', '.join(EXECUTORS)}, got {kind!r}")
+
+
+def sweep(study, out: str | Path | None = None, executor=None, *, resume: bool = False, force: bool = False,
+          workers: int | None = None, scheduler: str | None = None, threads: int | None = None, progress: bool = False,
+          runs_per_task: int | None = None):
+    """Run a study and return its Dataset (:func:`diffswarm.study.open_study`).
+
+    study: a :class:`Study`, or the path of a study file. out: the study folder (default: a
+    temporary one, removed after reading). executor: None or "inline" (this process),
+    "processes", "dask", or any :class:`concurrent.futures.Executor` (e.g.
+    ``distributed.Client(...).get_executor()``). resume: continue the study in ``out``, computing
+    only the tasks not marked done. Results are the same bits whatever the executor, the workers
+    and the runs per task: run j of every point is child j of SeedSequence(seed).
+    """
+    if isinstance(study, (str, Path)):
+        study = load_study(study)
+    if not isinstance(study, Study):
+        raise ConfigError("study", f"must be a Study or the path of a study file, got {type(study).__name__}")
+    if out is None:
+        with tempfile.TemporaryDirectory(prefix="diffswarm-study-") as tmp:
+            run(study, Path(tmp) / "study", executor, resume=False, force=False, workers=workers, scheduler=scheduler,
+                threads=threads, progress=progress, runs_per_task=runs_per_task)
+            return store.open_study(Path(tmp) / "study")
+    run(study, Path(out), executor, resume=resume, force=force, workers=workers, scheduler=scheduler, threads=threads,
+        progress=progress, runs_per_task=runs_per_task)
+    return store.open_study(out)
+
+
+def run(study: Study, out: Path, executor=None, *, resume=False, force=False, workers=None, scheduler=None,
+        threads=None, progress=False, runs_per_task=None, window_size=None) -> dict:
+    """Compute the study's missing tasks into ``out``; returns {'computed', 'skipped', 'seconds'}.
+    ``window_size``: tasks in flight on a caller's executor (default: all of them; on the
+    executors made here, 2 per worker)."""
+    own = executor is None or isinstance(executor, str)
+    kind = "inline" if executor is None else executor
+    if own and kind not in EXECUTORS:
+        raise ConfigError("executor", f"must be one of {', '.join(EXECUTORS)} or a concurrent.futures.Executor, got {kind!r}")
+    if not own and not callable(getattr(executor, "submit", None)):
+        raise ConfigError("executor", f"must be one of {', '.join(EXECUTORS)} or a concurrent.futures.Executor, "
+                          f"got {type(executor).__name__}")
+    if runs_per_task is None:
+        runs_per_task = study.settings.runs_per_task
+    guess_workers = 1 if kind == "inline" else (_workers(workers) if own else (workers or os.cpu_count() or 1))
+    rpt = runs_per_task or planning.auto_runs_per_task(study, guess_workers)
+    meta = store.open_or_create(out, study, rpt, resume, force)
+    all_tasks = planning.tasks(study, meta["runs_per_task"])
+    finished = store.done(out)
+    todo = [t for t in all_tasks if t.id not in finished]
+    t0 = time.perf_counter()
+    if todo:
+        ex, close, n_workers = make_executor(kind, workers, scheduler, threads) if own else (executor, lambda: None, 0)
+        closers = [close]
+
+        def remake():  # a killed worker breaks a whole process pool: a new one takes the tasks left
+            new, close_new, _ = make_executor(kind, workers, scheduler, threads)
+            closers.append(close_new)
+            return new
+
+        if not isinstance(ex, _Inline):
+            threads = threads or 1  # worker processes: one thread each unless asked
+        if isinstance(ex, _Inline):
+            window = 1
+        elif own:
+            window = 2 * n_workers
+        else:
+            window = window_size or len(todo)
+        try:
+            _drive(study, out, ex, todo, len(all_tasks), threads, progress, retry=own and kind == "processes", remake=remake,
+                   window=window)
+        finally:
+            for c in closers:
+                c()
+            store.clear_running(out)
+    return {"computed": len(todo), "skipped": len(all_tasks) - len(todo), "seconds": time.perf_counter() - t0}
+
+
+def _drive(study, out, ex, todo, total, threads, progress, retry, remake, window, attempts: int = 3):
+    """Submit the tasks ``window`` at a time (so that finished results are written and marked as
+    they arrive, and the parent holds at most ``window`` results), writing each as it completes."""
+    bar = progress_bar.tasks_bar(total, total - len(todo), "diffswarm sweep", progress)
+    left = dict((t.id, t) for t in todo)
+    try:
+        for attempt in range(attempts):
+            queue = list(left.values())
+            futures, started = {}, {}
+
+            def top_up():
+                while queue and len(futures) < window:
+                    t = queue.pop(0)
+                    started[t.id] = time.perf_counter()
+                    futures[ex.submit(run_task, study, t.group, t.runs, threads)] = t
+                store.set_running(out, [t.id for t in futures.values()], total)
+
+            try:
+                top_up()
+                while futures:
+                    finished, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+                    for f in finished:
+                        t = futures.pop(f)
+                        values = f.result()
+                        store.write_task(out, study, t, values, time.perf_counter() - started[t.id])
+                        del left[t.id]
+                        bar.update()
+                    top_up()
+                return
+            except BrokenProcessPool:
+                if not retry or attempt == attempts - 1:
+                    raise DiffswarmError(f"a worker process died; {len(left)} task(s) left: rerun with --resume") from None
+                ex = remake()
+    finally:
+        bar.close()
+
+
+__all__ = ["EXECUTORS", "make_executor", "run", "sweep"]

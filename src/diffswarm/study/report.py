@@ -1,0 +1,158 @@
+"""The summary of a study (summary.md): what was run, and what the numbers say, with the paired
+standard errors of common random numbers.
+
+For every algorithm against the study's first one (the reference) it counts the points where
+the algorithm reaches a lower error with fewer messages; "lower" means the paired difference is
+more than 2 standard errors below zero, so a point where the runs cannot tell the two apart is
+counted as such, not as a win or a loss.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ..core.stats import db
+from .analysis import difference, pareto_front
+from .figures import environments, study_dims
+
+
+def _where(ds, flat_index, dims=None, ignored=()):
+    """The grid values of a point; dimensions in ``ignored`` (that do not change an algorithm's
+    numbers) are written ``any``."""
+    dims = study_dims(ds) if dims is None else dims
+    ix = np.unravel_index(flat_index, [ds.sizes[d] for d in dims])
+    return ", ".join(f"{d} = {'any' if d in ignored else _fmt(ds[d].values[j])}" for d, j in zip(dims, ix))
+
+
+def unused(ds, algorithm, variables=("msd_steady", "messages")) -> set:
+    """Dimensions along which ``algorithm``'s values are identical bit for bit (e.g. the proposed
+    algorithm's step-size parameters, for ATC): common random numbers make this exact."""
+    out = set()
+    for d in study_dims(ds):
+        if ds.sizes.get(d, 1) < 2:
+            continue
+        same = True
+        for v in variables:
+            if v not in ds:
+                continue
+            x = ds[v].sel(algorithm=algorithm).transpose(d, ...).values
+            same &= all(np.array_equal(x[0], x[k], equal_nan=True) for k in range(1, x.shape[0]))
+        if same:
+            out.add(d)
+    return out
+
+
+def _fmt(v):
+    return f"{v:g}" if isinstance(v, (int, float, np.number)) else str(v)
+
+
+def compare(ds, a: str, ref: str, error: str = "msd_steady", cost: str = "messages") -> dict:
+    """Per point: the paired difference of ``error`` (a - ref, linear), its z, and whether ``a``
+    sends fewer messages; and counts over the grid."""
+    d = difference(ds, error, "algorithm", a, ref)
+    dims = study_dims(ds)
+    z = d["z"].transpose(*dims).values.ravel()
+    mean = d["mean"].transpose(*dims).values.ravel()
+    err_a = ds[error].sel(algorithm=a).transpose(*dims).values.ravel()
+    err_r = ds[error].sel(algorithm=ref).transpose(*dims).values.ravel()
+    out = {"z": z, "mean": mean, "gain_db": db(err_r) - db(err_a), "points": z.size,
+           "lower": z < -2, "higher": z > 2}
+    if cost in ds:
+        cost_a = ds[cost].sel(algorithm=a).transpose(*dims).values.ravel()
+        cost_r = ds[cost].sel(algorithm=ref).transpose(*dims).values.ravel()
+        out["cheaper"] = cost_a < cost_r
+        out["saving"] = 1 - cost_a / cost_r
+    out["undecided"] = ~(out["lower"] | out["higher"])
+    return out
+
+
+def _against_reference(ds, algs, error, cost) -> list:
+    lines = []
+    ref = algs[0]
+    lines.append(f"## Against {ref} ({error}; paired over common random numbers)")
+    lines.append("")
+    for a in algs[1:]:
+        c = compare(ds, a, ref, error, cost)
+        lower, higher, und = int(c["lower"].sum()), int(c["higher"].sum()), int(c["undecided"].sum())
+        lines.append(f"### {a}")
+        lines.append("")
+        lines.append(f"- Lower {error} than {ref} (paired z < -2) at {lower} of {c['points']} points, higher (z > 2) at "
+                     f"{higher}, cannot tell (|z| <= 2) at {und}.")
+        if "cheaper" in c:
+            both = c["lower"] & c["cheaper"]
+            lines.append(f"- Fewer messages per iteration at {int(c['cheaper'].sum())} of {c['points']} points "
+                         f"(median saving {100 * np.nanmedian(c['saving']):.0f} %).")
+            answer = "YES" if both.any() else "NO"
+            lines.append(f"- **Lower {error} at fewer messages: {answer}** ({int(both.sum())} of {c['points']} points).")
+            if both.any():
+                dims = study_dims(ds)
+                ix = np.unravel_index(np.arange(both.size), [ds.sizes[d] for d in dims])
+                for d, j in zip(dims, ix):
+                    counts = [f"{_fmt(v)}: {int(both[j == k].sum())}/{int((j == k).sum())}" for k, v in enumerate(ds[d].values)]
+                    lines.append(f"  - by {d}: " + ", ".join(counts))
+                best = np.flatnonzero(both)[np.nanargmax(c["gain_db"][both])]
+                lines.append(f"  - Largest gain {c['gain_db'][best]:.2f} dB (z = {c['z'][best]:.1f}) with "
+                             f"{100 * c['saving'][best]:.0f} % fewer messages, at {_where(ds, best)}.")
+                for k in np.flatnonzero(both)[:12]:
+                    lines.append(f"  - {_where(ds, k)}: {c['gain_db'][k]:+.2f} dB, z = {c['z'][k]:.1f}, "
+                                 f"{100 * c['saving'][k]:.0f} % fewer messages")
+                if both.sum() > 12:
+                    lines.append(f"  - ... and {int(both.sum()) - 12} more")
+        finite = c["gain_db"][np.isfinite(c["gain_db"])]
+        if finite.size:
+            lines.append(f"- Gain over {ref} in {error} (dB, positive = {a} lower): from {finite.min():.2f} to {finite.max():.2f}, "
+                         f"median {np.median(finite):.2f}.")
+        lines.append("")
+    return lines
+
+
+def summary(ds, error: str = "msd_steady", cost: str = "messages") -> str:
+    study = json.loads(ds.attrs["study"])
+    dims = study_dims(ds)
+    algs = list(ds.algorithm.values)
+    lines = ["# Study summary", ""]
+    lines.append(f"- Base: `{study['settings']['base']}` ({ds.attrs['kind']}), algorithms {', '.join(algs)}, "
+                 f"{ds.attrs['runs']} runs per point, seed {ds.attrs['seed']}, diffswarm {ds.attrs['diffswarm_version']}.")
+    for d in study["dims"]:
+        for a in d["axes"]:
+            group = "" if d["name"] == a["path"] else f" (zipped in {d['name']})"
+            lines.append(f"- Axis `{a['path']}`{group}: " + ", ".join(_fmt(v) if not isinstance(v, list) else str(v) for v in a["values"]))
+    n_points = int(np.prod([ds.sizes[d] for d in dims])) if dims else 1
+    lines.append(f"- {n_points} points x {len(algs)} algorithms; tasks done {ds.attrs['tasks_done']} of {ds.attrs['tasks_total']}"
+                 + ("" if ds.attrs["complete"] else " (INCOMPLETE: resume with --resume)") + ".")
+    if "diverged" in ds and np.nanmax(ds["diverged"].values, initial=0) > 0:
+        frac = ds["diverged"].values
+        lines.append(f"- Diverged: {int((frac > 0).sum())} (point, algorithm) pairs had runs that diverged "
+                     "(their MSD is +inf; 0 = unstable by theory, not simulated).")
+    for a in algs:
+        ignored = sorted(unused(ds, a))
+        if ignored:
+            lines.append(f"- {a} does not depend on {', '.join(ignored)} (identical numbers along them: common random numbers).")
+    lines.append("")
+    if len(algs) >= 2 and f"{error}_run" not in ds:
+        lines += ["(Paired comparisons need the per-run values: open the study with runs=True.)", ""]
+    if len(algs) >= 2 and f"{error}_run" in ds:
+        lines += _against_reference(ds, algs, error, cost)
+
+    if cost in ds:
+        for at in environments(ds):
+            sub = ds.sel(at) if at else ds
+            sub_dims = [d for d in dims if d not in at]
+            errs = np.stack([db(sub[error].sel(algorithm=a).transpose(*sub_dims).values.ravel()) for a in algs])
+            costs = np.stack([sub[cost].sel(algorithm=a).transpose(*sub_dims).values.ravel() for a in algs])
+            front = pareto_front(costs, errs).reshape(errs.shape)
+            where = f" at {', '.join(f'{k} = {_fmt(v)}' for k, v in at.items())}" if at else ""
+            lines.append(f"## Pareto front of {error} against {cost}{where}")
+            lines.append("")
+            lines.append("- Points on the front by algorithm: " + ", ".join(f"{a} {int(front[j].sum())}" for j, a in enumerate(algs)) + ".")
+            for j, a in enumerate(algs):
+                ignored = unused(sub, a, (error, cost))
+                for k in np.flatnonzero(front[j])[:8]:
+                    lines.append(f"  - {a} at {_where(sub, k, sub_dims, ignored)}: {errs[j, k]:.2f} dB, {costs[j, k]:.1f} messages per iteration")
+            lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["compare", "summary", "unused"]

@@ -1,0 +1,400 @@
+"""The study file: a base scenario, the axes of a sweep, and what to keep.
+
+A study is TOML with two tables::
+
+    [study]
+    base = "paper"                    # a preset, or a scenario file (relative to the study file)
+    algorithms = ["atc", "proposed"]  # (static: the strategies)
+    runs = 50                         # Monte Carlo runs per point
+    seed = 1
+    keep = "summaries"                # or "curves": also the per-run curves named in `curves`
+
+    [sweep]
+    "diffusion.mu" = [0.1, 0.3, 0.5]                          # a list
+    "stepsize.s" = { logspace = [-2, 0, 5] }                  # 10^-2 .. 10^0, 5 values
+    "neighbors.radius" = { linspace = [4.0, 10.0, 4] }        # 4 values from 4 to 10
+    "neighbors.n_nn" = { range = [2, 10, 2] }                 # 2, 4, 6, 8 (stop excluded, as in Python)
+    "motion.xi1" = { values = [0.2, 0.8], zip = "xi" }        # axes with the same `zip` move together
+    "motion.xi3" = { values = [0.3, 0.9], zip = "xi" }
+
+Axes combine as a product; axes that share a ``zip`` name form one dimension (named after the
+group) and must have equal lengths. Every point is built and validated against the scenario
+schema before anything runs, so a bad path or value is refused naming the axis.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..scenario import presets
+from ..scenario.mobile import Config
+from ..scenario.schema import Choice, Int, ListOf, Real, Section, Text, param, read_file, read_scenario
+from ..scenario.static import StaticConfig
+
+#: at most this many points in one study (each is a full scenario in memory while planning)
+MAX_POINTS = 100_000
+
+#: fields a study sets itself (runs, seed, algorithms) and fields that a study does not record
+NOT_AXES = ("simulation.runs", "simulation.seed", "simulation.algorithms", "strategy.names", "simulation.snapshots")
+
+SUMMARIES = ("summaries", "curves")
+
+#: settings that only change the figures and the summary: a study resumed with other values of
+#: them recomputes nothing
+PRESENTATION = ("environment", "heatmap")
+
+
+@dataclass(frozen=True)
+class StudySection(Section):
+    name: ClassVar[str] = "study"
+    doc: ClassVar[str] = "The base scenario, the runs per point and what to keep."
+    base: str = param("paper", Text(), "a preset name (diffswarm config --preset ...) or a scenario file, relative to this file")
+    kind: str = param("auto", Choice(("auto", "mobile", "static")),
+                      "auto: a preset's kind, or static when the file has a [strategy], [data] or [graph] section")
+    algorithms: tuple = param((), ListOf(Text()), "algorithms (static: strategies) to run at every point; [] = the base's")
+    runs: int = param(0, Int(0, 10**7), "Monte Carlo runs per point; 0 = the base's simulation.runs")
+    seed: int = param(-1, Int(-1, 2**63 - 1), "root seed: run j is child j of SeedSequence(seed) at every point; -1 = the base's")
+    runs_per_task: int = param(0, Int(0, 10**7), "runs per task (a task is a group of points x a chunk of runs); 0 = automatic")
+    keep: str = param("summaries", Choice(SUMMARIES), "summaries only, or also per-run curves (`curves`)")
+    curves: tuple = param(("msd",), ListOf(Text(), min_len=1), "the curves kept per run when keep = 'curves'")
+    msd_at: tuple = param((), ListOf(Int(0)), "iterations at which the MSD is kept per run (msd_final has the last)")
+    steady_fraction: float = param(0.0, Real(0, 1), "steady MSD = mean of the last fraction of iterations; 0 = the base's (mobile: 0.25)")
+    environment: tuple = param((), ListOf(Text()), "dimensions that describe the world, not a design choice (e.g. sensing.kappa): "
+                               "trade-off fronts are drawn for each of their values")
+    heatmap: tuple = param((), ListOf(Text()), "two dimensions for a heat map of a study with more (the others held at the base's values)")
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept config field: its path, its values, and its zip group (None: its own dimension)."""
+
+    path: str
+    values: tuple
+    zip: str | None = None
+
+
+@dataclass(frozen=True)
+class Dim:
+    """One dimension of the study: a single axis, or a zipped group of equal-length axes."""
+
+    name: str
+    axes: tuple
+
+    def __len__(self) -> int:
+        return len(self.axes[0].values)
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study: the settings, the base scenario (with runs, seed and algorithms applied)
+    and the dimensions of its grid."""
+
+    settings: StudySection
+    base: Config | StaticConfig
+    dims: tuple
+    base_dir: str | None = None
+    source: str = dataclasses.field(default="", compare=False)  # the study file's text, when read from one
+
+    @property
+    def kind(self) -> str:
+        return "static" if isinstance(self.base, StaticConfig) else "mobile"
+
+    @property
+    def algorithms(self) -> tuple:
+        return tuple(self.base.strategy.names if self.kind == "static" else self.base.simulation.algorithms)
+
+    @property
+    def runs(self) -> int:
+        return self.base.simulation.runs
+
+    @property
+    def seed(self) -> int:
+        return self.base.simulation.seed
+
+    @property
+    def shape(self) -> tuple:
+        return tuple(len(d) for d in self.dims)
+
+    @property
+    def axes(self) -> tuple:
+        return tuple(a for d in self.dims for a in d.axes)
+
+    def point(self, index: tuple):
+        """The scenario at grid index ``index`` (one integer per dimension)."""
+        changes = {a.path: a.values[j] for d, j in zip(self.dims, index) for a in d.axes}
+        return self.base.replace(**changes) if changes else self.base
+
+    def points(self):
+        """[(index, scenario)] over the whole grid, in C order."""
+        return [(ix, self.point(ix)) for ix in itertools.product(*(range(n) for n in self.shape))]
+
+    def iterations(self, scenario=None) -> int:
+        return (scenario or self.base).simulation.iterations
+
+    @property
+    def max_iterations(self) -> int:
+        """The iteration dimension's length: the most iterations any point runs."""
+        return max([self.base.simulation.iterations] + [int(v) for a in self.axes if a.path == "simulation.iterations"
+                                                         for v in a.values])
+
+    @property
+    def min_iterations(self) -> int:
+        return min([int(v) for a in self.axes if a.path == "simulation.iterations" for v in a.values]
+                   or [self.base.simulation.iterations])
+
+    def steady_fraction(self) -> float:
+        f = self.settings.steady_fraction
+        if f > 0:
+            return f
+        return self.base.simulation.steady_fraction if self.kind == "static" else 0.25
+
+    def to_dict(self) -> dict:
+        """The resolved study (base scenario as a dict, every axis's values): equal studies give
+        equal dicts, which is how ``--resume`` recognises its own store."""
+        return {"settings": self.settings_dict(), "base": self.base.to_dict(), "kind": self.kind,
+                "dims": [{"name": d.name, "axes": [{"path": a.path, "values": list(a.values)} for a in d.axes]}
+                         for d in self.dims]}
+
+    def settings_dict(self) -> dict:
+        return {f.name: (list(v) if isinstance(v := getattr(self.settings, f.name), tuple) else v)
+                for f in fields(self.settings)}
+
+    def fingerprint(self) -> str:
+        """What the numbers depend on (every setting but the figures' :data:`PRESENTATION`)."""
+        d = self.to_dict()
+        d["settings"] = {k: v for k, v in d["settings"].items() if k not in PRESENTATION}
+        return json.dumps(d, sort_keys=True, default=float)
+
+
+# ----------------------------------------------------------------------------------------------
+# reading
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a study file (errors name the field or axis)."""
+    return read_file(path, "study", lambda text: from_toml(text, base_dir=Path(path).resolve().parent))
+
+
+def from_toml(text: str, base_dir: str | Path | None = None) -> Study:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("", f"malformed TOML: {exc}") from None
+    return dataclasses.replace(from_dict(data, base_dir), source=text)
+
+
+def from_dict(data: dict, base_dir: str | Path | None = None) -> Study:
+    """A :class:`Study` from the tables ``study`` and ``sweep`` (unknown tables and keys are errors)."""
+    for key in data:
+        if key not in ("study", "sweep"):
+            raise ConfigError(key, "unknown table in a study file; expected [study] and [sweep]")
+    body = data.get("study", {})
+    if not isinstance(body, dict):
+        raise ConfigError("study", f"must be a table [study], got {body!r}")
+    valid = [f.name for f in fields(StudySection)]
+    for key in body:
+        if key not in valid:
+            raise ConfigError(f"study.{key}", f"unknown key; valid keys: {', '.join(valid)}")
+    settings = StudySection(**body)
+    base = _base(settings, base_dir)
+    sweep = data.get("sweep", {})
+    if not isinstance(sweep, dict):
+        raise ConfigError("sweep", f"must be a table of axes, got {sweep!r}")
+    axes = [axis(path, spec) for path, spec in sweep.items()]
+    study = Study(settings, base, _dims(axes), None if base_dir is None else str(base_dir))
+    names = [d.name for d in study.dims]
+    for j, e in enumerate(settings.environment):
+        if e not in names:
+            raise ConfigError(f"study.environment[{j}]", f"must be one of the study's dimensions ({', '.join(names) or 'none'}), got {e!r}")
+    if settings.heatmap and (len(settings.heatmap) != 2 or len(set(settings.heatmap)) != 2
+                             or any(h not in names for h in settings.heatmap)):
+        raise ConfigError("study.heatmap", f"must be two different dimensions of the study ({', '.join(names) or 'none'}), "
+                          f"got {list(settings.heatmap)}")
+    for j, i in enumerate(settings.msd_at):
+        if i >= study.min_iterations:
+            raise ConfigError(f"study.msd_at[{j}]", f"must be < the {study.min_iterations} iterations of every point, got {i}")
+    _validate_points(study)
+    return study
+
+
+def _base(settings: StudySection, base_dir):
+    name = settings.base
+    if name in presets.PRESETS:
+        cfg = presets.PRESETS[name]()
+        if settings.kind not in ("auto", "static" if isinstance(cfg, StaticConfig) else "mobile"):
+            raise ConfigError("study.kind", f"preset {name!r} is a {type(cfg).__name__}, not {settings.kind!r}")
+    else:
+        path = Path(name) if base_dir is None or Path(name).is_absolute() else Path(base_dir) / name
+        if not path.exists():
+            raise ConfigError("study.base", f"must be a preset ({', '.join(presets.PRESETS)}) or a scenario file, got {name!r}")
+        kind = settings.kind
+        if kind == "auto":
+            try:
+                sections = tomllib.loads(path.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+                raise ConfigError("study.base", f"cannot read {path}: {exc}") from None
+            kind = "static" if {"strategy", "data", "graph"} & set(sections) else "mobile"
+        cfg = read_scenario(path, StaticConfig if kind == "static" else Config)
+    static = isinstance(cfg, StaticConfig)
+    changes = {}
+    if settings.algorithms:
+        changes["strategy.names" if static else "simulation.algorithms"] = list(settings.algorithms)
+    if settings.runs:
+        changes["simulation.runs"] = settings.runs
+    if settings.seed >= 0:
+        changes["simulation.seed"] = settings.seed
+    if not static:
+        changes["simulation.snapshots"] = []  # a study keeps no positions
+    try:
+        cfg = cfg.replace(**changes)
+    except ConfigError as exc:
+        field = {"strategy.names": "study.algorithms", "simulation.algorithms": "study.algorithms",
+                 "simulation.runs": "study.runs", "simulation.seed": "study.seed"}.get(exc.path, exc.path)
+        raise ConfigError(field, str(exc).split(": ", 1)[-1]) from None
+    if settings.keep == "curves":
+        from ..mobile import METRICS
+        from ..static import STATIC_METRICS
+
+        known = STATIC_METRICS if static else METRICS
+        for j, c in enumerate(settings.curves):
+            if c not in known:
+                raise ConfigError(f"study.curves[{j}]", f"must be one of {', '.join(known)}, got {c!r}")
+    return cfg
+
+
+def axis(path, spec) -> Axis:
+    """An :class:`Axis` from its table entry: a list, or {values | linspace | logspace | range, zip}."""
+    where = f"sweep.{path}"
+    if not isinstance(path, str) or "." not in path:
+        raise ConfigError(where, "an axis is a config path section.field, e.g. \"diffusion.mu\"")
+    if path in NOT_AXES:
+        raise ConfigError(where, "is set by the [study] table (runs, seed, algorithms), not swept")
+    group = None
+    if isinstance(spec, dict):
+        spec = dict(spec)
+        group = spec.pop("zip", None)
+        if group is not None and (not isinstance(group, str) or not group):
+            raise ConfigError(f"{where}.zip", f"must be a group name, got {group!r}")
+        kinds = [k for k in ("values", "linspace", "logspace", "range") if k in spec]
+        extra = set(spec) - {"values", "linspace", "logspace", "range"}
+        if extra or len(kinds) != 1:
+            raise ConfigError(where, "needs exactly one of values, linspace, logspace, range (and optionally zip), "
+                              f"got {sorted(spec)}")
+        values = _expand(kinds[0], spec[kinds[0]], f"{where}.{kinds[0]}")
+    elif isinstance(spec, list):
+        values = tuple(spec)
+    else:
+        raise ConfigError(where, f"must be a list of values or a table {{values|linspace|logspace|range = ...}}, got {spec!r}")
+    if not values:
+        raise ConfigError(where, "needs at least one value")
+    return Axis(path, values, group)
+
+
+def _expand(kind, spec, where) -> tuple:
+    if kind == "values":
+        if not isinstance(spec, list):
+            raise ConfigError(where, f"must be a list, got {spec!r}")
+        return tuple(spec)
+    if kind == "range":
+        ok = isinstance(spec, list) and len(spec) in (2, 3) and all(isinstance(v, int) and not isinstance(v, bool) for v in spec)
+        if not ok or (len(spec) == 3 and spec[2] == 0):
+            raise ConfigError(where, f"must be [start, stop] or [start, stop, step] of integers (step != 0), got {spec!r}")
+        return tuple(range(*spec))
+    ok = (isinstance(spec, list) and len(spec) == 3 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in spec)
+          and all(math.isfinite(v) for v in spec[:2]) and isinstance(spec[2], int) and 1 <= spec[2] <= MAX_POINTS)
+    if not ok:
+        raise ConfigError(where, f"must be [start, stop, count] (finite numbers, an integer count >= 1), got {spec!r}")
+    f = np.linspace if kind == "linspace" else np.logspace
+    return tuple(float(v) for v in f(spec[0], spec[1], spec[2]))
+
+
+def _dims(axes) -> tuple:
+    seen, dims = {}, []
+    for a in axes:
+        if a.zip is None:
+            dims.append(Dim(a.path, (a,)))
+        elif a.zip in seen:
+            d = seen[a.zip]
+            if len(a.values) != len(d.axes[0].values):
+                raise ConfigError(f"sweep.{a.path}", f"zip group {a.zip!r} needs equal lengths: {len(a.values)} values, "
+                                  f"{d.axes[0].path} has {len(d.axes[0].values)}")
+            seen[a.zip] = dataclasses.replace(d, axes=d.axes + (a,))
+            dims[[x.name for x in dims].index(a.zip)] = seen[a.zip]
+        else:
+            if a.zip in {x.name for x in dims}:
+                raise ConfigError(f"sweep.{a.path}", f"zip group name {a.zip!r} is also an axis path")
+            seen[a.zip] = Dim(a.zip, (a,))
+            dims.append(seen[a.zip])
+    return tuple(dims)
+
+
+def _validate_points(study: Study) -> None:
+    """Build every point (so that a bad value or combination is refused before anything runs)."""
+    n = math.prod(study.shape)
+    if n > MAX_POINTS:
+        raise ConfigError("sweep", f"{n} points is more than the {MAX_POINTS} a study may have")
+    for d in study.dims:  # each value alone first: the error then names the axis and the value
+        for a in d.axes:
+            for j, v in enumerate(a.values):
+                try:
+                    study.base.replace(**{a.path: v})
+                except ConfigError as exc:
+                    raise ConfigError(f"sweep.{a.path}[{j}]", str(exc)) from None
+    for ix, _ in _points_checked(study):
+        pass
+
+
+def _points_checked(study):
+    for ix in itertools.product(*(range(n) for n in study.shape)):
+        try:
+            yield ix, study.point(ix)
+        except ConfigError as exc:
+            where = ", ".join(f"{a.path} = {a.values[j]!r}" for d, j in zip(study.dims, ix) for a in d.axes)
+            raise ConfigError("sweep", f"the point {where} is invalid: {exc}") from None
+
+
+# ----------------------------------------------------------------------------------------------
+# the commented example (diffswarm config --preset study)
+
+EXAMPLE = '''\
+# diffswarm study: a base scenario swept over a grid of parameters.
+# Run it with `diffswarm sweep THIS.toml --out DIR` (add --executor processes or dask to spread
+# it over cores or a cluster, --resume to continue after an interruption).
+
+# The base scenario, the runs per point and what to keep.
+{study}
+# The axes: each key is a config path (see `diffswarm config --preset paper`), each value a list
+# or one of {{ values = [...] }}, {{ linspace = [start, stop, count] }}, {{ logspace = [a, b, count] }}
+# (10^a .. 10^b) or {{ range = [start, stop, step] }} (integers, stop excluded). Axes combine as a
+# product; axes with the same `zip = "name"` move together along one dimension.
+# Points that differ only in per-row parameters (step sizes, radius, kappa, eta, xi, ...) share
+# one batch; axes that change array shapes (nodes, n_nn, iterations) make separate tasks.
+[sweep]
+"stepsize.mu_max" = [0.5, 0.8, 1.0]
+"selective.eta" = {{ values = [0.5, 0.9, 0.99] }}
+"neighbors.n_nn" = {{ range = [2, 7, 2] }}
+'''
+
+
+def example() -> str:
+    """The commented example study (every [study] key with its default and doc)."""
+    s = StudySection(algorithms=("atc", "proposed"), runs=20, seed=1, msd_at=(100, 399))
+    lines = ["[study]"]
+    for f in fields(s):
+        v = getattr(s, f.name)
+        text = json.dumps(list(v) if isinstance(v, tuple) else v)
+        lines.append(f"{f.name + ' = ' + text:<36} # {f.metadata['doc']}")
+    return EXAMPLE.format(study="\n".join(lines) + "\n")
+
+
+__all__ = ["Axis", "Dim", "Study", "StudySection", "example", "from_dict", "from_toml", "load_study"]

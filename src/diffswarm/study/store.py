@@ -1,0 +1,315 @@
+"""The study folder: a Zarr store of per-run values, written task by task, and the marks that say
+which tasks are complete.
+
+    DIR/study.json       the resolved study, its plan (runs per task, task ids) and the version
+    DIR/results.zarr     per-run values over (*study dims, algorithm, run[, at | iteration])
+    DIR/done/TASK.json   written (atomically: a temporary file, then a rename) after TASK's
+                         region is in the store; a task without its mark is recomputed by --resume
+    DIR/running.json     which process runs the study and what it has in flight (for --status)
+
+Each task writes one rectangular region made of whole Zarr chunks (chunks are one index on every
+non-batchable dimension, the whole of every batchable one, and ``runs_per_task`` runs), so no
+two tasks ever touch the same chunk. :func:`open_study` masks the regions of tasks without a mark,
+so a half-written task is never read, and the store can be opened while the study runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import time
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .._version import __version__
+from ..core.stats import db, run_mean, run_se
+from ..errors import ConfigError, OutputExistsError
+from . import plan as planning
+from .spec import Study
+from .task import SCALARS
+
+ZARR = "results.zarr"
+META = "study.json"
+DONE = "done"
+RUNNING = "running.json"
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+# ----------------------------------------------------------------------------------------------
+# layout
+
+
+def variables(study: Study) -> dict:
+    """{name: trailing dims after (*dims, algorithm, run)} of the per-run values stored."""
+    out = {n: () for n in SCALARS[study.kind]}
+    if study.settings.msd_at:
+        out["msd_at"] = ("at",)
+    if study.settings.keep == "curves":
+        out.update({f"curve_{n}": ("iteration",) for n in study.settings.curves})
+    return out
+
+
+def _scalar(v) -> bool:
+    return isinstance(v, (int, float, str, bool)) and not isinstance(v, bool)
+
+
+def coordinates(study: Study) -> dict:
+    """Coordinates: each single-axis dimension carries its values (or an index, with the values
+    as text, when they are lists); a zipped dimension an index plus one coordinate per axis."""
+    coords = {}
+    for d in study.dims:
+        if len(d.axes) == 1 and all(_scalar(v) for v in d.axes[0].values):
+            coords[d.name] = (d.name, np.asarray(d.axes[0].values), {"long_name": d.name})
+            continue
+        coords[d.name] = (d.name, np.arange(len(d)), {"long_name": f"index along {d.name}"})
+        for a in d.axes:
+            vals = [v if _scalar(v) else json.dumps(v) for v in a.values]
+            if a.path != d.name:
+                coords[a.path] = (d.name, np.asarray(vals, dtype=object if any(isinstance(v, str) for v in vals) else None),
+                                  {"long_name": a.path})
+            else:
+                coords[d.name] = (d.name, np.arange(len(d)), {"long_name": f"index along {d.name}", "values": json.dumps(list(a.values))})
+    coords["algorithm"] = ("algorithm", np.asarray(study.algorithms, dtype=object), {"long_name": "algorithm (static: strategy)"})
+    coords["run"] = ("run", np.arange(study.runs), {"long_name": "Monte Carlo run j (child j of SeedSequence(seed))"})
+    if study.settings.msd_at:
+        coords["at"] = ("at", np.asarray(study.settings.msd_at), {"long_name": "iteration of msd_at"})
+    if study.settings.keep == "curves":
+        coords["iteration"] = ("iteration", np.arange(study.max_iterations), {"long_name": "iteration i"})
+    return coords
+
+
+def create(out: Path, study: Study, runs_per_task: int) -> None:
+    """A new study folder with an empty store (all NaN; nothing is allocated for it)."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / DONE).mkdir(exist_ok=True)
+    dims = [d.name for d in study.dims]
+    flags = planning.batchable(study)
+    base_chunks = [n if b else 1 for n, b in zip(study.shape, flags)]
+    sizes = {"at": len(study.settings.msd_at), "iteration": study.max_iterations}
+    data, enc = {}, {}
+    for name, extra in variables(study).items():
+        shape = tuple(study.shape) + (len(study.algorithms), study.runs) + tuple(sizes[e] for e in extra)
+        data[name] = (tuple(dims) + ("algorithm", "run") + extra, np.broadcast_to(np.nan, shape))
+        enc[name] = {"chunks": tuple(base_chunks) + (len(study.algorithms), runs_per_task) + tuple(sizes[e] for e in extra)}
+    ds = xr.Dataset(data, coords=coordinates(study), attrs={"diffswarm_version": __version__})
+    ds.to_zarr(out / ZARR, mode="w-", encoding=enc, consolidated=False)
+    meta = {"diffswarm_version": __version__, "study": study.to_dict(), "fingerprint": study.fingerprint(),
+            "base_dir": study.base_dir, "runs_per_task": runs_per_task, "study_file": study.source,
+            "tasks": [t.id for t in planning.tasks(study, runs_per_task)], "created": time.time()}
+    _write_atomic(out / META, json.dumps(meta, indent=1, default=float))
+
+
+def is_study(out: Path) -> bool:
+    return (out / META).exists()
+
+
+def read_meta(out: Path) -> dict:
+    try:
+        return json.loads((out / META).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError("", f"{out} is not a diffswarm study folder (no {META})") from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError("", f"cannot read {out / META}: {exc}") from None
+
+
+def stored_study(out: Path) -> Study:
+    meta = read_meta(out)
+    return _study_from_dict(meta["study"], meta.get("base_dir"))
+
+
+def _study_from_dict(d: dict, base_dir) -> Study:
+    """The Study a store was made from (rebuilt from its resolved form)."""
+    from .spec import Dim, Axis, StudySection, _validate_points
+    from ..scenario.mobile import Config
+    from ..scenario.static import StaticConfig
+
+    kind = StaticConfig if d["kind"] == "static" else Config
+    settings = StudySection(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d["settings"].items()})
+    dims = tuple(Dim(x["name"], tuple(Axis(a["path"], tuple(a["values"]),
+                                          None if len(x["axes"]) == 1 and x["name"] == a["path"] else x["name"])
+                                     for a in x["axes"])) for x in d["dims"])
+    study = Study(settings, kind.from_dict(d["base"]), dims, base_dir)
+    _validate_points(study)
+    return study
+
+
+def open_or_create(out: Path, study: Study, runs_per_task: int, resume: bool, force: bool) -> dict:
+    """The study folder's metadata: a new store, or (``resume``) the existing one, which must hold
+    this very study. An existing study is never silently replaced."""
+    if is_study(out):
+        if resume:
+            meta = read_meta(out)
+            try:  # recomputed from the stored study, so that the comparison follows the current code
+                stored = _study_from_dict(meta["study"], meta.get("base_dir")).fingerprint()
+            except (ConfigError, KeyError, TypeError):
+                stored = meta.get("fingerprint")
+            if stored != study.fingerprint():
+                raise ConfigError("--resume", f"{out} holds another study (its study.json differs from this study file); "
+                                  "use another --out, or --force to start over")
+            if meta["study"] != study.to_dict():  # only figure settings changed: keep the new ones
+                meta["study"] = study.to_dict()
+                meta["fingerprint"] = study.fingerprint()
+                meta["study_file"] = study.source
+                _write_atomic(out / META, json.dumps(meta, indent=1, default=float))
+            return meta
+        if not force:
+            raise OutputExistsError(f"{out} holds a study; pass --resume to continue it or --force to start over")
+        shutil.rmtree(out / ZARR, ignore_errors=True)
+        shutil.rmtree(out / DONE, ignore_errors=True)
+        (out / META).unlink()
+    elif out.exists() and any(out.iterdir()) and not force:
+        raise OutputExistsError(f"{out} exists and is not a study folder; choose another --out (or --force)")
+    create(out, study, runs_per_task)
+    return read_meta(out)
+
+
+# ----------------------------------------------------------------------------------------------
+# tasks
+
+
+def done(out: Path) -> set:
+    """Ids of the tasks whose results are complete in the store."""
+    d = out / DONE
+    return {p.stem for p in d.glob("*.json")} if d.exists() else set()
+
+
+def write_task(out: Path, study: Study, task: planning.Task, values: dict, seconds: float) -> None:
+    """Write a task's region, then (only then) its mark."""
+    g = planning.groups(study)[task.group]
+    region = {d.name: slice(a, b) for d, (a, b) in zip(study.dims, g.region(study))}
+    region["algorithm"] = slice(0, len(study.algorithms))
+    region["run"] = slice(*task.runs)
+    dims = [d.name for d in study.dims]
+    extra_dims = variables(study)
+    data = {}
+    for name, v in values.items():
+        vd = tuple(dims) + ("algorithm", "run") + extra_dims[name]
+        data[name] = (vd, np.asarray(v, float))
+    ds = xr.Dataset(data)
+    used = {d for name in data for d in data[name][0]}
+    reg = {k: v for k, v in region.items() if k in used}
+    for e in ("at", "iteration"):
+        if e in used:
+            reg[e] = slice(0, ds.sizes[e])
+    ds.to_zarr(out / ZARR, region=reg, mode="r+", consolidated=False)
+    _write_atomic(out / DONE / f"{task.id}.json", json.dumps({"task": task.id, "seconds": seconds, "time": time.time()}))
+
+
+def set_running(out: Path, in_flight, total: int) -> None:
+    _write_atomic(out / RUNNING, json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "time": time.time(),
+                                             "in_flight": sorted(in_flight), "total": total}))
+
+
+def clear_running(out: Path) -> None:
+    try:
+        (out / RUNNING).unlink()
+    except FileNotFoundError:
+        pass
+
+
+def status(out: Path) -> dict:
+    """{'total', 'done', 'running', 'left', 'active'}: what a study folder holds right now. Tasks
+    count as running only while the process that submitted them is alive."""
+    out = Path(out)
+    meta = read_meta(out)
+    tasks = meta["tasks"]
+    finished = done(out) & set(tasks)
+    running = set()
+    active = False
+    try:
+        r = json.loads((out / RUNNING).read_text(encoding="utf-8"))
+        active = r["host"] == socket.gethostname() and _alive(r["pid"]) or r["host"] != socket.gethostname()
+        if active:
+            running = set(r["in_flight"]) - finished
+    except (FileNotFoundError, ValueError, KeyError):
+        pass
+    return {"total": len(tasks), "done": len(finished), "running": len(running),
+            "left": len(tasks) - len(finished) - len(running), "active": active}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+# ----------------------------------------------------------------------------------------------
+# reading
+
+
+def open_study(out, runs: bool = False) -> xr.Dataset:
+    """The study's results as a Dataset over (*study dims, algorithm[, at | iteration]): for every
+    per-run value its run mean, its standard error ``_se`` (and ``_db`` for the MSD), ``captured``
+    and ``capture_mean`` from the capture iteration, ``diverged`` (the fraction of runs that
+    diverged); with ``runs`` the per-run values too (``_run``), for paired differences
+    (:func:`diffswarm.study.difference`). Tasks not marked done are masked (NaN), so this can be
+    called while the study runs; ``attrs['tasks_done']`` / ``['tasks_total']`` say how far it is."""
+    out = Path(out)
+    meta = read_meta(out)
+    study = _study_from_dict(meta["study"], meta.get("base_dir"))
+    with xr.open_zarr(out / ZARR, consolidated=False, chunks=None) as z:  # numpy, no dask
+        raw = z.load()
+    finished = done(out)
+    todo = [t for t in planning.tasks(study, meta["runs_per_task"]) if t.id not in finished]
+    gs = planning.groups(study)
+    for t in todo:  # mask whatever a task without its mark may have written
+        sel = {d.name: slice(a, b) for d, (a, b) in zip(study.dims, gs[t.group].region(study))}
+        sel["run"] = slice(*t.runs)
+        for name in raw.data_vars:
+            raw[name][sel] = np.nan
+    return summarise(raw, study, runs, meta, len(meta["tasks"]) - len(todo))
+
+
+def summarise(raw: xr.Dataset, study: Study, runs: bool, meta: dict, n_done: int) -> xr.Dataset:
+    data = {}
+    for name, var in raw.data_vars.items():
+        v = var.values
+        axis = var.dims.index("run")
+        dims = tuple(d for d in var.dims if d != "run")
+        key = name.removeprefix("curve_")
+        if name == "capture":
+            computed = ~np.isnan(raw["diverged_at"].values) | ~np.isnan(raw["msd_final"].values)
+            hit = np.isfinite(v)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                data["captured"] = (dims, hit.sum(axis) / computed.sum(axis), {"long_name": "fraction of runs that capture"})
+            data["capture_mean"] = (dims, run_mean(v, axis), {"long_name": "mean capture iteration of the runs that capture"})
+            data["capture_se"] = (dims, run_se(v, axis), {"long_name": "its standard error"})
+        elif name == "diverged_at":
+            computed = ~np.isnan(raw["msd_final"].values)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                data["diverged"] = (dims, (~np.isnan(v)).sum(axis) / computed.sum(axis),
+                                    {"long_name": "fraction of runs that diverged (0 = unstable by theory, not run)"})
+        else:
+            m = run_mean(v, axis)
+            data[key] = (dims, m, {"long_name": f"run mean of {key}"})
+            data[f"{key}_se"] = (dims, run_se(v, axis), {"long_name": f"standard error of {key} over runs"})
+            if key.startswith("msd"):
+                data[f"{key}_db"] = (dims, db(m), {"long_name": f"10 log10({key})", "units": "dB"})
+        if runs:
+            data[f"{key}_run"] = (var.dims, v, {"long_name": f"{key} per run"})
+    coords = {k: c for k, c in raw.coords.items() if runs or "run" not in c.dims}
+    attrs = {"title": "diffswarm study", "kind": study.kind, "study": json.dumps(meta["study"], default=float),
+             "study_file": meta.get("study_file", ""),
+             "diffswarm_version": meta["diffswarm_version"], "runs": study.runs, "seed": str(study.seed),
+             "tasks_done": n_done, "tasks_total": len(meta["tasks"]), "complete": int(n_done == len(meta["tasks"])),
+             "dims": json.dumps([d.name for d in study.dims])}
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+__all__ = ["create", "done", "open_or_create", "open_study", "status", "write_task"]
