@@ -6,6 +6,7 @@ import sys
 import pytest
 
 import diffswarm
+import numpy as np
 from diffswarm.cli import MOBILE_OUTPUTS, main
 
 
@@ -28,10 +29,10 @@ def test_reproduce_smoke(tmp_path, capsys):
     summary = (out / "summary.md").read_text()
     for needle in ("| atc |", "| proposed |", "(Fig. 2)", "(Fig. 3)", "(Fig. 4)", "(Fig. 5)"):
         assert needle in summary
-    assert summary.count("HELD") >= 4
+    assert sum(summary.count(f"**{v}**") for v in ("HELD", "NOT HELD", "PARTLY HELD", "CANNOT TELL")) == 4
     # existing outputs are not overwritten without --force
     assert main(["reproduce", "--runs", "2", "--iterations", "20", "--out", str(out), "--quiet"]) == 2
-    assert "exists; pass --force" in _err(capsys)
+    assert "pass --force" in _err(capsys)
     assert main(["reproduce", "--runs", "2", "--iterations", "20", "--out", str(out), "--quiet", "--force"]) == 0
 
 
@@ -65,12 +66,12 @@ def test_missing_file_and_unwritable_out(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     assert main(["reproduce", "--runs", "2", "--iterations", "5", "--out", str(blocker / "sub")]) == 2
-    assert "cannot write to output folder" in _err(capsys)
+    assert "cannot write the output folder" in _err(capsys)
 
 
 def test_bad_options(capsys):
     assert main(["reproduce", "--runs", "0"]) == 2
-    assert "--runs: must be an integer >= 1, got 0" in _err(capsys)
+    assert "--runs: must be an integer >= 1 and <= 10000000, got 0" in _err(capsys)
     assert main(["config", "--preset", "nope"]) == 2
     assert "--preset" in _err(capsys)
     with pytest.raises(SystemExit) as exc:
@@ -84,9 +85,16 @@ def test_divergence_writes_partial_results(tmp_path, capsys):
     p.write_text("[diffusion]\nmu = 50.0\n[simulation]\nruns = 2\nalgorithms = [\"atc\"]\n")
     assert main(["run", str(p), "--out", str(tmp_path / "o"), "--quiet"]) == 3
     err = _err(capsys)
-    assert "non-finite at iteration" in err
+    assert len(err.strip().splitlines()) == 1 and "passed simulation.divergence_factor x its first value at iteration" in err
     ds = diffswarm.load_results(tmp_path / "o" / "results.nc")
-    assert "diverged_at_iteration" in ds.attrs
+    early = ds.attrs["diverged_at_iteration"]
+    assert np.nanmax(ds.msd.values) < 1e8 * np.nanmax(ds.msd.values[..., 0]) * 1.0001
+    # divergence_factor = 0: only floating-point overflow counts, which comes later
+    p.write_text(p.read_text() + "divergence_factor = 0.0\n")
+    assert main(["run", str(p), "--out", str(tmp_path / "o2"), "--quiet"]) == 3
+    err = _err(capsys)
+    assert len(err.strip().splitlines()) == 1 and "non-finite at iteration" in err
+    assert diffswarm.load_results(tmp_path / "o2" / "results.nc").attrs["diverged_at_iteration"] > early
 
 
 def test_console_script_exit_status(tmp_path):

@@ -36,7 +36,7 @@ def test_toml_round_trip(preset):
     ("[motion]\nxi1 = -1", "motion.xi1: must be >= 0, got -1"),
     ("[motion]\nxii1 = 1", "motion.xii1: unknown key; did you mean 'motion.xi1'?"),
     ("[motoin]\nxi1 = 1", "motoin: unknown section; did you mean 'motion'?"),
-    ("[network]\nnodes = 2.5", "network.nodes: must be an integer >= 1, got 2.5"),
+    ("[network]\nnodes = 2.5", "network.nodes: must be an integer >= 1 and <= 100000000, got 2.5 (a float"),
     ("[network]\ndim = 4", "network.dim: must be one of 2, 3, got 4"),
     ("[sensing]\nmodel = \"rnage\"", "sensing.model: must be one of 'range', 'position', got 'rnage' (did you mean 'range'?)"),
     ("[diffusion]\nshare_data = 1", "diffusion.share_data: must be true or false, got 1"),

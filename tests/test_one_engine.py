@@ -275,7 +275,7 @@ def test_cli_run_overrides(tmp_path, capsys):
     assert ds.algorithm.values.tolist() == ["atc", "cta"] and ds.snapshot.values.tolist() == [1]
     for bad, needle in ((["--set", "motion.xi1"], "--set: expected section.key=value"),
                         (["--set", "motion.xi1=-1"], "motion.xi1: must be >= 0, got -1"),
-                        (["--iterations", "0"], "--iterations: must be an integer >= 1, got 0")):
+                        (["--iterations", "0"], "--iterations: must be an integer >= 1 and <= 1000000000, got 0")):
         assert main(["run", str(p), "--out", str(tmp_path / "x"), "--quiet", *bad]) == 2
         err = capsys.readouterr().err
         assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
@@ -354,7 +354,7 @@ def test_review_refusals():
     with pytest.raises(ConfigError, match="chunk_runs: must be an integer >= 1, got -1"):
         diffswarm.simulate_static(presets.static(), runs=2, iterations=5, chunk_runs=-1)
     ds = diffswarm.simulate(presets.paper(), runs=2, iterations=5, seed=np.int64(3))
-    assert ds.attrs["seed"] == 3
+    assert ds.attrs["seed"] == "3"
     from diffswarm.scenario import overrides
 
     cfg, _ = overrides.apply(presets.paper(), sets=["simulation.iterations=100"])
@@ -388,9 +388,9 @@ def test_static_points_share_one_batch():
             assert np.array_equal(mixed[var].values[p], alone[var].values, equal_nan=True), (p, var)
     assert not np.array_equal(mixed.msd_run.values[0], mixed.msd_run.values[1])
     with pytest.raises(ConfigError, match="another graph"):
-        simulate_static_batch([base, base.replace(**{"graph.seed": 7})], runs=2, iterations=50)
+        simulate_static_batch([base, base.replace(**{"graph.seed": 7})], runs=2)
     with pytest.raises(ConfigError, match="data.taps"):
-        simulate_static_batch([base, base.replace(**{"data.taps": 3})], runs=2, iterations=50)
+        simulate_static_batch([base, base.replace(**{"data.taps": 3})], runs=2)
 
 
 def test_static_divergence_on_the_command_line(tmp_path, capsys):
@@ -401,5 +401,5 @@ def test_static_divergence_on_the_command_line(tmp_path, capsys):
                  '[simulation]\nruns = 2\niterations = 400\n')
     assert main(["static", str(p), "--out", str(tmp_path / "o"), "--quiet"]) == 3
     err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1 and "non-finite at iteration" in err
+    assert len(err.strip().splitlines()) == 1 and "at iteration" in err and "static network" in err
     assert "diverged_at_iteration" in diffswarm.load_results(tmp_path / "o" / "results.nc").attrs

@@ -102,6 +102,9 @@ MOBILE = {  # field: (base changes, the change)
     "simulation.seed": ({}, {"simulation.seed": 1}),
     "simulation.snapshots": ({}, {"simulation.snapshots": [0, 10]}),
 }
+#: fields whose effect only shows on a diverging run, tested where that run is
+ELSEWHERE = {"simulation.divergence_factor": "test_cli.py::test_divergence_writes_partial_results (mobile), "
+                                             "test_hardening.py::test_static_divergence_factor (static)"}
 #: fields that must not change the numbers at all
 MOBILE_SAME = {"neighbors.backend": [{"neighbors.backend": "cells"}, {"neighbors.backend": "kdtree"}]}
 
@@ -140,12 +143,12 @@ def _fields(sections):
 
 
 def test_every_mobile_field_has_a_case():
-    assert _fields(MOBILE_SECTIONS) == set(MOBILE) | set(MOBILE_SAME)
+    assert _fields(MOBILE_SECTIONS) == set(MOBILE) | set(MOBILE_SAME) | set(ELSEWHERE)
 
 
 def test_every_static_field_has_a_case():
     sections = [f.default_factory for f in dataclasses.fields(StaticConfig)]
-    assert _fields(sections) == set(STATIC)
+    assert _fields(sections) == set(STATIC) | set(ELSEWHERE)
 
 
 def _numbers(ds):

@@ -19,7 +19,7 @@ def test_dataset_layout_and_round_trip(tmp_path):
     np.testing.assert_allclose(ds.msd_db.values, 10 * np.log10(ds.msd_run.values.mean(axis=1)), rtol=1e-12)
     assert np.all(ds.msd_db.values > (10 * np.log10(ds.msd_run.values)).mean(axis=1))  # Jensen: strictly, runs differ
     assert Config.from_toml(ds.attrs["config"]).simulation.runs == 3
-    assert ds.attrs["seed"] == 2016 and ds.attrs["diffswarm_version"] == diffswarm.__version__
+    assert ds.attrs["seed"] == "2016" and ds.attrs["diffswarm_version"] == diffswarm.__version__
     path = diffswarm.save_results(ds, tmp_path / "results.nc")
     back = diffswarm.load_results(path)
     assert back.algorithm.values.tolist() == ["atc", "proposed"]

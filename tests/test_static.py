@@ -32,7 +32,7 @@ def test_recipe_1_transient_rho():
     cfg = _cfg(**{"strategy.names": ["noncooperative"], "strategy.mu": [0.05], "data.sigma_v2": [0.1],
                   "simulation.runs": 400, "simulation.iterations": 40})
     ds = simulate_static(cfg)
-    one = theory.single_node(0.05, 2, 0.1)
+    one = theory.single_node(0.05, M=2, sigma_v2=0.1, sigma_u2=1.0)
     expected = one.transient(1.0, 40)
     z = (ds.msd.values[0] - expected) / ds.msd_se.values[0]
     assert np.all(np.abs(z) < 3.5), z.round(2)
@@ -78,7 +78,8 @@ def test_recipe_4_atc_gaussian(rule, sharing):
 
 def test_transient_and_tracking_match_theory():
     """The exact transient, including a jump of w° at i = 150, within 3.5 standard errors."""
-    cfg = _cfg(**{"strategy.mu": [0.05], "data.change_at": 150, "simulation.runs": 600, "simulation.iterations": 220})
+    cfg = _cfg(**{"strategy.mu": [0.05], "data.change_at": 150, "simulation.runs": 600, "simulation.iterations": 220,
+                  "simulation.steady_fraction": 0.3})
     ds = simulate_static(cfg)
     for s in ds.strategy.values:
         d = ds.sel(strategy=s)

@@ -16,7 +16,9 @@ from .scenario.mobile import Config
 from .scenario import load_config
 from .errors import ConfigError, DiffswarmError, SimulationDiverged
 
+#: the files of a mobile run (plus the world figures of a moving target, faults or adversaries)
 MOBILE_OUTPUTS = ("results.nc", "fig2_msd.png", "fig3_maneuvers.png", "fig4_step_size.png", "fig5_neighbors.png", "summary.md")
+STATIC_OUTPUTS = ("results.nc", "fig_static_msd.png", "summary.md")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -74,49 +76,38 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _prepare_out(out: Path, names, force: bool) -> None:
-    from .core.dataset import check_writable
-
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".diffswarm-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise UsageError(f"cannot write to output folder {out}: {exc.strerror or exc}") from None
-    check_writable([out / n for n in names], force)
-
-
-def _execute(out: Path, outputs, force: bool, quiet: bool, compute, write) -> int:
-    """Check the outputs, compute, and write; a diverged run writes what it computed and returns 3."""
+def _execute(out: Path, command: str, force: bool, quiet: bool, compute, write, config_text) -> int:
+    """Check the target, compute, and write the whole set (results, figures, summary) into a
+    temporary folder that replaces ``out`` only when every file was written. A diverged run writes
+    what it computed (marked as diverged) and returns 3. An error while writing is one line, and
+    the earlier outputs are untouched."""
     from .core import dataset as results
+    from .core.outputs import OutputError, OutputSet
 
-    fresh = not out.exists()
-    _prepare_out(out, outputs, force)
+    outputs = OutputSet(out, force, command)
+    outputs.check()
+    status, code = "complete", 0
     try:
         ds = compute()
-    except DiffswarmError as exc:
-        if isinstance(exc, SimulationDiverged):
-            return _diverged(exc, out, force, write)
-        if fresh and not any(out.iterdir()):  # refused before anything was written: leave no empty folder
-            out.rmdir()
+    except SimulationDiverged as exc:
+        print(f"diffswarm: error: {exc}; writing the results up to iteration {exc.iteration - 1} to {out}", file=sys.stderr)
+        ds, status, code = exc.partial, f"diverged at iteration {exc.iteration}", 3
+    tmp = outputs.begin()
+    try:
+        results.save(ds, tmp / "results.nc")
+        write(ds, tmp)
+    except KeyboardInterrupt:
+        outputs.abort()
         raise
-    results.save(ds, out / "results.nc", force=force)
-    write(ds)
+    except Exception as exc:  # noqa: BLE001 (any failure while writing: one line, nothing replaced)
+        outputs.abort()
+        what = exc.strerror if isinstance(exc, OSError) and exc.strerror else f"{type(exc).__name__}: {exc}"
+        raise OutputError(f"could not write the outputs ({what}); {out} is unchanged") from None
+    outputs.commit(config_text(), ds.attrs.get("seed", ""), status)
     if not quiet:
-        print(f"wrote {', '.join(outputs)} to {out}/", file=sys.stderr)
-    return 0
-
-
-def _diverged(exc, out: Path, force: bool, write) -> int:
-    """A diverged run: say where, write what it computed, exit status 3."""
-    from .core import dataset as results
-
-    print(f"diffswarm: error: {exc}; results up to iteration {exc.iteration - 1} written to {out / 'results.nc'}",
-          file=sys.stderr)
-    results.save(exc.partial, out / "results.nc", force=force)
-    write(exc.partial)
-    return 3
+        names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+        print(f"wrote {', '.join(names)} to {out}/", file=sys.stderr)
+    return code
 
 
 def _overridden(cfg, args, **kw):
@@ -137,8 +128,6 @@ def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool, base_dir: Path
     from . import plots, pursuit, summary
     from .mobile import simulate
 
-    kinds = pursuit.changes(cfg)
-    outputs = MOBILE_OUTPUTS + tuple(plots.WORLD_FIGURES[k][0] for k in kinds)
     baselines = {}
 
     def compute():
@@ -146,15 +135,12 @@ def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool, base_dir: Path
         baselines.update(pursuit.baselines(cfg, simulate, progress=not quiet, base_dir=base_dir))
         return ds
 
-    def write(ds):
-        (out / "summary.md").write_text(summary.render(ds, cfg) + summary.world_summary(ds, baselines), encoding="utf-8")
-        plots.paper_figures(ds, out)
-        plots.world_figures(ds, baselines, out)
+    def write(ds, folder):
+        (folder / "summary.md").write_text(summary.render(ds, cfg) + summary.world_summary(ds, baselines), encoding="utf-8")
+        plots.paper_figures(ds, folder)
+        plots.world_figures(ds, baselines, folder)
 
-    return _execute(out, outputs, force, quiet, compute, write)
-
-
-STATIC_OUTPUTS = ("results.nc", "fig_static_msd.png", "summary.md")
+    return _execute(out, "run", force, quiet, compute, write, cfg.to_toml)
 
 
 def _run_static(path: str, args) -> int:
@@ -175,13 +161,13 @@ def _run_static(path: str, args) -> int:
             sweep["ds"] = tracking_sweep(cfg, base_dir=base, progress=not quiet)
         return ds
 
-    def write(ds):
-        (out / "summary.md").write_text(static_summary(ds) + (tracking_summary(sweep["ds"]) if sweep else ""), encoding="utf-8")
-        static_figure(ds, out / "fig_static_msd.png")
+    def write(ds, folder):
+        (folder / "summary.md").write_text(static_summary(ds) + (tracking_summary(sweep["ds"]) if sweep else ""), encoding="utf-8")
+        static_figure(ds, folder / "fig_static_msd.png")
         if sweep:
-            tracking_figure(sweep["ds"], out / "fig_tracking.png")
+            tracking_figure(sweep["ds"], folder / "fig_tracking.png")
 
-    return _execute(out, STATIC_OUTPUTS + (("fig_tracking.png",) if tracking else ()), force, quiet, compute, write)
+    return _execute(out, "static", force, quiet, compute, write, cfg.to_toml)
 
 
 FORMATS = ("png", "pdf", "svg")

@@ -83,6 +83,7 @@ class Composition:
     guard: tuple  # metric names whose non-finite value means divergence
     carry: dict = field(default_factory=dict)  # name <- name, committed at the end of an iteration
     observers: tuple = ()  # callables (ns, i), e.g. snapshots and error accumulators
+    divergence: float = 0.0  # diverged when guard[0] passes this multiple of max(its first value, 1); 0: off
 
 
 def run(comp: Composition, ns: dict, draw: Callable, iterations: int, curves: Curves, runs: slice,
@@ -98,6 +99,7 @@ def run(comp: Composition, ns: dict, draw: Callable, iterations: int, curves: Cu
         if st.keeps is not None:
             ns.setdefault(st.keeps, None)
     state = set(ns) | {"i", "z"}
+    limit = None
     for i in range(iterations):
         ns["i"] = i
         ns["z"] = draw()
@@ -105,7 +107,9 @@ def run(comp: Composition, ns: dict, draw: Callable, iterations: int, curves: Cu
             for st in comp.stages:
                 ns.update(st(ns))
             m = comp.metrics(ns)
-        guard(m, comp.guard, i, describe)
+        guard(m, comp.guard, i, describe, limit)
+        if i == 0 and comp.divergence > 0:
+            limit = comp.divergence * np.maximum(np.nan_to_num(m[comp.guard[0]], nan=1.0), 1.0)
         curves.store(m, i, runs, P, A)
         for observe in comp.observers:
             observe(ns, i)

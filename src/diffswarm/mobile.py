@@ -25,6 +25,7 @@ import xarray as xr
 
 from . import engine
 from .algorithms import ALGORITHMS, any_adaptive, check_combinations
+from .core import budget
 from .core import progress as progress_bar
 from .core.batch import Batch, column
 from .core.stats import run_mean
@@ -117,6 +118,7 @@ def composition(cfg: Config, batch: Batch, snapshot, inputs=()) -> engine.Compos
                      s_h=P["s_h"], h=mo.h, normalize_spacing=mo.normalize_spacing, failed=cfg.faults.failed_motion),
     )
     return engine.Composition(stages, _metrics(cfg, batch, model), GUARDS, carry={"x": "x_next", "v": "v_next"},
+                              divergence=cfg.simulation.divergence_factor,
                               observers=(snapshot,) if snapshot is not None else ())
 
 
@@ -246,6 +248,26 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
                    {k: v.reshape(P, A, T, M) for k, v in paths.items()}, diverged)
 
 
+def memory_needed(cfg: Config, P: int, R: int, chunk_runs: int | None = None, keep_runs: bool = False):
+    """({part: bytes}, {part: the config field behind it}) of a request of P points x R runs: the
+    batch's state and neighbour tables (one chunk of runs at a time), the recorded curves, the
+    first run's snapshots and paths, and the adaptive rule's pair memory."""
+    A, N, M, T = len(cfg.simulation.algorithms), cfg.network.nodes, cfg.network.dim, cfg.simulation.iterations
+    c = chunk_runs or default_chunk(cfg, R, P * A)
+    B = P * A * min(R, c)
+    K = (cfg.neighbors.n_nn + 1) if cfg.neighbors.rule == "nearest" else min(N, 64)
+    parts = {"state": 12 * B * N * M * 8, "neighbour tables": 2 * B * N * K * 8,
+             "curves": (2 if keep_runs else 1) * (len(METRICS) + 2) * P * A * R * T * 8,
+             "snapshots": 2 * P * A * len(cfg.simulation.snapshots) * N * M * 8, "paths": 2 * P * A * T * M * 8}
+    if any_adaptive((ALGORITHMS[a] for a in cfg.simulation.algorithms), cfg.diffusion.combination):
+        parts["pair memory"] = B * N * N * 8
+    fields = {"state": "network.nodes", "neighbour tables": "network.nodes", "curves": "simulation.iterations",
+              "snapshots": "simulation.snapshots", "paths": "simulation.iterations", "pair memory": "network.nodes"}
+    if parts["curves"] >= max(parts.values()) and R * P > T:
+        fields["curves"] = "simulation.runs"
+    return parts, fields
+
+
 def default_chunk(cfg: Config, R: int, rows_per_run: int = 1) -> int:
     """Runs per batch: all of them unless the (B, N, K, M) work arrays get large (~64 MB each), or
     the adaptive rule's pair memory (B N^2 values) passes a quarter of its limit."""
@@ -294,6 +316,7 @@ def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterati
                                             algorithms=algorithms)
     chunk_runs = overrides.chunk(chunk_runs)
     cfg = resolved[0]
+    budget.check(*memory_needed(cfg, len(resolved), len(run_ids), chunk_runs, keep_runs))
     bar = progress_bar.bar(cfg.simulation.iterations * _n_chunks(cfg, len(run_ids), chunk_runs, len(resolved)),
                            "diffswarm", progress)
     try:

@@ -23,15 +23,19 @@ def _label(name):
     return ALGORITHMS[name].label if name in ALGORITHMS else name
 
 
-def _curve_figure(ds, var, ylabel, title, path, band=None):
+def _curve_figure(ds, var, ylabel, title, path, band=None, band_label=None):
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     it = ds.iteration.values
-    for a in ds.algorithm.values:
-        y = ds[var].sel(algorithm=a).values
+    curves = {a: ds[var].sel(algorithm=a).values for a in ds.algorithm.values}
+    finite = np.concatenate([y[np.isfinite(y)] for y in curves.values()] or [np.zeros(1)])
+    span = (finite.min(), finite.max()) if finite.size else (0.0, 1.0)
+    pad = 0.1 * (span[1] - span[0] or 1.0)
+    for k, (a, y) in enumerate(curves.items()):
         ax.plot(it, y, color=_STYLE.get(a, {}).get("color"), label=_label(a), lw=1.4)
-        if band is not None:
-            lo, hi = band(ds, a)
-            ax.fill_between(it, lo, hi, color=_STYLE.get(a, {}).get("color"), alpha=0.2, lw=0)
+        if band is not None:  # clipped to the curves' own range, so a wide band never sets the axis
+            lo, hi = (np.clip(b, span[0] - pad, span[1] + pad) for b in band(ds, a))
+            ax.fill_between(it, lo, hi, color=_STYLE.get(a, {}).get("color"), alpha=0.2, lw=0,
+                            label=band_label if k == 0 else None)
     ax.set_xlabel("iteration i")
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
@@ -44,16 +48,22 @@ def _curve_figure(ds, var, ylabel, title, path, band=None):
 
 
 def _msd_band(ds, a):
+    """+-2 SE of the run mean on the dB scale (delta method: SE of 10 log10 m is (10 / ln 10) SE / m),
+    so the band is symmetric in dB and never runs to -inf where m - 2 SE <= 0."""
     m, se = ds.msd.sel(algorithm=a).values, ds.msd_se.sel(algorithm=a).values
     with np.errstate(invalid="ignore", divide="ignore"):
-        return 10 * np.log10(np.maximum(m - 2 * se, 1e-300)), 10 * np.log10(m + 2 * se)
+        half = 2 * (10 / np.log(10)) * se / m
+        return 10 * np.log10(m) - half, 10 * np.log10(m) + half
+
+
+MSD_BAND = "±2 SE of the run mean (dB, delta method)"
 
 
 def fig_msd(ds, path):
     """Fig. 2: transient network MSD in dB (band: +-2 standard errors of the run average)."""
     return _curve_figure(ds, "msd_db", "network MSD (dB)",
                          f"Transient network MSD, w° = {np.round(ds.target.values, 1).tolist()}, {ds.attrs['runs']} runs",
-                         path, band=_msd_band)
+                         path, band=_msd_band, band_label=MSD_BAND)
 
 
 def fig_step_size(ds, path):
@@ -82,7 +92,9 @@ def fig_maneuvers(ds, path):
     for j, ax in enumerate(axes.flat):
         if j >= n or not len(snaps) or not np.isfinite(ds.positions.values[:, j]).any():
             ax.axis("off")
-            if j < n:
+            if not len(snaps):
+                ax.set_title("no snapshots in this run (simulation.snapshots = [])", fontsize=10)
+            elif j < n:
                 ax.set_title(f"i = {snaps[j]}: not reached", fontsize=10)
             continue
         if w_path is not None and np.isfinite(w_path[snaps[j]]).all():

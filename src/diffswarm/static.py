@@ -24,6 +24,7 @@ import xarray as xr
 
 from . import engine, theory
 from .algorithms import ALGORITHMS, any_adaptive, check_combinations
+from .core import budget
 from .core import progress as progress_bar
 from .core.batch import Batch, column
 from .core.dataset import attributes, curve_variables, one_point
@@ -137,7 +138,7 @@ def composition(cfg: StaticConfig, nets, batch: Batch, data: sensing.Regression,
             out[DEFINED] = counted.any(axis=1)
         return out
 
-    return engine.Composition(stages, metrics, ("msd",), observers=(errors,))
+    return engine.Composition(stages, metrics, ("msd",), observers=(errors,), divergence=cfg.simulation.divergence_factor)
 
 
 def _per_point(batch: Batch, values) -> np.ndarray:
@@ -219,7 +220,11 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
                                         algorithms=strategies, algorithms_field="strategy.names")
     chunk_runs = overrides.chunk(chunk_runs)
     base = None if base_dir is None else Path(base_dir)
+    if cfgs[0].graph.kind == "geometric":  # before the graph is drawn (an adjacency is already in memory)
+        budget.check(*memory_needed(cfgs[0], cfgs[0].graph.nodes, len(cfgs), len(run_ids), keep_runs))
     nets = [resolve(c, base) for c in cfgs]
+    if cfgs[0].graph.kind != "geometric":
+        budget.check(*memory_needed(cfgs[0], nets[0].N, len(cfgs), len(run_ids), keep_runs))
     cfg = cfgs[0]
     _same_batch(cfgs, nets)
     names = list(cfg.strategy.names)
@@ -232,9 +237,9 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
             if _theory_describes(c, alg):
                 A_s, C_s, mu_s, strat = _matrices(net, alg)
                 if reg == "identity":
-                    theory.error_recursion_radius(A_s, C_s, mu_s, theory.isotropic(np.ones(N), M), strat)
+                    theory.error_recursion_radius(A_s, C_s, mu_s, theory.isotropic(np.ones(N), M), strategy=strat)
                 else:
-                    theory.check_stability(A_s, C_s, mu_s, net.sigma_v2, net.sigma_u2, M, reg, strat)
+                    theory.check_stability(A_s, C_s, mu_s, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg, strategy=strat)
     curves = Curves(STATIC_METRICS, P, S, R, T)
     err_sum, err_sq, counted = np.zeros((P * S, T, N, M)), np.zeros((P * S, T, N, M)), np.zeros(T)
     K = max(1, table_of(nets[0].adjacency).shape[2])
@@ -288,6 +293,21 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
     return ds
 
 
+def memory_needed(cfg: StaticConfig, N: int, P: int, R: int, keep_runs: bool = False):
+    """({part: bytes}, {part: field}) of a static request: the graph's N x N arrays per point, the
+    run sums of w~ per (point, strategy, iteration, node, tap), the curves, the state of one chunk,
+    and the exact theory's (N M)^2 second-moment matrices."""
+    S, M, T = len(cfg.strategy.names), cfg.data.taps, cfg.simulation.iterations
+    parts = {"graph": 8 * P * N * N * 8, "error sums": 4 * P * S * T * N * M * 8,
+             "curves": (2 if keep_runs else 1) * 4 * P * S * R * T * 8,
+             "state": 20 * P * S * min(R, 64) * N * M * 8}
+    if cfg.simulation.theory:
+        parts["theory"] = 12 * P * S * (N * M) ** 2 * 8
+    fields = {"graph": "graph.nodes", "error sums": "simulation.iterations", "curves": "simulation.runs",
+              "state": "graph.nodes", "theory": "simulation.theory"}
+    return parts, fields
+
+
 def _same_batch(cfgs, nets):
     """Points of one static batch share the graph and everything but :data:`STATIC_PER_POINT`."""
     check_batchable(cfgs, ignore=STATIC_PER_POINT + ("graph",), allowed=", ".join(STATIC_PER_POINT))
@@ -329,14 +349,14 @@ def _theory(cfg, net, s):
     change = (cfg.data.change_at, net.w_o_after) if cfg.data.change_at >= 0 else None
     q2 = cfg.data.q2
     Q = q2 if q2 > 0 else None  # the random walk's covariance q2 I
-    first = theory.first_order_tracking_msd(A, C, mu, net.sigma_v2, net.sigma_u2, M, Q=q2) if Q else \
-        theory.first_order_msd(A, C, mu, net.sigma_v2, net.sigma_u2, M)
+    first = theory.first_order_tracking_msd(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, Q=q2) if Q else \
+        theory.first_order_msd(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M)
     R = theory.isotropic(net.sigma_u2, M)
     if reg == "identity":  # the q-form: tier 2 is exact
-        ly = theory.lyapunov_msd(A, C, mu, R, net.sigma_v2, strat, iterations=T, w_o=net.w_o, change=change, Q=Q)
+        ly = theory.lyapunov_msd(A, C, mu, R, sigma_v2=net.sigma_v2, strategy=strat, iterations=T, w_o=net.w_o, change=change, Q=Q)
         return ly.transient, ly.network, first, ly.network
-    ex = theory.exact_msd(A, C, mu, net.sigma_v2, net.sigma_u2, M, reg, strat, iterations=T, w_o=net.w_o, change=change, Q=Q)
-    ly = theory.lyapunov_msd(A, C, mu, R, net.sigma_v2, strat, Q=Q)
+    ex = theory.exact_msd(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg, strategy=strat, iterations=T, w_o=net.w_o, change=change, Q=Q)
+    ly = theory.lyapunov_msd(A, C, mu, R, sigma_v2=net.sigma_v2, strategy=strat, Q=Q)
     return ex.transient, ex.network, first, ly.network
 
 
@@ -392,8 +412,8 @@ def tracking_sweep(cfg: StaticConfig, factors=(0.25, 0.5, 1.0, 2.0, 4.0), grid: 
     opts = {}
     for s in names:
         A, C, _, strat = _matrices(net, ALGORITHMS[s])
-        opts[s] = theory.optimal_tracking_step(A, C, net.sigma_v2, net.sigma_u2, M, reg if reg != "identity" else "gaussian",
-                                               strat, Q=q2, tier="exact" if reg != "identity" else "lyapunov")
+        opts[s] = theory.optimal_tracking_step(A, C, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg if reg != "identity" else "gaussian",
+                                               strategy=strat, Q=q2, tier="exact" if reg != "identity" else "lyapunov")
     ref = opts["atc"] if "atc" in opts else opts[names[0]]
     edge = min(o.mu_edge for o in opts.values())
     mus = [f * ref.mu for f in factors if f * ref.mu < 0.9 * edge]
@@ -406,10 +426,10 @@ def tracking_sweep(cfg: StaticConfig, factors=(0.25, 0.5, 1.0, 2.0, 4.0), grid: 
         A, C, _, strat = _matrices(net, ALGORITHMS[s])
         for g, mu in enumerate(mu_grid):
             if reg == "identity":
-                curve[j, g] = theory.lyapunov_msd(A, C, np.full(net.N, mu), theory.isotropic(net.sigma_u2, M), net.sigma_v2,
-                                                  strat, Q=q2).network
+                curve[j, g] = theory.lyapunov_msd(A, C, np.full(net.N, mu), theory.isotropic(net.sigma_u2, M), sigma_v2=net.sigma_v2,
+                                                  strategy=strat, Q=q2).network
             else:
-                curve[j, g] = theory.exact_msd(A, C, np.full(net.N, mu), net.sigma_v2, net.sigma_u2, M, reg, strat, Q=q2).network
+                curve[j, g] = theory.exact_msd(A, C, np.full(net.N, mu), sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg, strategy=strat, Q=q2).network
     out = xr.Dataset(
         {"msd_steady": (("strategy", "mu"), ds.msd_steady.values.T, {"long_name": "simulated steady-state tracking MSD"}),
          "msd_steady_se": (("strategy", "mu"), ds.msd_steady_se.values.T, {"long_name": "its standard error over runs"}),

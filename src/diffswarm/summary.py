@@ -64,6 +64,14 @@ def _paired(ds, var_run, i, a="proposed", b="atc"):
     return diff.mean(), (diff.std(ddof=1) / np.sqrt(n) if n > 1 else np.inf)
 
 
+def decide(m: float, se: float) -> str:
+    """'lower' or 'higher' when the paired mean differs from 0 by more than 2 SE; 'undecided'
+    otherwise, and always when the SE is zero or not finite (nothing to judge a difference by)."""
+    if not (np.isfinite(m) and np.isfinite(se)) or se <= 0:
+        return "undecided"
+    return "lower" if m + 2 * se < 0 else ("higher" if m - 2 * se > 0 else "undecided")
+
+
 def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
     """The paper's four claims, judged on ``ds`` (needs 'atc' and 'proposed' and per-run curves)."""
     algs = list(ds.algorithm.values)
@@ -76,15 +84,17 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
     arrived = np.isfinite(prop.capture.values)
 
     # 1. Fig. 2: lower MSD
-    parts, lower = [], 0
+    parts, lower, higher = [], 0, 0
     for i in checkpoints(ds):
         m, se = _paired(ds, "msd_run", i)
-        verdict = "lower" if m + 2 * se < 0 else ("higher" if m - 2 * se > 0 else "no significant difference")
+        verdict = decide(m, se)
         lower += verdict == "lower"
-        parts.append(f"i={i}: proposed {float(prop.msd_db[i]):.1f} dB vs ATC {float(atc.msd_db[i]):.1f} dB ({verdict})")
+        higher += verdict == "higher"
+        word = {"undecided": "no significant difference" if se > 0 else "zero standard error"}.get(verdict, verdict)
+        parts.append(f"i={i}: proposed {float(prop.msd_db[i]):.1f} dB vs ATC {float(atc.msd_db[i]):.1f} dB ({word})")
     n = len(parts)
-    v = "HELD" if lower == n else ("PARTLY HELD" if lower else "NOT HELD")
-    head = f"lower at {lower} of {n} checkpoints; "
+    v = "HELD" if n and lower == n else ("PARTLY HELD" if lower else ("NOT HELD" if higher else "CANNOT TELL"))
+    head = f"lower at {lower} of {n} checkpoints, higher at {higher}; "
     if R < 2:
         v, head = "CANNOT TELL", "one run has no standard error to judge a difference by; "
     claims.append(Claim("The proposed algorithm has lower MSD than ATC", "Fig. 2", v, head + "; ".join(parts)))
@@ -97,7 +107,7 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
     if both.sum() >= 2:
         d = a_prop[both] - a_atc[both]
         m, se = d.mean(), d.std(ddof=1) / np.sqrt(d.size)
-        v = "HELD" if m + 2 * se < 0 else "NOT HELD"
+        v = {"lower": "HELD", "higher": "NOT HELD", "undecided": "CANNOT TELL"}[decide(m, se)]
         detail = (f"arrival (centroid within {ds.attrs.get('capture_radius', 10):g} of w°): proposed {a_prop[both].mean():.1f} vs "
                   f"ATC {a_atc[both].mean():.1f}, paired difference {m:+.2f} ± {se:.2f} iterations over {d.size} runs")
     else:
@@ -162,7 +172,8 @@ def render(ds: xr.Dataset, cfg) -> str:
         for c in claims:
             lines.append(f"- **{c.verdict}** ({c.figure}) {c.name}: {c.detail}.")
         lines += ["", "Verdicts compare paired per-run differences against 2 standard errors; CANNOT TELL means this run "
-                  "(too few runs, or too few iterations to reach the target) cannot decide the claim. See docs/model.md E17-E18 for "
+                  "cannot decide the claim (too few runs, a zero standard error, no significant difference either way, or too "
+                  "few iterations to reach the target). See docs/model.md E17-E18 for "
                   "why, under the resolved equations, the variable step cannot speed the swarm up and why the proposed "
                   "algorithm's MSD is higher for most of the run.", ""]
     return "\n".join(lines)

@@ -30,6 +30,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import functools
+import inspect
+
 import numpy as np
 import scipy.linalg
 
@@ -57,7 +60,73 @@ class SingleNode:
         return self.rho ** (i + 1) * (msd_initial - self.msd) + self.msd
 
 
-def single_node(mu: float, M: int, sigma_v2: float, regressor: str = "gaussian", sigma_u2: float = 1.0, *,
+# ----------------------------------------------------------------------------------------------
+# argument checks (every public function): wrong types raise TypeError, wrong values ValueError,
+# each naming the function and the argument
+
+
+def _numeric(fn, name, value):
+    if isinstance(value, (str, bytes, bool)) or value is None:
+        raise TypeError(f"{fn}: {name} must be a number or an array of numbers, got {value!r}")
+    try:
+        x = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{fn}: {name} must be a number or an array of numbers, got {type(value).__name__}") from None
+    if not np.isfinite(x).all():
+        raise ValueError(f"{fn}: {name} must be finite")
+    return x
+
+
+def _check_arguments(fn, args: dict) -> None:
+    N = None
+    for name in ("A", "C"):
+        if name in args:
+            x = _numeric(fn, name, args[name])
+            if x.ndim != 2 or x.shape[0] != x.shape[1] or (N is not None and x.shape[0] != N):
+                raise ValueError(f"{fn}: {name} must be an N x N matrix{f' with N = {N}' if N else ''}, got shape {x.shape}")
+            N = x.shape[0]
+    for name, lo, strict in (("mu", 0.0, True), ("sigma_u2", 0.0, True), ("sigma_v2", 0.0, False)):
+        if name in args and args[name] is not None:
+            x = _numeric(fn, name, args[name])
+            if x.ndim > 1 or (x.ndim == 1 and N is not None and x.size != N):
+                raise ValueError(f"{fn}: {name} must be a scalar or one value per node ({N}), got shape {x.shape}")
+            if (x <= lo).any() if strict else (x < lo).any():
+                raise ValueError(f"{fn}: {name} must be {'>' if strict else '>='} {lo:g}, got {x.min():g}")
+    if "M" in args:
+        M = args["M"]
+        if isinstance(M, bool) or not isinstance(M, (int, np.integer)):
+            raise TypeError(f"{fn}: M must be an integer (the number of taps), got {M!r}")
+        if M < 1:
+            raise ValueError(f"{fn}: M must be >= 1, got {M}")
+    if "R" in args:
+        R = _numeric(fn, "R", args["R"])
+        if R.ndim != 3 or R.shape[1] != R.shape[2] or (N is not None and R.shape[0] != N):
+            raise ValueError(f"{fn}: R must be (N, M, M) regressor covariances, got shape {R.shape}")
+    if "strategy" in args and args["strategy"] not in ("atc", "cta"):
+        raise ValueError(f"{fn}: strategy must be 'atc' or 'cta', got {args['strategy']!r}")
+    if "regressor" in args and args["regressor"] not in ("gaussian", "sphere", "identity"):
+        raise ValueError(f"{fn}: regressor must be 'gaussian', 'sphere' or 'identity', got {args['regressor']!r}")
+
+
+def checked(fn):
+    """Check the arguments of a theory function by name before it runs (see _check_arguments)."""
+    sig = inspect.signature(fn)
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            bound = sig.bind(*args, **kwargs)
+        except TypeError as exc:
+            raise TypeError(f"{fn.__name__}: {exc}") from None
+        bound.apply_defaults()
+        _check_arguments(fn.__name__, bound.arguments)
+        return fn(*args, **kwargs)
+
+    return wrapper
+
+
+@checked
+def single_node(mu: float, *, M: int, sigma_u2: float, sigma_v2: float, regressor: str = "gaussian",
                 Q=None) -> SingleNode:
     """Exact single-node LMS (model.md 3.1): Gaussian R = sigma_u^2 I, unit sphere R = I/M, or identity (q-form).
 
@@ -147,7 +216,8 @@ def regressor_variances(sigma_u2, M: int, regressor: str) -> np.ndarray:
 # 3.3 tier 1
 
 
-def first_order_msd(A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2) -> float:
+@checked
+def first_order_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int) -> float:
     """Tier 1 (small mu): MSD ~ 1/2 Tr[(sum_l q_l R_l)^{-1} (sum_l q_l^2 sigma_l^2 R_l)], q = C diag(mu) p.
 
     With R_l = sigma_{u,l}^2 I: MSD ~ (M/2) sum_l q_l^2 sigma_{v,l}^2 sigma_{u,l}^2 / sum_l q_l sigma_{u,l}^2.
@@ -159,7 +229,8 @@ def first_order_msd(A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2) -> float:
     return 0.5 * M * np.sum(q**2 * sv * su) / np.sum(q * su)
 
 
-def first_order_tracking_msd(A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, *, Q) -> float:
+@checked
+def first_order_tracking_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, Q) -> float:
     """Tier 1 with a random walk Q (small mu, small Q; A primitive): q = C diag(mu) p as in
     :func:`first_order_msd`, and
 
@@ -174,7 +245,7 @@ def first_order_tracking_msd(A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, *, Q)
     sigma_{v,l}^2 sigma_{u,l}^2)) with MSD* = 2 sqrt(a c). (A = I is not primitive: perron_vector then
     reads node 1, as in first_order_msd.)
     """
-    base = first_order_msd(A, C, mu, sigma_v2, sigma_u2, M)
+    base = first_order_msd(A, C, mu, sigma_v2=sigma_v2, sigma_u2=sigma_u2, M=M)
     Qw = _walk_covariance(Q, M)
     if Qw is None:
         return base
@@ -202,7 +273,8 @@ def _blocks(A, C, mu, R, sigma_v2):
     return calA, calM, calR, calG
 
 
-def error_recursion(A, C, mu, R, sigma_v2, strategy: str = "atc"):
+@checked
+def error_recursion(A, C, mu, R, *, sigma_v2, strategy: str = "atc"):
     """(B, Q) of the mean-regressor recursion W_i = B W_{i-1} B^T + Q (tier 2).
 
     ATC: B = calA^T (I - calM calR), Q = calA^T calM calG calM calA;  CTA: B = (I - calM calR) calA^T, Q = calM calG calM.
@@ -230,8 +302,9 @@ class MSDResult:
     transient: np.ndarray | None = None  # network MSD_i, i = 0..iterations-1 (when asked)
 
 
-def lyapunov_msd(A, C, mu, R, sigma_v2, strategy: str = "atc", iterations: int | None = None, w_o=None, change=None,
-                 *, Q=None) -> MSDResult:
+@checked
+def lyapunov_msd(A, C, mu, R, *, sigma_v2, strategy: str = "atc", iterations: int | None = None, w_o=None, change=None,
+                 Q=None) -> MSDResult:
     """Tier 2: steady state W = B W B^T + Q_v (Q_v: the Q of error_recursion; scipy's discrete
     Lyapunov solver) and, if asked, the transient from W_{-1} = (1 1^T) kron w° w°^T (w_{k,-1} = 0), with an optional jump
     ``change = (i, w_new)`` of w° (the mean recursion runs alongside). Exact when the regressors
@@ -240,7 +313,7 @@ def lyapunov_msd(A, C, mu, R, sigma_v2, strategy: str = "atc", iterations: int |
     ``Q`` (keyword; None, a scalar q for q I_M, or M x M PSD) adds the random walk of w°:
     W_i = B (W_{i-1} + (1 1^T) kron Q) B^T + Q_v, i.e. the Lyapunov equation with the forcing
     B ((1 1^T) kron Q) B^T + Q_v in place of the noise term Q_v."""
-    B, Qv = error_recursion(A, C, mu, R, sigma_v2, strategy)
+    B, Qv = error_recursion(A, C, mu, R, sigma_v2=sigma_v2, strategy=strategy)
     _check_radius(B, "mean")
     N, M = np.asarray(R).shape[:2]
     Qw = _walk_covariance(Q, M)
@@ -265,13 +338,15 @@ def lyapunov_msd(A, C, mu, R, sigma_v2, strategy: str = "atc", iterations: int |
     return MSDResult(network=float(np.trace(W) / N), per_node=per_node, transient=trans)
 
 
-def error_recursion_radius(A, C, mu, R, strategy: str = "atc") -> float:
+@checked
+def error_recursion_radius(A, C, mu, R, *, strategy: str = "atc") -> float:
     """Spectral radius of the tier-2 error recursion B; UnstableError if >= 1."""
-    B, _ = error_recursion(A, C, mu, R, np.zeros(np.asarray(R).shape[0]), strategy)
+    B, _ = error_recursion(A, C, mu, R, sigma_v2=np.zeros(np.asarray(R).shape[0]), strategy=strategy)
     return _check_radius(B, "mean")
 
 
-def mean_error(A, C, mu, R, w_o, iterations: int, strategy: str = "atc") -> np.ndarray:
+@checked
+def mean_error(A, C, mu, R, *, w_o, iterations: int, strategy: str = "atc") -> np.ndarray:
     """E w~_{k,i} (exact, model.md 3.4), shape (iterations, N, M), for w_{k,-1} = 0."""
     R = np.asarray(R, float)
     N, M = R.shape[:2]
@@ -426,8 +501,9 @@ def _blocks_of(x, N, M):
     return x.reshape(N, M, N, M).transpose(0, 2, 1, 3)
 
 
-def exact_msd(A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", strategy: str = "atc",
-              iterations: int | None = None, w_o=None, change=None, *, Q=None) -> MSDResult:
+@checked
+def exact_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, regressor: str = "gaussian", strategy: str = "atc",
+              iterations: int | None = None, w_o=None, change=None, Q=None) -> MSDResult:
     """Tier 3: exact network MSD for iid Gaussian (R = sigma_u^2 I) or unit-sphere regressors.
 
     ``iterations`` with ``w_o`` adds the transient from w_{k,-1} = 0. ``change = (i, w_new)``
@@ -466,11 +542,12 @@ def exact_msd(A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "ga
     return MSDResult(network=float(per_node.mean()), per_node=per_node, transient=trans)
 
 
-def check_stability(A, C, mu, sigma_v2=1.0, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", strategy: str = "atc") -> dict:
+@checked
+def check_stability(A, C, mu, *, sigma_u2, sigma_v2, M: int, regressor: str = "gaussian", strategy: str = "atc") -> dict:
     """Spectral radii of the mean and mean-square error recursions; UnstableError if either is >= 1."""
     N = np.asarray(A).shape[0]
     su = regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
-    B, _ = error_recursion(A, C, mu, isotropic(su, M), sigma_v2, strategy)
+    B, _ = error_recursion(A, C, mu, isotropic(su, M), sigma_v2=sigma_v2, strategy=strategy)
     mean = _check_radius(B, "mean")
     ms = ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy).radius()
     if ms >= 1:
@@ -496,15 +573,15 @@ def _tracking_model(A, C, sigma_v2, sigma_u2, M, regressor, strategy, Q, tier):
     R = isotropic(regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor), M)
     if tier == "lyapunov" or regressor == "identity":  # tier 2 is exact in the q-form
         def msd(mu):
-            return lyapunov_msd(A, C, mu, R, sigma_v2, strategy, Q=Q).network
+            return lyapunov_msd(A, C, mu, R, sigma_v2=sigma_v2, strategy=strategy, Q=Q).network
 
         def radius(mu):
-            B, _ = error_recursion(A, C, mu, R, np.zeros(N), strategy)
+            B, _ = error_recursion(A, C, mu, R, sigma_v2=np.zeros(N), strategy=strategy)
             return float(np.max(np.abs(np.linalg.eigvals(B))))
         return msd, radius
 
     def msd(mu):
-        return exact_msd(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy, Q=Q).network
+        return exact_msd(A, C, mu, sigma_v2=sigma_v2, sigma_u2=sigma_u2, M=M, regressor=regressor, strategy=strategy, Q=Q).network
 
     def radius(mu):
         return ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy).radius()
@@ -540,8 +617,9 @@ def _stability_edge(radius, mu0: float, rtol: float = 1e-8) -> tuple[float, floa
     return lo, hi
 
 
-def optimal_tracking_step(A, C, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", strategy: str = "atc",
-                          *, Q, tier: str = "exact") -> TrackingStep:
+@checked
+def optimal_tracking_step(A, C, *, sigma_u2, sigma_v2, M: int, regressor: str = "gaussian", strategy: str = "atc",
+                          Q, tier: str = "exact") -> TrackingStep:
     """The common step mu (every node) minimising the steady-state tracking network MSD.
 
     The MSD against mu is U-shaped: ~ a mu (noise) + c/mu (lag behind the walk, Tr Q/(2 mu sum q_l sigma_{u,l}^2)),

@@ -7,8 +7,10 @@ TOML in the attributes; :func:`save` writes it atomically and never overwrites s
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
+import numpy as np
 import xarray as xr
 
 from .._version import __version__
@@ -35,7 +37,9 @@ def curve_variables(values: dict, docs: dict, dims: tuple, keep_runs: bool, se=(
 
 
 def attributes(title: str, scenario, seed: int, runs: int, **extra) -> dict:
-    return {"title": title, "config": scenario.to_toml(), "seed": int(seed), "runs": int(runs),
+    """The attributes every results file carries. The seed is text, because NetCDF3 attributes hold
+    at most 32-bit integers and a seed may have up to 128 bits (:func:`load` turns it back)."""
+    return {"title": title, "config": scenario.to_toml(), "seed": str(int(seed)), "runs": int(runs),
             "diffswarm_version": __version__, **extra}
 
 
@@ -59,20 +63,53 @@ def check_writable(paths, force: bool) -> None:
             raise OutputExistsError(f"{p} exists; pass --force to overwrite")
 
 
+#: integer coordinates that may exceed NetCDF3's 32 bits (run ids go up to 2^63 - 1)
+WIDE = ("run",)
+
+
 def save(ds: xr.Dataset, path, force: bool = False) -> Path:
-    """Write NetCDF (NetCDF3 via scipy: no extra dependency), through a temporary file."""
+    """Write NetCDF (NetCDF3 via scipy: no extra dependency), through a temporary file. Integer
+    coordinates past 32 bits are written as text and read back as int64 by :func:`load`."""
+    if not isinstance(ds, xr.Dataset):
+        raise TypeError(f"save_results: ds must be an xarray Dataset, got {type(ds).__name__}")
+    if not isinstance(path, (str, Path)):
+        raise TypeError(f"save_results: path must be a str or Path, got {type(path).__name__}")
+    if not isinstance(force, bool):
+        raise TypeError(f"save_results: force must be True or False, got {force!r}")
     path = Path(path)
     check_writable([path], force)
-    tmp = path.with_name(path.name + ".part")
-    ds.to_netcdf(tmp, engine="scipy")
-    tmp.replace(path)
+    if path.is_dir():
+        raise OutputExistsError(f"{path} is a folder, not a results file")
+    out = ds.copy(deep=False)
+    out.attrs = {k: (str(v) if isinstance(v, (int, np.integer)) and not isinstance(v, bool) and not -2**31 <= v < 2**31 else v)
+                 for k, v in ds.attrs.items()}  # NetCDF3 attributes are at most 32-bit integers
+    for name in WIDE:
+        if name in out.coords and out[name].size and np.abs(out[name].values).max() >= 2**31:
+            out = out.assign_coords({name: out[name].values.astype(str)})
+            out[name].attrs["diffswarm_int64"] = 1
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
+    try:
+        out.to_netcdf(tmp, engine="scipy")
+        tmp.replace(path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
     return path
 
 
 def load(path) -> xr.Dataset:
     """Read a results file written by :func:`save` (fully into memory)."""
-    with xr.open_dataset(path, engine="scipy") as ds:
-        return ds.load()
+    if not isinstance(path, (str, Path)):
+        raise TypeError(f"load_results: path must be a str or Path, got {type(path).__name__}")
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"load_results: no results file at {p}")
+    with xr.open_dataset(p, engine="scipy") as ds:
+        ds = ds.load()
+    for name in WIDE:
+        if name in ds.coords and ds[name].attrs.get("diffswarm_int64"):
+            ds = ds.assign_coords({name: ds[name].values.astype(np.int64)})
+    return ds
 
 
 __all__ = ["attributes", "check_writable", "curve_variables", "load", "one_point", "save"]

@@ -32,19 +32,26 @@ class Curves:
 DEFINED = "_defined"
 
 
-def guard(metrics: dict, names, i: int, describe) -> None:
-    """Raise SimulationDiverged if a guard metric of any row is not finite (``describe(b)`` names row b);
-    rows that ``metrics[DEFINED]`` marks False (nobody left to measure) are not checked."""
+def guard(metrics: dict, names, i: int, describe, limit=None) -> None:
+    """Raise SimulationDiverged if a guard metric of any row is not finite, or the first one passes
+    ``limit`` (B,) (``describe(b)`` names row b); rows that ``metrics[DEFINED]`` marks False
+    (nobody left to measure) are not checked."""
     ok = np.isfinite(metrics[names[0]])
     for n in names[1:]:
         ok &= np.isfinite(metrics[n])
+    blown = None
+    if limit is not None:
+        with np.errstate(invalid="ignore"):
+            blown = ok & (metrics[names[0]] > limit)
+        ok &= ~blown
     if DEFINED in metrics:
         ok |= ~metrics[DEFINED]
     if not ok.all():
         bad = np.flatnonzero(~ok)
         where = ", ".join(describe(int(b)) for b in bad[:5])
-        raise SimulationDiverged(f"state became non-finite at iteration {i} ({where}{' ...' if len(bad) > 5 else ''})",
-                                 iteration=i)
+        what = (f"{names[0]} passed simulation.divergence_factor x its first value" if blown is not None and blown[bad].all()
+                else "state became non-finite")
+        raise SimulationDiverged(f"{what} at iteration {i} ({where}{' ...' if len(bad) > 5 else ''})", iteration=i)
 
 
 def estimate_msd(w, w_o, counted=None) -> np.ndarray:

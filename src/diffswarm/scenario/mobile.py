@@ -18,7 +18,7 @@ from ..stages.placement import PLACEMENTS
 from ..stages.sensing import MEASUREMENT_MODELS
 from ..stages.target import TRAJECTORIES
 from ..stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
-from .schema import Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
+from .schema import MAX_ITERATIONS, MAX_NODES, MAX_RUNS, MAX_SEED, Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
 from .world import AdversariesSection, MobileFaultsSection
 
 
@@ -26,7 +26,7 @@ from .world import AdversariesSection, MobileFaultsSection
 class NetworkSection(Section):
     name: ClassVar[str] = "network"
     doc: ClassVar[str] = "The agents (model.md E8)."
-    nodes: int = param(50, Int(1), "N, number of agents")
+    nodes: int = param(50, Int(1, MAX_NODES), "N, number of agents")
     dim: int = param(2, Choice((2, 3)), "M, dimension of space: 2 or 3")
 
 
@@ -39,7 +39,7 @@ class InitialSection(Section):
     size: float = param(10.0, Real(0, lo_open=True), "side of the box, or diameter of the disc")
     file: str = param("", Text(), "placement 'file': .npy or CSV with N x M positions (relative to the config file)")
     draw: str = param("per_run", Choice(("per_run", "fixed")), "'per_run': each run its own placement; 'fixed': one placement (from seed) for all runs")
-    seed: int = param(0, Int(0), "seed of the fixed placement (draw = 'fixed'); apart from every run's noise")
+    seed: int = param(0, Int(0, MAX_SEED), "seed of the fixed placement (draw = 'fixed'); apart from every run's noise")
     speed: float = param(1.0, Real(0), "|v_{k,0}|: initial velocities have random directions and this speed")
     w: tuple = param([], ListOf(Real()), "w_{k,-1} for every node; [] means 0")
     vg: str = param("v0", Choice(("v0", "zero")), "v^g_{k,-1}: 'v0' (the node's own v_{k,0}) or 'zero'")
@@ -91,7 +91,7 @@ class NeighborsSection(Section):
     name: ClassVar[str] = "neighbors"
     doc: ClassVar[str] = "Geometric neighbourhood G_{k,i} (model.md E11, E15)."
     rule: str = param("nearest", Choice(RULES), "'nearest': the n_nn nearest others within radius; 'radius': all within radius")
-    n_nn: int = param(4, Int(1), "n_nn, the cap on other nodes for rule 'nearest'")
+    n_nn: int = param(4, Int(1, MAX_NODES), "n_nn, the cap on other nodes for rule 'nearest'")
     radius: float = param(6.0, Real(0, lo_open=True), "R, communication and sensing radius", row=True)
     backend: str = param("auto", Choice(("auto",) + BACKENDS),
                          "neighbour search: 'dense' pairwise, 'cells' (cell lists), 'kdtree' (scipy cKDTree); 'auto': dense up to 256 nodes, cells above")
@@ -159,12 +159,17 @@ class SimulationSection(Section):
     doc: ClassVar[str] = "What to run."
     algorithms: tuple = param(["atc", "proposed"], ListOf(Choice(lambda: names_for("mobile")), min_len=1),
                               "algorithms to compare: " + ", ".join(names_for("mobile")))
-    runs: int = param(50, Int(1), "Monte Carlo runs (run j uses child j of SeedSequence(seed))")
-    iterations: int = param(400, Int(1), "T, iterations i = 0 .. T-1")
-    seed: int = param(2016, Int(0), "root seed")
-    snapshots: tuple = param([1, 50, 150, 300], ListOf(Int(0)), "iterations at which run 0's positions are stored")
+    runs: int = param(50, Int(1, MAX_RUNS), "Monte Carlo runs (run j uses child j of SeedSequence(seed))")
+    iterations: int = param(400, Int(1, MAX_ITERATIONS), "T, iterations i = 0 .. T-1")
+    seed: int = param(2016, Int(0, MAX_SEED), "root seed")
+    snapshots: tuple = param([1, 50, 150, 300], ListOf(Int(0, MAX_ITERATIONS)),
+                             "iterations at which run 0's positions are stored (sorted; a repeat is stored once)")
+    divergence_factor: float = param(1e8, Real(0), "a run has diverged when its MSD passes this multiple of max(its first value, 1); 0: only when it overflows")
 
     def check(self):
+        object.__setattr__(self, "snapshots", tuple(sorted(set(self.snapshots))))
+        if 0 < self.divergence_factor < 1:
+            raise ConfigError("simulation.divergence_factor", f"must be 0 (off) or >= 1, got {self.divergence_factor:g}")
         if len(set(self.algorithms)) != len(self.algorithms):
             raise ConfigError("simulation.algorithms", f"lists an algorithm twice: {list(self.algorithms)}")
         late = [s for s in self.snapshots if s >= self.iterations]

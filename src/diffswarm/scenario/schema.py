@@ -60,19 +60,31 @@ class Real:
 
 
 class Int(Real):
-    """An integer in an interval."""
+    """An integer in an interval: a Python or numpy integer. A float is refused even when it is
+    integral (TOML ``runs = 1e3`` is a float), so that an integer field never silently rounds."""
 
     def describe(self) -> str:
-        return super().describe().replace("a number", "an integer")
+        parts = ([f">= {self.lo}"] if self.lo is not None else []) + ([f"<= {self.hi}"] if self.hi is not None else [])
+        return "must be an integer " + " and ".join(parts) if parts else "must be an integer"
 
     def __call__(self, value, path):
-        if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and value.is_integer():
-                value = int(value)
-            else:
-                raise ConfigError(path, f"{self.describe()}, got {value!r}")
-        Real.__call__(self, value, path)
-        return int(value)
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            hint = " (a float: write an integer without a decimal point or exponent)" if isinstance(value, float) else ""
+            raise ConfigError(path, f"{self.describe()}, got {value!r}{hint}")
+        value = int(value)
+        if (self.lo is not None and value < self.lo) or (self.hi is not None and value > self.hi):
+            raise ConfigError(path, f"{self.describe()}, got {value}")
+        return value
+
+
+#: upper bounds of counts (the memory pre-flight refuses what does not fit long before most of them)
+MAX_NODES = 10**8
+MAX_RUNS = 10**7
+MAX_ITERATIONS = 10**9
+MAX_SEED = 2**128 - 1  # SeedSequence takes any non-negative integer; 128 bits is its entropy pool
+
+#: config and study files are read up to this size
+MAX_FILE_BYTES = 64 * 2**20
 
 
 class Choice:
@@ -292,9 +304,16 @@ def read_file(path: str | Path, what: str, parse):
     that names the file."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        with open(p, "rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)  # a device or a pipe that never ends is read no further
+        if len(data) > MAX_FILE_BYTES:
+            raise ConfigError("", f"{what} file {p} is larger than {MAX_FILE_BYTES // 2**20} MiB "
+                              "(give large arrays as .npy or CSV files)")
+        text = data.decode("utf-8")
     except FileNotFoundError:
         raise ConfigError("", f"{what} file not found: {p}") from None
+    except IsADirectoryError:
+        raise ConfigError("", f"{what} file {p} is a folder") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError("", f"cannot read {what} file {p}: {exc}") from None
     try:

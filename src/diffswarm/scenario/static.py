@@ -9,7 +9,7 @@ from typing import ClassVar
 from ..algorithms import ALGORITHMS, names_for
 from ..errors import ConfigError
 from ..stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
-from .schema import Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
+from .schema import MAX_ITERATIONS, MAX_RUNS, MAX_SEED, Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
 from .world import AdversariesSection, FaultsSection
 
 STRATEGIES = names_for("static")
@@ -21,9 +21,9 @@ class GraphSection(Section):
     name: ClassVar[str] = "graph"
     doc: ClassVar[str] = "The fixed graph: a connected random geometric graph from a seed, or your adjacency matrix."
     kind: str = param("geometric", Choice(("geometric", "adjacency")), "'geometric': nodes uniform in the unit square, linked within radius; 'adjacency': given below")
-    nodes: int = param(10, Int(1), "N (kind 'geometric')")
+    nodes: int = param(10, Int(1, 10**5), "N (kind 'geometric')")
     radius: float = param(0.5, Real(0, lo_open=True), "link radius in the unit square (kind 'geometric')")
-    seed: int = param(1, Int(0), "graph seed; redrawn (seed, attempt) until connected")
+    seed: int = param(1, Int(0, MAX_SEED), "graph seed; redrawn (seed, attempt) until connected")
     adjacency: tuple = param([], ListOf(ListOf(Real())), "inline N x N 0/1 matrix (kind 'adjacency'), symmetric")
     adjacency_file: str = param("", Text(), ".npy or .csv file with the N x N matrix (kind 'adjacency'); relative to the config file")
 
@@ -36,12 +36,12 @@ class GraphSection(Section):
 class DataSection(Section):
     name: ClassVar[str] = "data"
     doc: ClassVar[str] = "Regression data d_k(i) = u_{k,i} w° + v_k(i) (model.md 3.0)."
-    taps: int = param(2, Int(1), "M, the length of w°")
+    taps: int = param(2, Int(1, 10**4), "M, the length of w°")
     regressors: str = param("gaussian", Choice(("gaussian", "sphere", "identity")), "'gaussian' (R = sigma_u^2 I), 'sphere' (unit norm, R = I/M) or 'identity' (q-form)")
     sigma_u2: tuple = param([1.0], ListOf(Real(0, lo_open=True), min_len=1), "sigma_{u,k}^2: one value or one per node (gaussian)")
     sigma_v2: tuple = param([0.1], ListOf(Real(0), min_len=1), "sigma_{v,k}^2: one value or one per node")
     w_o: tuple = param([], ListOf(Real()), "w°; [] means all ones / sqrt(M)")
-    change_at: int = param(-1, Int(-1), "iteration at which w° jumps to w_o_after (-1: never)")
+    change_at: int = param(-1, Int(-1, MAX_ITERATIONS), "iteration at which w° jumps to w_o_after (-1: never)")
     w_o_after: tuple = param([], ListOf(Real()), "w° after the jump; [] means -w°")
     q2: float = param(0.0, Real(0), "random walk w°(i) = w°(i-1) + q_i, q_i ~ N(0, q2 I) per iteration (0: w° fixed)", row=True)
 
@@ -74,11 +74,16 @@ class StrategySection(Section):
 class StaticSimulationSection(Section):
     name: ClassVar[str] = "simulation"
     doc: ClassVar[str] = "What to run."
-    runs: int = param(50, Int(1), "Monte Carlo runs (run j uses child j of SeedSequence(seed))")
-    iterations: int = param(2000, Int(1), "iterations i = 0 .. T-1")
-    seed: int = param(1, Int(0), "root seed of the data")
+    runs: int = param(50, Int(1, MAX_RUNS), "Monte Carlo runs (run j uses child j of SeedSequence(seed))")
+    iterations: int = param(2000, Int(1, MAX_ITERATIONS), "iterations i = 0 .. T-1")
+    seed: int = param(1, Int(0, MAX_SEED), "root seed of the data")
     steady_fraction: float = param(0.25, Real(0, 1, lo_open=True), "the simulated steady state averages the last fraction of the iterations")
     theory: bool = param(True, Bool(), "compute the theory curves where they apply")
+    divergence_factor: float = param(1e8, Real(0), "a run has diverged when its MSD passes this multiple of max(its first value, 1); 0: only when it overflows")
+
+    def check(self):
+        if 0 < self.divergence_factor < 1:
+            raise ConfigError("simulation.divergence_factor", f"must be 0 (off) or >= 1, got {self.divergence_factor:g}")
 
 
 @dataclass(frozen=True)
@@ -95,5 +100,11 @@ class StaticConfig(Scenario):
     simulation: StaticSimulationSection = field(default_factory=StaticSimulationSection)
 
     def __post_init__(self):
-        if self.data.change_at >= self.simulation.iterations:
-            raise ConfigError("data.change_at", f"must be < simulation.iterations ({self.simulation.iterations}), got {self.data.change_at}")
+        T = self.simulation.iterations
+        if self.data.change_at >= T:
+            raise ConfigError("data.change_at", f"must be < simulation.iterations ({T}), got {self.data.change_at}")
+        start = int(T * (1 - self.simulation.steady_fraction))  # the steady window is iterations start .. T-1
+        if self.data.change_at > start:
+            raise ConfigError("data.change_at", f"{self.data.change_at} falls inside the steady-state window (iterations "
+                              f"{start}..{T - 1}, the last {self.simulation.steady_fraction:g} of them), which would average "
+                              f"across the jump of w°: move the jump to i <= {start} or lower simulation.steady_fraction")

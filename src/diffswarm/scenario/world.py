@@ -8,16 +8,16 @@ from typing import ClassVar
 
 from ..errors import ConfigError
 from ..stages.faults import ATTACKS, FAILED_MOTION
-from .schema import Choice, Int, ListOf, Real, Section, param
+from .schema import MAX_ITERATIONS, MAX_NODES, Choice, Int, ListOf, Real, Section, param
 
 
 @dataclass(frozen=True)
 class FaultsSection(Section):
     name: ClassVar[str] = "faults"
     doc: ClassVar[str] = "Failures: a failed node neither senses nor communicates (docs/design.md, 'Pursuit in a changing world')."
-    nodes: tuple = param([], ListOf(Int(0)), "scheduled failures: these node ids fail at fail_at")
-    fail_at: int = param(0, Int(0), "iteration at which the scheduled nodes fail")
-    recover_at: int = param(-1, Int(-1), "iteration at which they come back (-1: never)")
+    nodes: tuple = param([], ListOf(Int(0, MAX_NODES)), "scheduled failures: these node ids fail at fail_at")
+    fail_at: int = param(0, Int(0, MAX_ITERATIONS), "iteration at which the scheduled nodes fail")
+    recover_at: int = param(-1, Int(-1, MAX_ITERATIONS), "iteration at which they come back (-1: never)")
     p_fail: float = param(0.0, Real(0, 1), "random failures: each live node fails with this probability per iteration (Markov chain)", row=True)
     p_recover: float = param(0.0, Real(0, 1), "... and each failed node recovers with this probability per iteration", row=True)
     p_link: float = param(0.0, Real(0, 1), "each link is down with this probability per iteration (both directions)", row=True)
@@ -48,13 +48,13 @@ class MobileFaultsSection(FaultsSection):
 class AdversariesSection(Section):
     name: ClassVar[str] = "adversaries"
     doc: ClassVar[str] = "Nodes that share false intermediate estimates while they sense and move honestly."
-    nodes: tuple = param([], ListOf(Int(0)), "these node ids lie (or give fraction)")
+    nodes: tuple = param([], ListOf(Int(0, MAX_NODES)), "these node ids lie (or give fraction)")
     fraction: float = param(0.0, Real(0, 1, hi_open=True), "this fraction of the nodes lies, drawn per run (0: none)")
     attack: str = param("decoy", Choice(ATTACKS), "'decoy': share a fixed false point; 'bias': estimate + bias; 'noise': estimate + sigma z")
     decoy: tuple = param([], ListOf(Real()), "the decoy point; [] means the origin")
     bias: tuple = param([], ListOf(Real()), "the bias added to the estimate; [] means 30 in every coordinate")
     sigma: float = param(10.0, Real(0), "std of the noise added to the estimate (attack 'noise')")
-    start_at: int = param(0, Int(0), "iteration from which they lie")
+    start_at: int = param(0, Int(0, MAX_ITERATIONS), "iteration from which they lie")
 
     def check(self):
         if self.nodes and self.fraction > 0:

@@ -1,0 +1,140 @@
+"""Output sets written whole: every file of a command (results, figures, summary) is written into
+a temporary folder beside the target, with a completion mark, and moved into place only when all
+of them were written.
+
+    out/                      the set in place
+    out/.diffswarm-set.json   the mark: which command, config (SHA-256 and text), seed, version,
+                              files, and whether the run completed or diverged
+    .out.tmp-PID/             the set being written (beside ``out``, on the same filesystem)
+
+Replacing an existing set is an atomic exchange of the two folders (Linux ``renameat2`` with
+RENAME_EXCHANGE), so a kill -9 at any moment leaves the old set or the new one at ``out``,
+never a mix. Where the exchange is not available it falls back to two renames, whose window
+leaves the old set beside ``out`` as ``.out.old-PID``. A folder that is not a diffswarm set is
+never replaced, even with ``--force``, unless it is empty.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+from .._version import __version__
+from ..errors import DiffswarmError, OutputExistsError
+
+MARK = ".diffswarm-set.json"
+
+
+class OutputError(DiffswarmError):
+    """The outputs could not be written; the earlier set (if any) is untouched."""
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux renameat2 RENAME_EXCHANGE); False where unavailable."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    AT_FDCWD, RENAME_EXCHANGE = -100, 2
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    return fn(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE) == 0
+
+
+def read_mark(out: Path) -> dict | None:
+    try:
+        return json.loads((Path(out) / MARK).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+class OutputSet:
+    """``with OutputSet(out, force).writing() as tmp: ...`` writes into ``tmp``; call
+    :meth:`commit` to move it into place. Check the target with :meth:`check` before computing."""
+
+    def __init__(self, out, force: bool = False, command: str = ""):
+        self.out = Path(out).absolute()
+        self.force, self.command = force, command
+        self.tmp = self.out.parent / f".{self.out.name}.tmp-{os.getpid()}"
+
+    def check(self) -> None:
+        """Refuse before any work: a file in the way, an existing set without ``force``, a folder
+        that is not a set, or a parent folder that cannot be written."""
+        out = self.out
+        if not out.name or out == Path(out.anchor):
+            raise OutputError(f"--out must name a folder below {out.anchor or '/'}, got {out}")
+        if out.exists() and not out.is_dir():
+            raise OutputExistsError(f"{out} exists and is a file, not an output folder")
+        if out.is_dir() and any(out.iterdir()):
+            mark = read_mark(out)
+            if mark is None:
+                raise OutputExistsError(f"{out} exists and is not a diffswarm output folder (no {MARK}); "
+                                        "choose another --out")
+            if not self.force:
+                raise OutputExistsError(f"{out} holds the outputs of an earlier run; pass --force to replace them")
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            probe = out.parent / f".{out.name}.probe-{os.getpid()}"
+            probe.mkdir()
+            probe.rmdir()
+        except (FileExistsError, NotADirectoryError):
+            raise OutputError(f"cannot write the output folder {out}: a parent is a file, not a folder") from None
+        except OSError as exc:
+            raise OutputError(f"cannot write the output folder {out}: {exc.strerror or exc}") from None
+
+    def begin(self) -> Path:
+        """A fresh temporary folder to write the set into."""
+        self._clean_stale()
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        try:
+            self.tmp.mkdir(parents=True)
+        except OSError as exc:
+            raise OutputError(f"cannot write the output folder {self.out}: {exc.strerror or exc}") from None
+        return self.tmp
+
+    def abort(self) -> None:
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def commit(self, config_text: str, seed, status: str = "complete", **extra) -> Path:
+        """Write the mark, then move the set into place as a whole."""
+        files = sorted(p.name for p in self.tmp.iterdir())
+        mark = {"command": self.command, "status": status, "config_sha256": hashlib.sha256(config_text.encode()).hexdigest(),
+                "config": config_text, "seed": str(seed), "diffswarm_version": __version__, "files": files,
+                "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **extra}
+        with open(self.tmp / MARK, "w", encoding="utf-8") as f:
+            json.dump(mark, f, indent=1)
+            f.flush()
+            os.fsync(f.fileno())
+        try:
+            if not self.out.exists():
+                os.rename(self.tmp, self.out)
+            elif _exchange(self.tmp, self.out):
+                shutil.rmtree(self.tmp, ignore_errors=True)  # the old set, now at tmp
+            else:
+                old = self.out.parent / f".{self.out.name}.old-{os.getpid()}"
+                os.rename(self.out, old)
+                os.rename(self.tmp, self.out)
+                shutil.rmtree(old, ignore_errors=True)
+        except OSError as exc:
+            self.abort()
+            raise OutputError(f"cannot move the outputs into {self.out}: {exc.strerror or exc}; the earlier outputs are untouched") from None
+        return self.out
+
+    def _clean_stale(self) -> None:
+        """Remove temporary folders of earlier writers of this set that are no longer alive."""
+        for p in self.out.parent.glob(f".{self.out.name}.tmp-*") if self.out.parent.exists() else ():
+            try:
+                pid = int(p.name.rsplit("-", 1)[1])
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                shutil.rmtree(p, ignore_errors=True)
+            except (ValueError, PermissionError, OSError):
+                pass
+
+
+__all__ = ["MARK", "OutputError", "OutputSet", "read_mark"]

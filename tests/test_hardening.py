@@ -1,0 +1,254 @@
+"""Hardening: every bad input refused in one line before anything runs, valid edge cases run, output
+sets written whole (errors on writing and kill -9 leave the earlier set), sizes checked up front."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import diffswarm
+from diffswarm import Config, StaticConfig
+from diffswarm.cli import main
+from diffswarm.core import budget
+from diffswarm.core.outputs import MARK, read_mark
+from diffswarm.errors import ConfigError
+from diffswarm.scenario.schema import Bool, Choice, Int, ListOf, Real, Text
+
+
+def _err(capsys):
+    return capsys.readouterr().err
+
+
+def one_line_error(capsys, *needles):
+    err = _err(capsys)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]
+
+
+# ----------------------------------------------------------------------------------------------
+# the bad-input corpus: every field of both scenarios, wrong types, NaN, inf, integral floats, out of range
+
+
+def _bad_values(check):
+    """(TOML text, what) pairs that ``check`` must refuse."""
+    out = []
+    if isinstance(check, Bool):
+        out += [('"yes"', "string"), ("1", "integer")]
+    elif isinstance(check, Int):
+        out += [('"3"', "string"), ("2.0", "integral float"), ("nan", "NaN"), ("inf", "infinity"), ("true", "bool")]
+        if check.lo is not None:
+            out.append((str(check.lo - 1), "below range"))
+        if check.hi is not None:
+            out.append((str(check.hi + 1), "above range"))
+    elif isinstance(check, Real):
+        out += [('"0.5"', "string"), ("nan", "NaN"), ("inf", "infinity"), ("-inf", "-infinity"), ("true", "bool")]
+        if check.lo is not None:
+            out.append((repr(check.lo - 1.0), "below range"))
+        if check.hi is not None:
+            out.append((repr(check.hi + 1.0), "above range"))
+    elif isinstance(check, Choice):
+        out += [("3.5", "number"), ('"no-such-choice"', "unknown name")]
+    elif isinstance(check, Text):
+        out += [("3", "number"), ("[1]", "list")]
+    elif isinstance(check, ListOf):
+        out += [('"x"', "string"), ("{a = 1}", "table")]
+        inner = [v for v, _ in _bad_values(check.item)]
+        if inner:
+            out.append((f"[{inner[0]}]", "bad item"))
+    return out
+
+
+def _corpus(kind):
+    cases = []
+    for sec_field in dataclasses.fields(kind):
+        sec = sec_field.default_factory()
+        for f in dataclasses.fields(sec):
+            for value, what in _bad_values(f.metadata["check"]):
+                cases.append((sec.name, f.name, value, what))
+    return cases
+
+
+CORPUS = [("run", Config, c) for c in _corpus(Config)] + [("static", StaticConfig, c) for c in _corpus(StaticConfig)]
+
+
+def test_the_corpus_covers_every_field():
+    fields = {(k.__name__, s, f) for _, k, (s, f, _, _) in CORPUS}
+    for kind in (Config, StaticConfig):
+        for sec_field in dataclasses.fields(kind):
+            sec = sec_field.default_factory()
+            for f in dataclasses.fields(sec):
+                assert (kind.__name__, sec.name, f.name) in fields, (kind.__name__, sec.name, f.name)
+    assert len(CORPUS) > 500
+
+
+@pytest.mark.parametrize("command, kind, case", CORPUS, ids=lambda v: None if not isinstance(v, tuple) else f"{v[0]}.{v[1]}={v[2]}")
+def test_bad_input_corpus(command, kind, case, tmp_path, capsys):
+    sec, name, value, what = case
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f"[{sec}]\n{name} = {value}\n")
+    out = tmp_path / "out"
+    assert main([command, str(cfg), "--out", str(out), "--quiet"]) == 2, what
+    one_line_error(capsys, f"{sec}.{name}")
+    assert not out.exists()
+
+
+# ----------------------------------------------------------------------------------------------
+# valid edge cases
+
+
+def test_one_iteration_one_node_no_and_duplicate_snapshots(tmp_path, capsys):
+    assert main(["reproduce", "--runs", "2", "--iterations", "1", "--out", str(tmp_path / "a"), "--quiet"]) == 0
+    assert {"fig3_maneuvers.png", "results.nc", "summary.md", MARK} <= {p.name for p in (tmp_path / "a").iterdir()}
+    cfg = diffswarm.presets.paper().replace(**{"network.nodes": 1, "simulation.snapshots": []})
+    ds = diffswarm.simulate(cfg, runs=3, iterations=20)
+    assert ds.sizes["snapshot"] == 0 and np.isfinite(ds.msd.values).all()
+    cfg = diffswarm.presets.paper().replace(**{"simulation.snapshots": [10, 5, 5]})
+    assert cfg.simulation.snapshots == (5, 10)
+    assert list(diffswarm.simulate(cfg, runs=2, iterations=20).snapshot.values) == [5, 10]
+
+
+def test_integral_floats_are_refused_and_numpy_integers_accepted():
+    with pytest.raises(ConfigError, match=r"simulation.runs: .* got 1e\+300 \(a float"):
+        Config.from_toml("[simulation]\nruns = 1e300\n")
+    with pytest.raises(ConfigError, match="network.nodes"):
+        Config.from_toml("[network]\nnodes = 1e20\n")
+    assert Config().replace(**{"simulation.runs": np.int64(7)}).simulation.runs == 7
+
+
+def test_big_seeds_and_run_ids_are_stored_without_loss(tmp_path):
+    seed = 2**100 + 7
+    ds = diffswarm.simulate(runs=[2**40, 3], iterations=3, seed=seed)
+    diffswarm.save_results(ds, tmp_path / "r.nc")
+    back = diffswarm.load_results(tmp_path / "r.nc")
+    assert back.attrs["seed"] == str(seed) and list(back.run.values) == [2**40, 3]
+    assert back.run.dtype == np.int64
+    np.testing.assert_array_equal(back.msd.values, ds.msd.values)
+    with pytest.raises(ConfigError, match="simulation.seed"):
+        Config().replace(**{"simulation.seed": 2**128})
+
+
+# ----------------------------------------------------------------------------------------------
+# sizes
+
+
+def test_memory_preflight_refuses_with_the_estimate(tmp_path, capsys):
+    text = Config().replace(**{"network.nodes": 10**8, "simulation.snapshots": []}).to_toml()
+    (tmp_path / "big.toml").write_text(text)
+    assert main(["run", str(tmp_path / "big.toml"), "--out", str(tmp_path / "o"), "--runs", "1", "--iterations", "2"]) == 2
+    one_line_error(capsys, "network.nodes", "needs about", "GiB", "available")
+    assert main(["reproduce", "--runs", "10000000", "--out", str(tmp_path / "o")]) == 2
+    one_line_error(capsys, "simulation.runs", "needs about")
+    with pytest.raises(ConfigError, match="needs about .* graph"):
+        diffswarm.simulate_static(diffswarm.presets.static().replace(**{"graph.nodes": 10**5}), runs=1)
+    assert not (tmp_path / "o").exists()
+    parts, fields = diffswarm.mobile.memory_needed(diffswarm.presets.paper(), 1, 50)
+    assert budget.check(parts, fields, available=10 * 2**30) == sum(parts.values())
+    with pytest.raises(ConfigError, match="needs about"):
+        budget.check(parts, fields, available=sum(parts.values()))
+
+
+def test_config_files_are_read_up_to_a_cap(tmp_path, capsys):
+    assert main(["run", "/dev/zero", "--out", str(tmp_path / "o")]) == 2
+    one_line_error(capsys, "larger than 64 MiB")
+    assert main(["run", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    one_line_error(capsys, "is a folder")
+
+
+# ----------------------------------------------------------------------------------------------
+# output sets
+
+
+def _files(out):
+    return {p.name: p.read_bytes() for p in Path(out).iterdir()}
+
+
+def test_outputs_are_a_marked_set_replaced_as_a_whole(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["reproduce", "--runs", "2", "--iterations", "20", "--out", str(out), "--quiet"]) == 0
+    mark = read_mark(out)
+    assert mark["status"] == "complete" and mark["seed"] == "2016" and set(mark["files"]) == set(_files(out)) - {MARK}
+    assert mark["config"] == Config.from_toml(mark["config"]).to_toml()
+    assert main(["reproduce", "--runs", "2", "--iterations", "20", "--out", str(out), "--quiet"]) == 2
+    one_line_error(capsys, "pass --force")
+    (out / "stray.txt").write_text("from the old set")
+    assert main(["reproduce", "--runs", "2", "--iterations", "30", "--seed", "5", "--out", str(out), "--quiet", "--force"]) == 0
+    assert "stray.txt" not in _files(out) and read_mark(out)["seed"] == "5"  # replaced as a whole
+    assert not list(tmp_path.glob(".o.*"))
+
+
+def test_a_folder_that_is_not_a_set_is_never_replaced(tmp_path, capsys):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("keep")
+    assert main(["reproduce", "--runs", "2", "--iterations", "5", "--out", str(mine), "--force", "--quiet"]) == 2
+    one_line_error(capsys, "not a diffswarm output folder")
+    assert (mine / "thesis.tex").read_text() == "keep"
+    (tmp_path / "file").write_text("x")
+    assert main(["reproduce", "--runs", "2", "--iterations", "5", "--out", str(tmp_path / "file"), "--quiet"]) == 2
+    one_line_error(capsys, "is a file")
+    (tmp_path / "empty").mkdir()
+    assert main(["reproduce", "--runs", "2", "--iterations", "5", "--out", str(tmp_path / "empty"), "--quiet"]) == 0
+
+
+def test_an_error_while_writing_leaves_the_earlier_set_untouched(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "o"
+    assert main(["reproduce", "--runs", "2", "--iterations", "20", "--out", str(out), "--quiet"]) == 0
+    before = _files(out)
+    from diffswarm import plots
+
+    def broken(ds, folder):
+        (Path(folder) / "fig2_msd.png").write_bytes(b"half a figure")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(plots, "paper_figures", broken)
+    assert main(["reproduce", "--runs", "2", "--iterations", "30", "--out", str(out), "--force", "--quiet"]) == 2
+    one_line_error(capsys, "No space left on device", "unchanged")
+    assert _files(out) == before
+    assert not list(tmp_path.glob(".o.*"))
+    monkeypatch.setattr(plots, "paper_figures", lambda ds, folder: 1 / 0)  # a bug in a figure: one line too
+    assert main(["reproduce", "--runs", "2", "--iterations", "30", "--out", str(out), "--force", "--quiet"]) == 2
+    one_line_error(capsys, "ZeroDivisionError")
+    assert _files(out) == before
+
+
+def test_kill_9_leaves_the_old_set_or_the_new_one(tmp_path):
+    out = tmp_path / "o"
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "diffswarm.cli", "reproduce", "--runs", "2", "--out", str(out), "--quiet", "--force"]
+    subprocess.run(cmd + ["--iterations", "20", "--seed", "1"], env=env, check=True)
+    seen = set()
+    for k, delay in enumerate((0.3, 1.0, 1.6, 2.2, 2.8, 3.4)):
+        proc = subprocess.Popen(cmd + ["--iterations", "20", "--seed", str(10 + k)], env=env)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        mark = read_mark(out)
+        assert mark is not None and mark["status"] == "complete"
+        assert set(mark["files"]) == set(_files(out)) - {MARK}  # the set the mark describes, whole
+        ds = diffswarm.load_results(out / "results.nc")
+        assert ds.attrs["seed"] == mark["seed"]  # results and mark from the same run
+        seen.add(mark["seed"])
+    assert len(seen) >= 1
+
+
+def test_static_divergence_factor():
+    cfg = diffswarm.presets.static().replace(**{"strategy.names": ["atc"], "strategy.combination": "adaptive_relative_variance",
+                                                "strategy.mu": [40.0], "simulation.runs": 2, "simulation.iterations": 400})
+    early = diffswarm.simulate_static(cfg, raise_on_divergence=False)
+    late = diffswarm.simulate_static(cfg.replace(**{"simulation.divergence_factor": 0.0}), raise_on_divergence=False)
+    assert "divergence_factor" in early.attrs["diverged"] and "non-finite" in late.attrs["diverged"]
+    assert early.attrs["diverged_at_iteration"] < late.attrs["diverged_at_iteration"]
+    with pytest.raises(ConfigError, match="simulation.divergence_factor"):
+        cfg.replace(**{"simulation.divergence_factor": 0.5})
