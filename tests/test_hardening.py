@@ -252,3 +252,99 @@ def test_static_divergence_factor():
     assert early.attrs["diverged_at_iteration"] < late.attrs["diverged_at_iteration"]
     with pytest.raises(ConfigError, match="simulation.divergence_factor"):
         cfg.replace(**{"simulation.divergence_factor": 0.5})
+
+
+# ----------------------------------------------------------------------------------------------
+# theory near the edge, and its arguments
+
+
+def test_mean_square_radius_is_right_with_a_small_spectral_gap():
+    from diffswarm import theory
+
+    N, M = 13, 2  # N M = 26 > 24: the operator is applied, not built
+    A = np.eye(N)  # no cooperation: the top eigenvalues are the nodes' own, nearly equal
+    mu = 0.45 * (1 + 1e-7 * np.arange(N))
+    ex = theory.ExactRecursion(A, A, mu, sigma_v2=0.1, sigma_u2=1.0, M=M)
+    dense = float(np.max(np.abs(np.linalg.eigvals(ex.dense_operator()))))
+    assert ex.radius() == pytest.approx(dense, rel=1e-9)
+    # just past the edge of the fastest node (single-node rho = 1 at mu = 2 / (M + 2) = 0.5): refused
+    edge = 2 / (M + 2)
+    mu_past = np.full(N, 0.49)
+    mu_past[-1] = edge * (1 + 1e-6)
+    with pytest.raises(theory.UnstableError):
+        theory.check_stability(A, A, mu_past, sigma_u2=1.0, sigma_v2=0.1, M=M)
+    with pytest.raises(theory.UnstableError):
+        theory.exact_msd(A, A, mu_past, sigma_u2=1.0, sigma_v2=0.1, M=M)
+    assert np.isfinite(theory.exact_msd(A, A, np.full(N, 0.49), sigma_u2=1.0, sigma_v2=0.1, M=M).network)
+
+
+@pytest.mark.parametrize("call, exc, needle", [
+    (lambda t: t.first_order_msd(np.eye(3), np.eye(3), 0.1, 0.1, 1.0, 2), TypeError, "positional"),
+    (lambda t: t.first_order_msd(np.eye(3), np.eye(3), 0.1, sigma_u2=1.0, sigma_v2=0.1), TypeError, "'M'"),
+    (lambda t: t.exact_msd(np.eye(3), np.eye(3), 0.1, sigma_u2=1.0, sigma_v2=0.1, M=2.0), TypeError, "M must be an integer"),
+    (lambda t: t.exact_msd(np.eye(3), np.eye(4), 0.1, sigma_u2=1.0, sigma_v2=0.1, M=2), ValueError, "C must be an N x N"),
+    (lambda t: t.exact_msd(np.eye(3), np.eye(3), "0.1", sigma_u2=1.0, sigma_v2=0.1, M=2), TypeError, "mu must be a number"),
+    (lambda t: t.check_stability(np.eye(3), np.eye(3), [0.1, 0.2], sigma_u2=1.0, sigma_v2=0.1, M=2), ValueError, "mu must be"),
+    (lambda t: t.check_stability(np.eye(3), np.eye(3), 0.1, sigma_u2=1.0, sigma_v2=-0.1, M=2), ValueError, "sigma_v2 must be >= 0"),
+    (lambda t: t.lyapunov_msd(np.eye(3), np.eye(3), 0.1, np.ones((3, 2)), sigma_v2=0.1), ValueError, "R must be"),
+    (lambda t: t.single_node(0.1, M=2, sigma_u2=float("nan"), sigma_v2=0.1), ValueError, "sigma_u2 must be finite"),
+    (lambda t: t.exact_msd(np.eye(3), np.eye(3), 0.1, sigma_u2=1.0, sigma_v2=0.1, M=2, strategy="xtc"), ValueError, "strategy"),
+])
+def test_theory_arguments_are_checked_by_name(call, exc, needle):
+    from diffswarm import theory
+
+    with pytest.raises(exc, match=needle):
+        call(theory)
+
+
+def test_simulate_static_takes_a_custom_A_and_C():
+    cfg = diffswarm.presets.static().replace(**{"strategy.names": ["atc"], "simulation.runs": 20, "simulation.iterations": 300})
+    ref = diffswarm.simulate_static(cfg, runs=2, iterations=20)
+    adj = ref.adjacency.values.astype(bool) | np.eye(ref.sizes["node_k"], dtype=bool)
+    A = adj / adj.sum(axis=0)  # uniform: columns sum to one
+    ds = diffswarm.simulate_static(cfg, A=A, C=A.T)
+    np.testing.assert_array_equal(ds.A.values, A)
+    np.testing.assert_array_equal(ds.C.values, A.T)
+    assert "given by the caller" in ds.attrs["weights"]
+    # the theory follows the given matrices: simulation and exact theory agree within the SE
+    sim, se = float(ds.msd_steady.sel(strategy="atc")), float(ds.msd_steady_se.sel(strategy="atc"))
+    assert abs(sim - float(ds.msd_steady_theory.sel(strategy="atc"))) < 4 * se
+    plain = diffswarm.simulate_static(cfg)
+    assert not np.array_equal(plain.msd.values, ds.msd.values)
+    bad = A * 1.1
+    with pytest.raises(ValueError, match="columns must each sum to 1"):
+        diffswarm.simulate_static(cfg, A=bad)
+    far = np.argwhere(~adj)[0]
+    bad = A.copy()
+    bad[tuple(far)] = 0.1
+    with pytest.raises(ValueError, match="not linked"):
+        diffswarm.simulate_static(cfg, A=bad)
+
+
+@pytest.mark.parametrize("kw, exc, needle", [
+    (dict(runs=2.5), ConfigError, "runs: must be an integer"),
+    (dict(runs="3"), ConfigError, "runs: must be an integer"),
+    (dict(chunk_runs=-1), ConfigError, "chunk_runs"),
+    (dict(config="paper"), ConfigError, "config: must be a diffswarm Config"),
+    (dict(keep_runs="yes"), TypeError, "keep_runs must be True or False"),
+    (dict(progress=1), TypeError, "progress must be True or False"),
+    (dict(base_dir=3), TypeError, "base_dir must be a str or Path"),
+    (dict(inputs=["target"]), TypeError, r"inputs\[0\] must be a stage"),
+    (dict(seed=-1), ConfigError, "seed"),
+])
+def test_simulate_checks_its_arguments(kw, exc, needle):
+    with pytest.raises(exc, match=needle):
+        diffswarm.simulate(iterations=2, **({"runs": 2} | kw))
+
+
+def test_save_and_load_check_their_arguments(tmp_path):
+    ds = diffswarm.simulate(runs=2, iterations=3)
+    with pytest.raises(TypeError, match="ds must be an xarray Dataset"):
+        diffswarm.save_results({"a": 1}, tmp_path / "x.nc")
+    with pytest.raises(TypeError, match="path must be a str or Path"):
+        diffswarm.save_results(ds, 3)
+    with pytest.raises(FileNotFoundError, match="no results file"):
+        diffswarm.load_results(tmp_path / "nope.nc")
+    (tmp_path / "d").mkdir()
+    with pytest.raises(diffswarm.OutputExistsError):
+        diffswarm.save_results(ds, tmp_path / "d")

@@ -376,8 +376,12 @@ def test_paired_difference_is_the_run_by_run_difference(reference):
     d2 = analysis.difference(ds, "msd_final", "diffusion.mu", 0.5, 0.2)  # between points: paired too
     proposed = d2.sel(algorithm="proposed")
     assert np.allclose(proposed["mean"].values, 0) and np.allclose(proposed["se"].values, 0)  # proposed ignores diffusion.mu
-    with pytest.raises(ConfigError, match="runs=True"):
+    with pytest.raises(ConfigError, match="variable: must be one of"):
         analysis.difference(ds.drop_vars("msd_steady_run"), "msd_steady", "algorithm", "proposed", "atc")
+    with pytest.raises(ConfigError, match="runs=True"):
+        analysis.difference(ds[[v for v in ds.data_vars if not v.endswith("_run")]], "msd_steady", "algorithm", "proposed", "atc")
+    with pytest.raises(ConfigError, match="a: must be a value of algorithm"):
+        analysis.difference(ds, "msd_steady", "algorithm", "nope", "atc")
 
 
 def test_pareto_front_is_exactly_the_non_dominated_set(rng):
@@ -415,7 +419,7 @@ def test_cli_sweep_status_formats_and_quiet(tmp_path, capsys):
     assert err == ""
     assert (tmp_path / "o" / "fig_msd_steady_vs_diffusion_mu.pdf").exists() and (tmp_path / "o" / "summary.md").exists()
     assert cli.main(["sweep", "--status", str(tmp_path / "o")]) == 0
-    assert "1 of 1 tasks done, 0 running, 0 left" in capsys.readouterr().out
+    assert "1 of 1 tasks done, 0 in flight (submitted to the workers), 0 left" in capsys.readouterr().out
     assert cli.main(["sweep", str(p), "--out", str(tmp_path / "o")]) == 2
     assert "--resume" in capsys.readouterr().err
     assert cli.main(["sweep", str(p), "--out", str(tmp_path / "x"), "--format", "gif"]) == 2
@@ -564,3 +568,102 @@ def test_process_pool_equals_inline_and_replaces_a_killed_worker(reference, tmp_
 
     kill_mid_study(lambda: S.execute.run(st, out, "processes", workers=2, runs_per_task=1), out, kill)
     assert same(S.open_study(out, runs=True), ds)
+
+
+# ----------------------------------------------------------------------------------------------
+# what a newcomer found
+
+
+def test_refusals_before_any_folder_is_made(tmp_path, capsys, monkeypatch):
+    p = write(tmp_path, '"diffusion.mu" = [0.2, 0.5]')
+    (tmp_path / "afile").write_text("x")
+    for extra, needle in ((["--out", str(tmp_path / "afile")], "is a file"),
+                          (["--out", str(tmp_path / "o1"), "--scheduler", "tcp://127.0.0.1:1"], "--scheduler: needs"),
+                          (["--out", str(tmp_path / "o1"), "--workers", "2"], "--workers: needs")):
+        assert cli.main(["sweep", str(p)] + extra) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and needle in err[0], err
+    assert not (tmp_path / "o1").exists() and (tmp_path / "afile").read_text() == "x"
+
+    def unreachable(*a, **k):
+        raise ConfigError("--scheduler", "cannot reach the Dask scheduler at tcp://10.0.0.1:8786")
+
+    monkeypatch.setattr(S.execute, "make_executor", unreachable)
+    assert cli.main(["sweep", str(p), "--out", str(tmp_path / "o2"), "--executor", "dask", "--scheduler", "tcp://10.0.0.1:8786"]) == 2
+    assert not (tmp_path / "o2").exists()
+
+
+def test_static_per_node_lists_are_checked_before_running(tmp_path):
+    base = "[strategy]\nnames = [\"atc\"]\n[simulation]\niterations = 50\n"
+    p = write(tmp_path, '"strategy.mu" = [[0.02], [0.02, 0.03]]', base=base)
+    p.write_text(p.read_text().replace('algorithms = ["atc", "proposed"]', 'algorithms = ["atc"]'))
+    with pytest.raises(ConfigError, match=r"strategy.mu = \[0.02, 0.03\] is invalid: strategy.mu needs one value or one per node \(10\)"):
+        S.load_study(p)
+
+
+def test_duplicate_values_and_huge_exponents_are_refused():
+    with pytest.raises(ConfigError, match=r"sweep.stepsize.mu_max: lists the value 0.5 twice"):
+        from_toml('[study]\nbase = "paper"\n[sweep]\n"stepsize.mu_max" = [0.5, 0.5]\n')
+    with pytest.raises(ConfigError, match=r"sweep.stepsize.s.logspace: exponents must lie in \[-300, 300\]"):
+        from_toml('[study]\nbase = "paper"\n[sweep]\n"stepsize.s" = { logspace = [2, 400, 2] }\n')
+    with pytest.raises(ConfigError, match=r"study.algorithms\[1\]"):
+        from_toml('[study]\nbase = "paper"\nalgorithms = ["atc", "bogus"]\n[sweep]\n"diffusion.mu" = [0.1]\n')
+
+
+def test_force_takes_the_old_figures_with_it(tmp_path):
+    a = write(tmp_path, '"stepsize.mu_max" = [0.8, 1.0]', name="a.toml")
+    out = tmp_path / "o"
+    assert cli.main(["sweep", str(a), "--out", str(out), "--quiet"]) == 0
+    assert (out / "fig_msd_steady_vs_stepsize_mu_max.png").exists()
+    b = write(tmp_path, '"selective.eta" = [0.5, 0.9]', name="b.toml")
+    assert cli.main(["sweep", str(b), "--out", str(out), "--quiet", "--force"]) == 0
+    figs = {p.name for p in out.glob("fig_*")}
+    assert "fig_msd_steady_vs_selective_eta.png" in figs and not any("mu_max" in f for f in figs)
+
+
+def test_numba_wrapped_interrupt_is_an_interrupt():
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as inner:
+            raise SystemError("CPUDispatcher(<function motion_rows>) returned a result with an exception set") from inner
+    except SystemError as exc:
+        assert cli._interrupted(exc)
+    assert not cli._interrupted(SystemError("something else"))
+
+
+def test_divergence_is_listed_and_decides_the_comparison(tmp_path):
+    st = S.load_study(write(tmp_path, '"diffusion.mu" = [0.5, 1e6]'))
+    ds = S.sweep(st, tmp_path / "o")
+    full = S.open_study(tmp_path / "o", runs=True)
+    text = report.summary(full)
+    assert "Diverged: 1 (point, algorithm) pair(s)" in text and "atc at diffusion.mu = 1e+06: 100 % of the runs" in text
+    c = report.compare(full, "proposed", "atc")
+    assert c["lower"][1]  # proposed finite against a diverged ATC: lower, whatever the standard error
+    fig = figures.profile(ds, "msd_steady", "diffusion.mu")
+    assert any("diverged" in t.get_text() for t in fig.axes[0].get_legend().get_texts())
+
+
+def test_zipped_dimensions_are_labelled_by_their_values(tmp_path):
+    p = write(tmp_path, '"motion.xi1" = { values = [0.2, 0.8], zip = "xi" }\n"motion.xi3" = { values = [0.3, 0.9], zip = "xi" }')
+    ds = S.sweep(S.load_study(p))
+    assert figures.labels(ds, "xi") == ["xi1 = 0.2, xi3 = 0.3", "xi1 = 0.8, xi3 = 0.9"]
+    fig = figures.profile(ds, "msd_steady", "xi")
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["xi1 = 0.2, xi3 = 0.3", "xi1 = 0.8, xi3 = 0.9"]
+
+
+def _orphan():
+    from diffswarm.study.task import init_worker
+
+    init_worker(1, parent=-12345)  # a parent that is not this process's: as after a kill -9 of the real one
+    time.sleep(30)
+
+
+def test_a_worker_ends_when_its_parent_is_gone():
+    import multiprocessing
+
+    proc = multiprocessing.get_context("spawn").Process(target=_orphan)
+    t0 = time.time()
+    proc.start()
+    proc.join(20)
+    assert proc.exitcode == 1 and time.time() - t0 < 15

@@ -183,7 +183,8 @@ def _sweep(args) -> int:
             raise UsageError("--status takes the study folder only (no study file)")
         st = store.status(Path(args.status))
         state = "running" if st["active"] else "not running"
-        print(f"{args.status}: {st['done']} of {st['total']} tasks done, {st['running']} running, {st['left']} left ({state})")
+        print(f"{args.status}: {st['done']} of {st['total']} tasks done, {st['running']} in flight (submitted to the workers), "
+              f"{st['left']} left ({state})")
         return 0
     if args.study is None:
         raise UsageError("the study file is missing (diffswarm sweep STUDY.toml --out DIR)")
@@ -197,12 +198,18 @@ def _sweep(args) -> int:
         raise UsageError(f"--threads: must be an integer >= 1, got {args.threads}")
     if args.executor not in execute.EXECUTORS:
         raise UsageError(f"--executor: must be one of {', '.join(execute.EXECUTORS)}, got {args.executor!r}")
+    if args.executor == "inline" and (args.workers is not None or args.scheduler is not None):
+        raise UsageError(f"{'--workers' if args.workers is not None else '--scheduler'}: needs --executor processes or dask")
+    if args.scheduler is not None and args.executor != "dask":
+        raise UsageError("--scheduler: needs --executor dask")
     study = load_study(args.study)
     out = Path(args.out) if args.out else Path(args.study).with_suffix("")
     try:
         info = execute.run(study, out, args.executor, resume=args.resume, force=args.force, workers=args.workers,
                            scheduler=args.scheduler, threads=args.threads, progress=not args.quiet)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as exc:
+        if isinstance(exc, SystemError) and not _interrupted(exc):
+            raise
         st = store.status(out) if store.is_study(out) else None
         where = f"; {st['done']} of {st['total']} tasks are done: continue with --resume" if st else ""
         print(f"diffswarm: interrupted{where}", file=sys.stderr)
@@ -215,15 +222,30 @@ def _sweep(args) -> int:
     return 0
 
 
+def _interrupted(exc) -> bool:
+    """Whether a SystemError is numba's wrapping of a Ctrl-C inside a compiled kernel."""
+    seen = exc
+    while seen is not None:
+        if isinstance(seen, KeyboardInterrupt):
+            return True
+        seen = seen.__cause__ or seen.__context__
+    return False
+
+
 def _write_study_outputs(ds, out: Path, formats) -> list:
     """Figures and summary.md of a complete study (written through temporary files)."""
     from .study import figures, report
+    from .study.store import outputs_of as store_outputs
 
     tmp = out / ".figures.tmp"
     tmp.mkdir(exist_ok=True)
     paths = figures.write_figures(ds, tmp, formats)
     (tmp / "summary.md").write_text(report.summary(ds), encoding="utf-8")
     final = []
+    keep = {p.name for p in paths} | {"summary.md"}
+    for p in store_outputs(out):  # figures of an earlier run of the study that this one does not draw
+        if p.name not in keep:
+            p.unlink()
     for p in list(paths) + [tmp / "summary.md"]:
         target = out / p.name
         p.replace(target)
@@ -260,6 +282,11 @@ def main(argv=None) -> int:
         print(f"diffswarm: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        print("diffswarm: interrupted", file=sys.stderr)
+        return 130
+    except SystemError as exc:  # numba wraps a Ctrl-C inside a compiled kernel
+        if not _interrupted(exc):
+            raise
         print("diffswarm: interrupted", file=sys.stderr)
         return 130
     return 2

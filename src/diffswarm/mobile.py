@@ -312,6 +312,9 @@ def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterati
     """Simulate several scenarios (points) that differ only in per-row parameters (mu, delta, xi,
     R, kappa, ...) and in their initial state and target, on one batch; the Dataset gains a
     ``point`` dimension. Row (p, a, r) equals point p simulated alone, bit for bit."""
+    overrides.flags("simulate", keep_runs=keep_runs, progress=progress, raise_on_divergence=raise_on_divergence)
+    base_dir = overrides.base_dir("simulate", base_dir)
+    inputs = overrides.stages("simulate", inputs)
     resolved, run_ids = overrides.apply_all(points, Config, EXAMPLE, runs=runs, iterations=iterations, seed=seed,
                                             algorithms=algorithms)
     chunk_runs = overrides.chunk(chunk_runs)

@@ -16,6 +16,7 @@ regressors, then the noise), shared by every strategy (common random numbers).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -194,7 +195,7 @@ STATIC_PER_POINT = ("strategy.mu", "strategy.combination", "strategy.data_sharin
 
 def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
                     keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None,
-                    raise_on_divergence: bool = True, inputs=()) -> xr.Dataset:
+                    raise_on_divergence: bool = True, inputs=(), A=None, C=None) -> xr.Dataset:
     """Simulate a static network for each strategy; return MSD curves with theory where it applies.
 
     Variables: ``msd``, ``msd_db``, ``msd_se`` over (strategy, iteration); ``msd_theory`` (tier 3,
@@ -203,28 +204,39 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
     (exact), ``msd_steady_first_order`` and ``msd_steady_lyapunov`` per strategy; ``w_error`` and
     ``w_error_se``; ``A``, ``C`` (node_l, node_k) and ``adjacency``. Theory is NaN for the adaptive
     combination rule. Overrides, ``inputs`` and divergence as in :func:`diffswarm.simulate`.
+    ``A`` and ``C`` (N x N, on the graph's links and the diagonal, non-negative; A's columns sum to
+    one, C's rows or columns) replace the matrices of ``strategy.combination`` and
+    ``strategy.data_sharing``, e.g. ``C = A.T``; the theory then uses them too.
     """
     cfg = overrides.scenario(cfg, StaticConfig, EXAMPLE)
     return one_point(lambda: simulate_static_batch([cfg], strategies, runs, iterations, seed, base_dir, keep_runs, progress,
-                                                   chunk_runs, True, inputs), raise_on_divergence)
+                                                   chunk_runs, True, inputs, A, C), raise_on_divergence)
 
 
 def simulate_static_batch(points, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
                           keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None,
-                          raise_on_divergence: bool = True, inputs=()) -> xr.Dataset:
+                          raise_on_divergence: bool = True, inputs=(), A=None, C=None) -> xr.Dataset:
     """Several static scenarios (points) on one batch: the same graph, data model, strategies and
     simulation, each with its own steps, noise and regressor variances, weights and w°
     (:data:`STATIC_PER_POINT`). The Dataset gains a ``point`` dimension; row (p, a, r) equals point
     p simulated alone, bit for bit."""
     cfgs, run_ids = overrides.apply_all(points, StaticConfig, EXAMPLE, runs=runs, iterations=iterations, seed=seed,
                                         algorithms=strategies, algorithms_field="strategy.names")
+    overrides.flags("simulate_static", keep_runs=keep_runs, progress=progress, raise_on_divergence=raise_on_divergence)
+    inputs = overrides.stages("simulate_static", inputs)
     chunk_runs = overrides.chunk(chunk_runs)
-    base = None if base_dir is None else Path(base_dir)
+    base = overrides.base_dir("simulate_static", base_dir)
     if cfgs[0].graph.kind == "geometric":  # before the graph is drawn (an adjacency is already in memory)
         budget.check(*memory_needed(cfgs[0], cfgs[0].graph.nodes, len(cfgs), len(run_ids), keep_runs))
     nets = [resolve(c, base) for c in cfgs]
     if cfgs[0].graph.kind != "geometric":
         budget.check(*memory_needed(cfgs[0], nets[0].N, len(cfgs), len(run_ids), keep_runs))
+    if A is not None or C is not None:
+        nets = [dataclasses.replace(n, A=n.A if A is None else custom_weights("A", A, n.adjacency, columns_only=True),
+                                    C=n.C if C is None else custom_weights("C", C, n.adjacency, columns_only=False))
+                for n in nets]
+        if cfgs[0].strategy.combination == ADAPTIVE_RULE and A is not None:
+            raise ConfigError("A", "the adaptive combination rule learns A; give A only with a fixed rule")
     cfg = cfgs[0]
     _same_batch(cfgs, nets)
     names = list(cfg.strategy.names)
@@ -283,6 +295,8 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
         ds.attrs["inputs"] = "; ".join(st.name for st in inputs)
     if inputs or _faulty(cfg):
         ds.attrs["theory"] = "not computed: the theory assumes the scenario's w° and no faults or adversaries"
+    if A is not None or C is not None:
+        ds.attrs["weights"] = "A and C given by the caller (the variables A and C), not by strategy.combination / data_sharing"
     if diverged is not None:
         diverged = SimulationDiverged(f"static network: {diverged}", iteration=diverged.iteration)
         ds.attrs["diverged_at_iteration"] = diverged.iteration
@@ -306,6 +320,28 @@ def memory_needed(cfg: StaticConfig, N: int, P: int, R: int, keep_runs: bool = F
     fields = {"graph": "graph.nodes", "error sums": "simulation.iterations", "curves": "simulation.runs",
               "state": "graph.nodes", "theory": "simulation.theory"}
     return parts, fields
+
+
+def custom_weights(name: str, W, adjacency, columns_only: bool) -> np.ndarray:
+    """A caller's combination matrix, checked against the graph (ValueError / TypeError naming it)."""
+    try:
+        W = np.asarray(W, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"simulate_static: {name} must be an N x N array of numbers, got {type(W).__name__}") from None
+    N = adjacency.shape[0]
+    if W.shape != (N, N):
+        raise ValueError(f"simulate_static: {name} must be {N} x {N} (the graph's nodes), got shape {W.shape}")
+    if not np.isfinite(W).all() or (W < 0).any():
+        raise ValueError(f"simulate_static: {name} must be finite and non-negative")
+    off = (W != 0) & ~(adjacency.astype(bool) | np.eye(N, dtype=bool))
+    if off.any():
+        l, k = np.argwhere(off)[0]
+        raise ValueError(f"simulate_static: {name}[{l}, {k}] = {W[l, k]:g}, but nodes {l} and {k} are not linked")
+    cols = np.allclose(W.sum(axis=0), 1, atol=1e-12)
+    rows = np.allclose(W.sum(axis=1), 1, atol=1e-12)
+    if not cols and (columns_only or not rows):
+        raise ValueError(f"simulate_static: {name}'s columns must each sum to 1" + ("" if columns_only else " (or its rows)"))
+    return W
 
 
 def _same_batch(cfgs, nets):

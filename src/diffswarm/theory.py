@@ -460,17 +460,30 @@ class ExactRecursion:
             T[:, j] = _flat(self._affine(_blocks_of(e, self.N, self.M)) - zero)
         return T
 
-    def radius(self, iters: int = 300) -> float:
-        """Spectral radius of the mean-square operator (dense for small N M, power iteration otherwise)."""
-        if self.N * self.M <= self._DENSE:
+    def radius(self, tol: float = 1e-12) -> float:
+        """Spectral radius of the mean-square operator: dense eigenvalues for small N M, else an
+        implicitly restarted Arnoldi iteration (ARPACK) on the operator to relative accuracy
+        ``tol``, for the few eigenvalues of largest modulus, so that a small gap between the top
+        eigenvalues (nearly equal nodes) cannot hide the largest one."""
+        n = self.N * self.M
+        if n <= self._DENSE:
             return float(np.max(np.abs(np.linalg.eigvals(self.dense_operator()))))
-        W = np.random.default_rng(0).standard_normal((self.N, self.N, self.M, self.M))
-        lam = 0.0
-        for _ in range(iters):
-            W = self.linear(W)
-            lam = np.linalg.norm(W)
-            W /= lam
-        return float(lam)
+        from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
+
+        shape = (self.N, self.N, self.M, self.M)
+        zero = self._affine(np.zeros(shape))
+        op = LinearOperator((n * n, n * n), matvec=lambda x: _flat(self._affine(_blocks_of(np.ravel(x), self.N, self.M)) - zero),
+                            dtype=float)
+        k = min(6, n * n - 2)
+        v0 = np.random.default_rng(0).standard_normal(n * n)
+        try:
+            vals = eigs(op, k=k, which="LM", tol=tol, v0=v0, ncv=min(n * n - 1, max(2 * k + 1, 40)), maxiter=100_000,
+                        return_eigenvectors=False)
+        except ArpackNoConvergence as exc:
+            if len(exc.eigenvalues) == 0:
+                raise UnstableError("cannot determine the mean-square spectral radius (ARPACK did not converge)") from None
+            vals = exc.eigenvalues
+        return float(np.max(np.abs(vals)))
 
     def steady(self, tol: float = 1e-13, max_iter: int = 2_000_000) -> np.ndarray:
         """The fixed point W = T(W) (with a walk, W = T(W + (1 1^T) kron Q)): a direct solve
@@ -482,10 +495,15 @@ class ExactRecursion:
         if n <= self._DENSE:
             T = self.dense_operator()
             const = _flat(self(np.zeros((self.N, self.N, self.M, self.M))))
-            return _blocks_of(np.linalg.solve(np.eye(n * n) - T, const), self.N, self.M)
+            W = _blocks_of(np.linalg.solve(np.eye(n * n) - T, const), self.N, self.M)
+            if not np.isfinite(W).all():
+                raise UnstableError("the exact steady state is not finite")
+            return W
         W = self(np.zeros((self.N, self.N, self.M, self.M)))
         for _ in range(max_iter):
             Wn = self(W)
+            if not np.isfinite(Wn).all():  # an overflow must never pass the convergence test below
+                raise UnstableError("the exact recursion overflowed: the network is not mean-square stable")
             if np.linalg.norm(Wn - W) <= tol * np.linalg.norm(Wn):
                 return Wn
             W = Wn

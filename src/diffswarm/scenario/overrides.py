@@ -12,6 +12,9 @@ from __future__ import annotations
 import operator
 import tomllib
 from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
 
 from ..errors import ConfigError
 
@@ -70,6 +73,33 @@ def apply(cfg, *, runs: int | Sequence[int] | None = None, iterations=None, seed
     if run_ids is None:
         run_ids = list(range(cfg.simulation.runs))
     return cfg, run_ids
+
+
+def flags(fn: str, **values) -> None:
+    """Boolean arguments of an API call: True or False, or a TypeError naming the argument."""
+    for name, v in values.items():
+        if not isinstance(v, (bool, np.bool_)):
+            raise TypeError(f"{fn}: {name} must be True or False, got {v!r}")
+
+
+def base_dir(fn: str, value):
+    if value is not None and not isinstance(value, (str, Path)):
+        raise TypeError(f"{fn}: base_dir must be a str or Path, got {type(value).__name__}")
+    return None if value is None else Path(value)
+
+
+def stages(fn: str, inputs) -> tuple:
+    """The caller's input stages: a sequence of engine stages (target.stage(...), faults.stage(...))."""
+    from ..engine import Stage
+
+    if isinstance(inputs, (str, bytes)) or not hasattr(inputs, "__iter__"):
+        raise TypeError(f"{fn}: inputs must be a sequence of stages (diffswarm.stages.target.stage(...)), got {inputs!r}")
+    inputs = tuple(inputs)
+    for j, st in enumerate(inputs):
+        if not isinstance(st, Stage):
+            raise TypeError(f"{fn}: inputs[{j}] must be a stage (diffswarm.stages.target.stage(...) or faults.stage(...)), "
+                            f"got {type(st).__name__}")
+    return inputs
 
 
 def chunk(chunk_runs) -> int | None:

@@ -22,11 +22,15 @@ def difference(ds: xr.Dataset, variable: str, dim: str, a, b) -> xr.Dataset:
     would give) and ``z = mean / se``. ``ds`` must come from ``open_study(..., runs=True)``."""
     name = f"{variable}_run"
     if name not in ds:
-        raise ConfigError("variable", f"{name!r} is not in the Dataset: open the study with runs=True "
-                          f"(per-run values: {', '.join(v for v in ds.data_vars if v.endswith('_run')) or 'none'})")
+        have = [v[:-4] for v in ds.data_vars if v.endswith("_run")]
+        raise ConfigError("variable", f"must be one of {', '.join(have)}, got {variable!r}" if have else
+                          "needs the per-run values: open the study with open_study(..., runs=True)")
     if dim not in ds[name].dims:
         raise ConfigError("dim", f"must be one of {', '.join(ds[name].dims)}, got {dim!r}")
     x = ds[name]
+    for label, v in (("a", a), ("b", b)):
+        if v not in list(x[dim].values):
+            raise ConfigError(label, f"must be a value of {dim} ({', '.join(map(str, x[dim].values))}), got {v!r}")
     xa, xb = x.sel({dim: a}, drop=True), x.sel({dim: b}, drop=True)
     with np.errstate(invalid="ignore"):
         d = xa - xb

@@ -24,7 +24,7 @@ from ..errors import ConfigError, DiffswarmError
 from . import plan as planning
 from . import store
 from .spec import Study, load_study
-from .task import run_task, set_threads
+from .task import init_worker, run_task
 
 EXECUTORS = ("inline", "processes", "dask")
 
@@ -61,7 +61,7 @@ def make_executor(kind: str, workers=None, scheduler: str | None = None, threads
             raise ConfigError("--scheduler", "needs --executor dask")
         n = _workers(workers)
         ex = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
-                                    initializer=set_threads, initargs=(threads or 1,))
+                                    initializer=init_worker, initargs=(threads or 1, os.getpid()))
         return ex, lambda: ex.shutdown(wait=True, cancel_futures=True), n
     if kind == "dask":
         try:
@@ -131,14 +131,21 @@ def run(study: Study, out: Path, executor=None, *, resume=False, force=False, wo
         runs_per_task = study.settings.runs_per_task
     guess_workers = 1 if kind == "inline" else (_workers(workers) if own else (workers or os.cpu_count() or 1))
     rpt = runs_per_task or planning.auto_runs_per_task(study, guess_workers)
-    meta = store.open_or_create(out, study, rpt, resume, force)
+    # the executor first: a scheduler that cannot be reached is refused before the folder is made
+    ex, close, n_workers = make_executor(kind, workers, scheduler, threads) if own else (executor, lambda: None, 0)
+    closers = [close]
+    try:
+        meta = store.open_or_create(Path(out), study, rpt, resume, force)
+    except BaseException:
+        close()
+        raise
     all_tasks = planning.tasks(study, meta["runs_per_task"])
     finished = store.done(out)
     todo = [t for t in all_tasks if t.id not in finished]
     t0 = time.perf_counter()
+    if not todo:
+        close()
     if todo:
-        ex, close, n_workers = make_executor(kind, workers, scheduler, threads) if own else (executor, lambda: None, 0)
-        closers = [close]
 
         def remake():  # a killed worker breaks a whole process pool: a new one takes the tasks left
             new, close_new, _ = make_executor(kind, workers, scheduler, threads)
@@ -177,6 +184,7 @@ def _drive(study, out, ex, todo, total, threads, progress, retry, remake, window
                 while queue and len(futures) < window:
                     t = queue.pop(0)
                     started[t.id] = time.perf_counter()
+                    store.set_running(out, [u.id for u in futures.values()] + [t.id], total)  # before: inline runs it now
                     futures[ex.submit(run_task, study, t.group, t.runs, threads)] = t
                 store.set_running(out, [t.id for t in futures.values()], total)
 

@@ -63,7 +63,11 @@ def hold(ds, keep, at=None):
                 sel[d] = coord[int(np.argmin(np.abs(coord.astype(float) - float(base))))]
             except (TypeError, ValueError):
                 sel[d] = coord[0]
-        words.append(f"{d} = {sel[d]:g}" if isinstance(sel[d], (int, float, np.number)) else f"{d} = {sel[d]}")
+        names = labels(ds, d)
+        if names is not None:
+            words.append(names[int(sel[d])] if "values" not in ds[d].attrs else f"{d} = {names[int(sel[d])]}")
+        else:
+            words.append(f"{d} = {sel[d]:g}" if isinstance(sel[d], (int, float, np.number)) else f"{d} = {sel[d]}")
     return sel, ", ".join(words)
 
 
@@ -80,31 +84,74 @@ def _values(ds, variable):
     return m, m - 2 * se, m + 2 * se, variable
 
 
+def labels(ds, dim) -> list | None:
+    """Tick labels of a dimension whose coordinate is an index (a zipped group, or list values):
+    each axis's value at that index; None for a dimension with plain values."""
+    c = ds[dim]
+    if not str(c.attrs.get("long_name", "")).startswith("index along"):
+        return None
+    if "values" in c.attrs:
+        return [json.dumps(v) for v in json.loads(c.attrs["values"])]
+    dims = {d["name"]: [a["path"] for a in d["axes"]] for d in json.loads(ds.attrs["study"])["dims"]}
+    parts = [k for k in dims.get(dim, []) if k in ds.coords]  # in the study file's order
+    return [", ".join(f"{k.split('.')[-1]} = {_fmt(ds[k].values[j])}" for k in parts) for j in range(ds.sizes[dim])]
+
+
+def _fmt(v):
+    return f"{v:g}" if isinstance(v, (int, float, np.number)) else str(v)
+
+
+def _geometric(x) -> bool:
+    """Values spaced evenly on a log scale (a logspace axis)."""
+    x = np.asarray(x, float)
+    if x.size < 3 or np.any(x <= 0):
+        return False
+    r = np.diff(np.log(x))
+    return bool(np.allclose(r, r[0], rtol=1e-6) and abs(r[0]) > 0.2)
+
+
+FRACTIONS = ("captured", "diverged")
+
+
 def profile(ds, variable: str, axis: str, *, at=None, algorithms=None, title: str | None = None) -> Figure:
-    """``variable`` (e.g. msd_steady, captured, messages) against study dimension ``axis``."""
+    """``variable`` (e.g. msd_steady, captured, messages) against study dimension ``axis``; a point
+    whose value is +inf (diverged) is marked at the top of the panel."""
     sel, held = hold(ds, [axis], at)
     sub = ds.sel(sel)
     fig = Figure(figsize=(6.4, 4.2))
     ax = fig.add_subplot()
     x = sub[axis].values
-    numeric = np.issubdtype(x.dtype, np.number)
+    names = labels(ds, axis)
+    numeric = np.issubdtype(x.dtype, np.number) and names is None
     xs = x if numeric else np.arange(len(x))
-    for a in algorithms or list(ds.algorithm.values):
+    diverged = []
+    for k, a in enumerate(algorithms or list(ds.algorithm.values)):
         one = sub.sel(algorithm=a)
         y, lo, hi, ylabel = _values(one, variable)
+        diverged += [(xs[j], a) for j in np.flatnonzero(np.isposinf(y))]
         st = _style(ds, a)
         if lo is not None:
             floor = np.nanmin(np.where(np.isfinite(lo), lo, np.nan)) if np.isfinite(lo).any() else np.nanmin(y)
             lo_plot = np.where(np.isfinite(lo), lo, floor)
             err = np.array([y - lo_plot, hi - y])
             ax.errorbar(xs, y, yerr=np.where(np.isfinite(err), err, 0), color=st["color"], marker=st["marker"],
-                        capsize=3, lw=1.3, ms=6, label=_label(a))
+                        capsize=3, lw=1.3, ms=8 - 2 * min(k, 2), label=_label(a), zorder=3 - k * 0.1)
         else:
-            ax.plot(xs, y, color=st["color"], marker=st["marker"], lw=1.3, label=_label(a))
-    if numeric and len(x) > 2 and np.all(x > 0) and x.max() / x.min() > 20:
+            ax.plot(xs, y, color=st["color"], marker=st["marker"], lw=1.3, ms=8 - 2 * min(k, 2), label=_label(a))
+    if numeric and (_geometric(x) or (len(x) > 2 and np.all(x > 0) and x.max() / x.min() > 20)):
         ax.set_xscale("log")
     if not numeric:
-        ax.set_xticks(xs, [str(v) for v in x])
+        ax.set_xticks(xs, names or [str(v) for v in x], fontsize=8, rotation=20 if names else 0)
+    elif len(x) <= 12:
+        ax.set_xticks(xs, [_fmt(v) for v in x])
+        ax.minorticks_off()
+    if variable in FRACTIONS:
+        ax.set_ylim(-0.05, 1.05)
+    if diverged:
+        top = ax.get_ylim()[1]
+        for xv, a in diverged:
+            ax.plot([xv], [top], marker="^", ms=9, color=_style(ds, a)["color"], clip_on=False, ls="none")
+        ax.plot([], [], "^", color="0.3", label="diverged (+inf), marked at the top")
     ax.set_xlabel(axis)
     ax.set_ylabel(ylabel)
     ax.set_title(title or (f"{variable} against {axis}" + (f"\n({held})" if held else "")), fontsize=9)
@@ -206,6 +253,7 @@ def tradeoff(ds, error: str = "msd_steady", cost: str = "messages", *, at=None, 
         who += [a] * c.size
     c, e = np.concatenate(allc), np.concatenate(alle)
     front = pareto_front(c, e)
+    hidden = int((~(np.isfinite(c) & np.isfinite(e))).sum())
     order = np.argsort(c[front])
     ax.step(c[front][order], e[front][order], where="post", color="k", lw=1.2, label="Pareto front (all algorithms)")
     for k in np.flatnonzero(front):
@@ -215,6 +263,9 @@ def tradeoff(ds, error: str = "msd_steady", cost: str = "messages", *, at=None, 
     shares = {a: int(sum(1 for k in np.flatnonzero(front) if who[k] == a)) for a in algs}
     ax.set_title(f"{error} against {cost}" + (f" at {_describe(at)}" if at else "") + f": {int(front.sum())} points on the front\n("
                  + ", ".join(f"{_label(a)} {n}" for a, n in shares.items()) + ")", fontsize=9)
+    if hidden:
+        ax.text(0.99, 0.01, f"{hidden} point(s) not shown: diverged or undefined", transform=ax.transAxes,
+                ha="right", va="bottom", fontsize=8, color="0.3")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

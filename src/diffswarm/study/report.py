@@ -57,13 +57,20 @@ def compare(ds, a: str, ref: str, error: str = "msd_steady", cost: str = "messag
     mean = d["mean"].transpose(*dims).values.ravel()
     err_a = ds[error].sel(algorithm=a).transpose(*dims).values.ravel()
     err_r = ds[error].sel(algorithm=ref).transpose(*dims).values.ravel()
-    out = {"z": z, "mean": mean, "gain_db": db(err_r) - db(err_a), "points": z.size,
-           "lower": z < -2, "higher": z > 2}
+    with np.errstate(invalid="ignore"):
+        lower, higher = z < -2, z > 2
+    # a diverged side (+inf) against a finite one is decided whatever the standard error says
+    lower |= np.isinf(err_r) & np.isfinite(err_a)
+    higher |= np.isinf(err_a) & np.isfinite(err_r)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        gain = db(err_r) - db(err_a)
+    out = {"z": z, "mean": mean, "gain_db": gain, "points": z.size, "lower": lower, "higher": higher}
     if cost in ds:
         cost_a = ds[cost].sel(algorithm=a).transpose(*dims).values.ravel()
         cost_r = ds[cost].sel(algorithm=ref).transpose(*dims).values.ravel()
-        out["cheaper"] = cost_a < cost_r
-        out["saving"] = 1 - cost_a / cost_r
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out["cheaper"] = cost_a < cost_r
+            out["saving"] = 1 - cost_a / cost_r
     out["undecided"] = ~(out["lower"] | out["higher"])
     return out
 
@@ -123,9 +130,16 @@ def summary(ds, error: str = "msd_steady", cost: str = "messages") -> str:
     lines.append(f"- {n_points} points x {len(algs)} algorithms; tasks done {ds.attrs['tasks_done']} of {ds.attrs['tasks_total']}"
                  + ("" if ds.attrs["complete"] else " (INCOMPLETE: resume with --resume)") + ".")
     if "diverged" in ds and np.nanmax(ds["diverged"].values, initial=0) > 0:
-        frac = ds["diverged"].values
-        lines.append(f"- Diverged: {int((frac > 0).sum())} (point, algorithm) pairs had runs that diverged "
-                     "(their MSD is +inf; 0 = unstable by theory, not simulated).")
+        frac = ds["diverged"].transpose(*dims, "algorithm").values
+        bad = np.argwhere(frac > 0)
+        lines.append(f"- Diverged: {len(bad)} (point, algorithm) pair(s) had runs that diverged; their MSD is +inf "
+                     "(a static point that the theory shows unstable is not simulated and counts as all runs diverged):")
+        for k in bad[:10]:
+            flat = int(np.ravel_multi_index(tuple(k[:-1]), frac.shape[:-1])) if dims else 0
+            lines.append(f"  - {algs[k[-1]]} at {_where(ds, flat) if dims else 'the base'}: "
+                         f"{100 * frac[tuple(k)]:.0f} % of the runs")
+        if len(bad) > 10:
+            lines.append(f"  - ... and {len(bad) - 10} more")
     for a in algs:
         ignored = sorted(unused(ds, a))
         if ignored:

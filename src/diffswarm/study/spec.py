@@ -232,7 +232,8 @@ def _base(settings: StudySection, base_dir):
     if name in presets.PRESETS:
         cfg = presets.PRESETS[name]()
         if settings.kind not in ("auto", "static" if isinstance(cfg, StaticConfig) else "mobile"):
-            raise ConfigError("study.kind", f"preset {name!r} is a {type(cfg).__name__}, not {settings.kind!r}")
+            raise ConfigError("study.kind", f"preset {name!r} is a {'static' if isinstance(cfg, StaticConfig) else 'mobile'} "
+                              f"scenario, not {settings.kind!r}")
     else:
         path = Path(name) if base_dir is None or Path(name).is_absolute() else Path(base_dir) / name
         if not path.exists():
@@ -258,8 +259,9 @@ def _base(settings: StudySection, base_dir):
     try:
         cfg = cfg.replace(**changes)
     except ConfigError as exc:
+        head = exc.path.split("[", 1)[0]
         field = {"strategy.names": "study.algorithms", "simulation.algorithms": "study.algorithms",
-                 "simulation.runs": "study.runs", "simulation.seed": "study.seed"}.get(exc.path, exc.path)
+                 "simulation.runs": "study.runs", "simulation.seed": "study.seed"}.get(head, head) + exc.path[len(head):]
         raise ConfigError(field, str(exc).split(": ", 1)[-1]) from None
     if settings.keep == "curves":
         from ..mobile import METRICS
@@ -297,6 +299,10 @@ def axis(path, spec) -> Axis:
         raise ConfigError(where, f"must be a list of values or a table {{values|linspace|logspace|range = ...}}, got {spec!r}")
     if not values:
         raise ConfigError(where, "needs at least one value")
+    keys = [json.dumps(v, sort_keys=True) for v in values]
+    if len(set(keys)) != len(keys):
+        dup = next(v for j, v in enumerate(values) if keys[j] in keys[:j])
+        raise ConfigError(where, f"lists the value {dup!r} twice (each value is one point of the grid)")
     return Axis(path, values, group)
 
 
@@ -314,6 +320,8 @@ def _expand(kind, spec, where) -> tuple:
           and all(math.isfinite(v) for v in spec[:2]) and isinstance(spec[2], int) and 1 <= spec[2] <= MAX_POINTS)
     if not ok:
         raise ConfigError(where, f"must be [start, stop, count] (finite numbers, an integer count >= 1), got {spec!r}")
+    if kind == "logspace" and max(abs(spec[0]), abs(spec[1])) > 300:
+        raise ConfigError(where, f"exponents must lie in [-300, 300] (the values are 10^start .. 10^stop), got {spec!r}")
     f = np.linspace if kind == "linspace" else np.logspace
     return tuple(float(v) for v in f(spec[0], spec[1], spec[2]))
 
@@ -350,8 +358,32 @@ def _validate_points(study: Study) -> None:
                     study.base.replace(**{a.path: v})
                 except ConfigError as exc:
                     raise ConfigError(f"sweep.{a.path}[{j}]", str(exc)) from None
-    for ix, _ in _points_checked(study):
-        pass
+    nodes = {}  # static: the node count of each graph, for the per-node lists
+    for ix, point in _points_checked(study):
+        if study.kind == "static":
+            _check_per_node(study, ix, point, nodes)
+
+
+def _check_per_node(study, ix, point, nodes) -> None:
+    """A static point's per-node lists (steps, variances) have one value or one per node."""
+    from ..static import resolve
+
+    key = json.dumps(dataclasses.asdict(point.graph), sort_keys=True, default=str)
+    if key not in nodes:
+        try:
+            nodes[key] = resolve(point, None if study.base_dir is None else Path(study.base_dir)).N
+        except ConfigError as exc:
+            raise ConfigError("sweep", f"the point {_describe(study, ix)} is invalid: {exc}") from None
+    N = nodes[key]
+    for path, values in (("strategy.mu", point.strategy.mu), ("data.sigma_u2", point.data.sigma_u2),
+                         ("data.sigma_v2", point.data.sigma_v2)):
+        if len(values) not in (1, N):
+            raise ConfigError("sweep", f"the point {_describe(study, ix)} is invalid: {path} needs one value or one per "
+                              f"node ({N}), got {len(values)}")
+
+
+def _describe(study, ix) -> str:
+    return ", ".join(f"{a.path} = {a.values[j]!r}" for d, j in zip(study.dims, ix) for a in d.axes)
 
 
 def _points_checked(study):

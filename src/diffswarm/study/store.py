@@ -111,6 +111,12 @@ def create(out: Path, study: Study, runs_per_task: int) -> None:
     _write_atomic(out / META, json.dumps(meta, indent=1, default=float))
 
 
+def outputs_of(out: Path) -> list:
+    """The figures and summary a study folder holds."""
+    return [p for p in Path(out).iterdir() if p.is_file() and (p.name == "summary.md" or
+                                                                (p.name.startswith("fig_") and p.suffix in (".png", ".pdf", ".svg")))]
+
+
 def is_study(out: Path) -> bool:
     return (out / META).exists()
 
@@ -148,6 +154,8 @@ def _study_from_dict(d: dict, base_dir) -> Study:
 def open_or_create(out: Path, study: Study, runs_per_task: int, resume: bool, force: bool) -> dict:
     """The study folder's metadata: a new store, or (``resume``) the existing one, which must hold
     this very study. An existing study is never silently replaced."""
+    if out.exists() and not out.is_dir():
+        raise OutputExistsError(f"{out} exists and is a file, not a study folder")
     if is_study(out):
         if resume:
             meta = read_meta(out)
@@ -168,6 +176,8 @@ def open_or_create(out: Path, study: Study, runs_per_task: int, resume: bool, fo
             raise OutputExistsError(f"{out} holds a study; pass --resume to continue it or --force to start over")
         shutil.rmtree(out / ZARR, ignore_errors=True)
         shutil.rmtree(out / DONE, ignore_errors=True)
+        for p in outputs_of(out):  # the old study's figures and summary go with it
+            p.unlink()
         (out / META).unlink()
     elif out.exists() and any(out.iterdir()) and not force:
         raise OutputExistsError(f"{out} exists and is not a study folder; choose another --out (or --force)")
@@ -294,7 +304,8 @@ def summarise(raw: xr.Dataset, study: Study, runs: bool, meta: dict, n_done: int
             computed = ~np.isnan(raw["msd_final"].values)
             with np.errstate(invalid="ignore", divide="ignore"):
                 data["diverged"] = (dims, (~np.isnan(v)).sum(axis) / computed.sum(axis),
-                                    {"long_name": "fraction of runs that diverged (0 = unstable by theory, not run)"})
+                                    {"long_name": "fraction of runs that diverged (a static point that the theory "
+                                                  "shows unstable is not simulated and counts as 1)"})
         else:
             m = run_mean(v, axis)
             data[key] = (dims, m, {"long_name": f"run mean of {key}"})

@@ -20,6 +20,8 @@ divergence the MSD values of a row are +inf and its other values NaN.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..core.stats import run_mean
@@ -40,6 +42,23 @@ def set_threads(threads: int | None) -> int | None:
     before = numba.get_num_threads()
     numba.set_num_threads(min(int(threads), numba.config.NUMBA_NUM_THREADS))
     return before
+
+
+def init_worker(threads: int, parent: int) -> None:
+    """A process-pool worker: its numba threads, and a watch that ends it when its parent is gone
+    (a parent killed with -9 cannot shut the pool down, and the worker would wait forever)."""
+    import threading
+    import time
+
+    set_threads(threads)
+
+    def watch():
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="diffswarm-parent-watch").start()
 
 
 def run_task(study: Study, group: int, runs: tuple, threads: int | None = None) -> dict:
