@@ -348,3 +348,10 @@ def test_save_and_load_check_their_arguments(tmp_path):
     (tmp_path / "d").mkdir()
     with pytest.raises(diffswarm.OutputExistsError):
         diffswarm.save_results(ds, tmp_path / "d")
+
+
+def test_noise_free_static_network_runs(tmp_path, capsys):
+    text = diffswarm.presets.static().replace(**{"data.sigma_v2": [0.0]}).to_toml()
+    (tmp_path / "s.toml").write_text(text)
+    assert main(["static", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--runs", "3", "--iterations", "200", "--quiet"]) == 0
+    assert "noise-free" in (tmp_path / "o" / "summary.md").read_text()

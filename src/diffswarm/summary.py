@@ -189,7 +189,7 @@ def static_summary(ds) -> str:
     for s in ds.strategy.values:
         d = ds.sel(strategy=s)
         m, se, th = float(d.msd_steady), float(d.msd_steady_se), float(d.msd_steady_theory)
-        ratio = f"{m / th:.3f}" if np.isfinite(th) else "n/a"
+        ratio = f"{m / th:.3f}" if np.isfinite(th) and th > 0 else ("n/a (noise-free: 0)" if th == 0 else "n/a")
         band = f"{10 * np.log10((m + 2 * se) / m):.2f}" if np.isfinite(se) else "n/a"
         lines.append(f"| {s} | {db(m)} | {band} | {db(th)} | {db(float(d.msd_steady_first_order))} | "
                      f"{db(float(d.msd_steady_lyapunov))} | {ratio} |")
