@@ -355,3 +355,22 @@ def test_noise_free_static_network_runs(tmp_path, capsys):
     (tmp_path / "s.toml").write_text(text)
     assert main(["static", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--runs", "3", "--iterations", "200", "--quiet"]) == 0
     assert "noise-free" in (tmp_path / "o" / "summary.md").read_text()
+
+
+def test_the_exchange_swaps_two_folders_atomically(tmp_path):
+    from diffswarm.core.outputs import _exchange
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir()
+    b.mkdir()
+    (a / "x").write_text("new")
+    (b / "x").write_text("old")
+    assert _exchange(a, b)  # Linux: renameat2(RENAME_EXCHANGE)
+    assert (b / "x").read_text() == "new" and (a / "x").read_text() == "old"
+
+
+def test_a_jump_inside_the_static_steady_window_is_refused():
+    with pytest.raises(ConfigError, match=r"data.change_at: 150 falls inside the steady-state window \(iterations 100..199"):
+        StaticConfig().replace(**{"simulation.iterations": 200, "simulation.steady_fraction": 0.5, "data.change_at": 150})
+    ok = StaticConfig().replace(**{"simulation.iterations": 200, "simulation.steady_fraction": 0.5, "data.change_at": 100})
+    assert ok.data.change_at == 100

@@ -71,3 +71,36 @@ def test_lower_msd_counts_checkpoints(ratio, lower):
     c = {c.figure: c for c in check_claims(_dataset(msd_ratio=ratio), CFG)}["Fig. 2"]
     assert c.detail.startswith(f"lower at {lower} of 4 checkpoints")
     assert c.detail.count("(no significant difference)") == (4 if ratio == 1.0 else 0)
+
+
+def test_no_significant_difference_and_zero_standard_error_cannot_tell():
+    from diffswarm.summary import decide
+
+    # paired differences of exactly zero mean (+c and -c in alternate runs): no checkpoint decides
+    ds = _dataset()
+    atc = ds.msd_run.values[0]
+    sign = np.where(np.arange(R) % 2 == 0, 1.0, -1.0)[:, None]
+    ds["msd_run"] = (("algorithm", "run", "iteration"), np.stack([atc, atc + 0.01 * sign * atc.mean(0)]))
+    arr = ds.capture.values[0]
+    ds["capture"] = (("algorithm", "run"), np.stack([arr, arr + 0.5 * sign[:, 0]]))
+    v = _verdicts(ds)
+    assert v["Fig. 2"] == "CANNOT TELL" and v["Fig. 3"] == "CANNOT TELL"
+    # identical runs (one node, noise-free): a zero standard error decides nothing, whatever the mean
+    ds = _dataset(msd_ratio=0.5)
+    same = np.broadcast_to(ds.msd_run.values[:, :1], ds.msd_run.shape).copy()
+    ds["msd_run"] = (("algorithm", "run", "iteration"), same)
+    assert _verdicts(ds)["Fig. 2"] == "CANNOT TELL"
+    assert decide(-1.0, 0.0) == decide(1.0, float("nan")) == "undecided"
+    assert decide(-1.0, 0.1) == "lower" and decide(1.0, 0.1) == "higher"
+
+
+def test_the_msd_band_is_symmetric_in_db_by_the_delta_method():
+    from diffswarm.plots import _msd_band
+
+    ds = xr.Dataset({"msd": (("algorithm", "iteration"), [[1.0, 100.0]]), "msd_se": (("algorithm", "iteration"), [[0.6, 1.0]])},
+                    coords={"algorithm": ["atc"], "iteration": [0, 1]})
+    lo, hi = _msd_band(ds, "atc")
+    half = 2 * 10 / np.log(10) * np.array([0.6, 0.01])
+    np.testing.assert_allclose(hi - lo, 2 * half)
+    np.testing.assert_allclose((lo + hi) / 2, [0.0, 20.0])
+    assert np.isfinite(lo).all()  # mean - 2 SE < 0 at i = 0, yet the band stays finite

@@ -66,8 +66,9 @@ def _paired(ds, var_run, i, a="proposed", b="atc"):
 
 def decide(m: float, se: float) -> str:
     """'lower' or 'higher' when the paired mean differs from 0 by more than 2 SE; 'undecided'
-    otherwise, and always when the SE is zero or not finite (nothing to judge a difference by)."""
-    if not (np.isfinite(m) and np.isfinite(se)) or se <= 0:
+    otherwise, and always when the SE is zero (up to rounding) or not finite: nothing to judge a
+    difference by."""
+    if not (np.isfinite(m) and np.isfinite(se)) or se <= 1e-12 * abs(m):  # zero up to rounding: identical runs
         return "undecided"
     return "lower" if m + 2 * se < 0 else ("higher" if m - 2 * se > 0 else "undecided")
 

@@ -19,7 +19,7 @@ from ..errors import ConfigError
 def difference(ds: xr.Dataset, variable: str, dim: str, a, b) -> xr.Dataset:
     """The paired difference ``variable`` at ``dim = a`` minus at ``dim = b``, run by run:
     ``mean``, ``se`` (standard error of the paired mean), ``se_unpaired`` (what independent runs
-    would give) and ``z = mean / se``. ``ds`` must come from ``open_study(..., runs=True)``."""
+    would give) and ``z = mean / se`` (NaN where the SE is zero up to rounding). ``ds`` must come from ``open_study(..., runs=True)``."""
     name = f"{variable}_run"
     if name not in ds:
         have = [v[:-4] for v in ds.data_vars if v.endswith("_run")]
@@ -39,8 +39,8 @@ def difference(ds: xr.Dataset, variable: str, dim: str, a, b) -> xr.Dataset:
     mean = run_mean(d.values, axis)
     se = run_se(d.values, axis)
     unpaired = np.sqrt(run_se(xa.values, axis) ** 2 + run_se(xb.values, axis) ** 2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        z = mean / se
+    with np.errstate(invalid="ignore", divide="ignore"):  # a zero SE (identical runs) decides nothing: z = NaN
+        z = np.where(se > 1e-12 * np.abs(mean), mean / se, np.nan)
     coords = {k: c for k, c in d.coords.items() if "run" not in c.dims}
     return xr.Dataset({"mean": (dims, mean, {"long_name": f"run mean of {variable}({dim}={a}) - {variable}({dim}={b})"}),
                        "se": (dims, se, {"long_name": "standard error of the paired differences"}),
