@@ -4,6 +4,7 @@ sets written whole (errors on writing and kill -9 leave the earlier set), sizes 
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import signal
 import subprocess
@@ -182,10 +183,34 @@ def test_outputs_are_a_marked_set_replaced_as_a_whole(tmp_path, capsys):
     assert mark["config"] == Config.from_toml(mark["config"]).to_toml()
     assert main(["reproduce", "--runs", "2", "--iterations", "20", "--out", str(out), "--quiet"]) == 2
     one_line_error(capsys, "pass --force")
-    (out / "stray.txt").write_text("from the old set")
+    (out / "notes.txt").write_text("the user's, not the run's")
+    assert main(["reproduce", "--runs", "2", "--iterations", "30", "--out", str(out), "--quiet", "--force"]) == 2
+    one_line_error(capsys, "'notes.txt', which the earlier run did not write")
+    assert (out / "notes.txt").read_text() == "the user's, not the run's"
+    (out / "notes.txt").unlink()
+    # a file of the earlier set that this run does not write goes with the set (replaced as a whole)
+    mark = read_mark(out)
+    mark["files"].append("fig_pursuit.png")
+    (out / MARK).write_text(json.dumps(mark))
+    (out / "fig_pursuit.png").write_bytes(b"old world figure")
     assert main(["reproduce", "--runs", "2", "--iterations", "30", "--seed", "5", "--out", str(out), "--quiet", "--force"]) == 0
-    assert "stray.txt" not in _files(out) and read_mark(out)["seed"] == "5"  # replaced as a whole
+    assert "fig_pursuit.png" not in _files(out) and read_mark(out)["seed"] == "5"
     assert not list(tmp_path.glob(".o.*"))
+
+
+def test_a_folder_that_appears_while_computing_is_not_replaced(tmp_path):
+    from diffswarm.core.outputs import OutputError, OutputSet
+
+    out = tmp_path / "fresh"
+    s = OutputSet(out, force=False, command="test")
+    s.check()
+    tmp = s.begin()
+    (tmp / "results.nc").write_text("new")
+    out.mkdir()
+    (out / "thesis.tex").write_text("keep")  # another process made it meanwhile
+    with pytest.raises((OutputError, diffswarm.OutputExistsError), match="appeared while this run computed"):
+        s.commit("config", 1)
+    assert (out / "thesis.tex").read_text() == "keep" and not tmp.exists()
 
 
 def test_a_folder_that_is_not_a_set_is_never_replaced(tmp_path, capsys):
@@ -374,3 +399,15 @@ def test_a_jump_inside_the_static_steady_window_is_refused():
         StaticConfig().replace(**{"simulation.iterations": 200, "simulation.steady_fraction": 0.5, "data.change_at": 150})
     ok = StaticConfig().replace(**{"simulation.iterations": 200, "simulation.steady_fraction": 0.5, "data.change_at": 100})
     assert ok.data.change_at == 100
+
+
+def test_uninformed_nodes_and_long_integers():
+    from diffswarm import theory
+
+    mu = np.array([0.05, 0.0, 0.05])  # node 1 is uninformed
+    A = np.full((3, 3), 1 / 3)
+    assert np.isfinite(theory.exact_msd(A, A, mu, sigma_u2=1.0, sigma_v2=0.1, M=2).network)
+    with pytest.raises(ValueError, match="mu must be > 0 at some node"):
+        theory.exact_msd(A, A, np.zeros(3), sigma_u2=1.0, sigma_v2=0.1, M=2)
+    with pytest.raises(ConfigError, match="malformed TOML"):
+        Config.from_toml("[simulation]\nruns = " + "9" * 5000 + "\n")

@@ -667,3 +667,71 @@ def test_a_worker_ends_when_its_parent_is_gone():
     proc.start()
     proc.join(20)
     assert proc.exitcode == 1 and time.time() - t0 < 15
+
+
+# ----------------------------------------------------------------------------------------------
+# what a review found
+
+
+def test_force_never_writes_a_study_into_a_folder_that_is_not_one(tmp_path, capsys):
+    p = write(tmp_path, '"diffusion.mu" = [0.5]')
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "fig_mine.png").write_bytes(b"mine")
+    assert cli.main(["sweep", str(p), "--out", str(user), "--force", "--quiet"]) == 2
+    assert "not a study folder" in capsys.readouterr().err and (user / "fig_mine.png").read_bytes() == b"mine"
+    half = tmp_path / "half"  # a study interrupted while its store was created: only its own files
+    (half / "results.zarr").mkdir(parents=True)
+    assert cli.main(["sweep", str(p), "--out", str(half), "--quiet"]) == 2
+    assert "--force clears it" in capsys.readouterr().err
+    assert cli.main(["sweep", str(p), "--out", str(half), "--force", "--quiet"]) == 0
+
+
+def test_a_task_marked_while_the_store_is_read_stays_masked(reference, tmp_path, monkeypatch):
+    st, _, _ = reference
+    out = tmp_path / "o"
+    S.sweep(st, out, runs_per_task=2)
+    marks = sorted((out / "done").glob("*.json"))
+    gone = marks[0].read_text()
+    marks[0].unlink()
+    original = store.xr.open_zarr
+
+    def open_and_mark(*a, **k):  # the task completes while the data is being read
+        marks[0].write_text(gone)
+        return original(*a, **k)
+
+    monkeypatch.setattr(store.xr, "open_zarr", open_and_mark)
+    ds = S.open_study(out)
+    assert ds.attrs["complete"] == 0 and ds.attrs["tasks_done"] == len(marks) - 1
+
+
+def test_a_divergence_at_the_first_iteration_is_a_divergence(tmp_path):
+    st = S.load_study(write(tmp_path, '"target.position" = [[120.0, 120.0], [1e200, 1e200]]'))
+    ds = S.sweep(st)
+    assert (ds.diverged.isel({"target.position": 1}).values == 1).all()
+    good = diffswarm.simulate(st.point((0,)), runs=4)
+    np.testing.assert_array_equal(ds.msd_final.isel({"target.position": 0}).values, good.msd.values[:, -1])
+
+
+def test_reserved_names_base_files_and_resume_with_other_task_sizes(tmp_path):
+    with pytest.raises(ConfigError, match="sweep.motion.xi1.zip: 'run' is a name the results use"):
+        from_toml('[study]\nbase = "paper"\n[sweep]\n"motion.xi1" = { values = [0.2], zip = "run" }\n')
+    scen = tmp_path / "scen"
+    scen.mkdir()
+    ring = (np.roll(np.eye(8), 1, 1) + np.roll(np.eye(8), -1, 1)).clip(0, 1)
+    np.save(scen / "A.npy", ring)
+    (scen / "net.toml").write_text('[graph]\nkind = "adjacency"\nadjacency_file = "A.npy"\n[strategy]\nnames = ["atc"]\n'
+                                   "[simulation]\niterations = 40\n")
+    (tmp_path / "s.toml").write_text('[study]\nbase = "scen/net.toml"\nruns = 4\n[sweep]\n"strategy.mu" = [[0.02], [0.05]]\n')
+    ds = S.sweep(S.load_study(tmp_path / "s.toml"), tmp_path / "o")  # the base's A.npy is found beside the base
+    assert ds.sizes["strategy.mu"] == 2
+    (tmp_path / "s.toml").write_text((tmp_path / "s.toml").read_text().replace("runs = 4", "runs = 4\nruns_per_task = 1"))
+    info = S.execute.run(S.load_study(tmp_path / "s.toml"), tmp_path / "o", resume=True)
+    assert info["computed"] == 0  # runs per task changes no bit: the stored plan is kept
+
+
+def test_the_study_memory_preflight_runs_before_anything(tmp_path, capsys):
+    p = write(tmp_path, '"network.nodes" = [12, 100000000]')
+    assert cli.main(["sweep", str(p), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "needs about" in err and "runs_per_task" in err and not (tmp_path / "o").exists()

@@ -7,6 +7,7 @@ simulation diverged (the results computed until then are written first).
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 from pathlib import Path
 
@@ -238,7 +239,8 @@ def _write_study_outputs(ds, out: Path, formats) -> list:
     from .study.store import outputs_of as store_outputs
 
     tmp = out / ".figures.tmp"
-    tmp.mkdir(exist_ok=True)
+    shutil.rmtree(tmp, ignore_errors=True)  # what an interrupted earlier write left
+    tmp.mkdir()
     paths = figures.write_figures(ds, tmp, formats)
     (tmp / "summary.md").write_text(report.summary(ds), encoding="utf-8")
     final = []

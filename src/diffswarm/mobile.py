@@ -255,8 +255,12 @@ def memory_needed(cfg: Config, P: int, R: int, chunk_runs: int | None = None, ke
     A, N, M, T = len(cfg.simulation.algorithms), cfg.network.nodes, cfg.network.dim, cfg.simulation.iterations
     c = chunk_runs or default_chunk(cfg, R, P * A)
     B = P * A * min(R, c)
-    K = (cfg.neighbors.n_nn + 1) if cfg.neighbors.rule == "nearest" else min(N, 64)
-    parts = {"state": 12 * B * N * M * 8, "neighbour tables": 2 * B * N * K * 8,
+    if cfg.neighbors.rule == "nearest":
+        K, tables = cfg.neighbors.n_nn + 1, 2
+    else:  # the table holds the largest degree: twice the initial box's mean degree (the swarm compresses), at most N
+        ball = np.pi * cfg.neighbors.radius**2 if M == 2 else 4 / 3 * np.pi * cfg.neighbors.radius**3
+        K, tables = int(min(N, max(64, 2 * N * ball / max(cfg.initial.size, 1e-9) ** M))), 6
+    parts = {"state": 12 * B * N * M * 8, "neighbour tables": tables * B * N * K * 8,
              "curves": (2 if keep_runs else 1) * (len(METRICS) + 2) * P * A * R * T * 8,
              "snapshots": 2 * P * A * len(cfg.simulation.snapshots) * N * M * 8, "paths": 2 * P * A * T * M * 8}
     if any_adaptive((ALGORITHMS[a] for a in cfg.simulation.algorithms), cfg.diffusion.combination):

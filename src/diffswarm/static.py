@@ -315,8 +315,8 @@ def memory_needed(cfg: StaticConfig, N: int, P: int, R: int, keep_runs: bool = F
     parts = {"graph": 8 * P * N * N * 8, "error sums": 4 * P * S * T * N * M * 8,
              "curves": (2 if keep_runs else 1) * 4 * P * S * R * T * 8,
              "state": 20 * P * S * min(R, 64) * N * M * 8}
-    if cfg.simulation.theory:
-        parts["theory"] = 12 * P * S * (N * M) ** 2 * 8
+    if cfg.simulation.theory:  # one point and one strategy at a time; the dense operator below N M = 24
+        parts["theory"] = 12 * (N * M) ** 2 * 8 + (8 * (N * M) ** 4 if N * M <= 24 else 0)
     fields = {"graph": "graph.nodes", "error sums": "simulation.iterations", "curves": "simulation.runs",
               "state": "graph.nodes", "theory": "simulation.theory"}
     return parts, fields

@@ -85,13 +85,15 @@ def _check_arguments(fn, args: dict) -> None:
             if x.ndim != 2 or x.shape[0] != x.shape[1] or (N is not None and x.shape[0] != N):
                 raise ValueError(f"{fn}: {name} must be an N x N matrix{f' with N = {N}' if N else ''}, got shape {x.shape}")
             N = x.shape[0]
-    for name, lo, strict in (("mu", 0.0, True), ("sigma_u2", 0.0, True), ("sigma_v2", 0.0, False)):
+    for name, lo, strict in (("mu", 0.0, False), ("sigma_u2", 0.0, True), ("sigma_v2", 0.0, False)):
         if name in args and args[name] is not None:
             x = _numeric(fn, name, args[name])
             if x.ndim > 1 or (x.ndim == 1 and N is not None and x.size != N):
                 raise ValueError(f"{fn}: {name} must be a scalar or one value per node ({N}), got shape {x.shape}")
             if (x <= lo).any() if strict else (x < lo).any():
                 raise ValueError(f"{fn}: {name} must be {'>' if strict else '>='} {lo:g}, got {x.min():g}")
+            if name == "mu" and not (x > 0).any():
+                raise ValueError(f"{fn}: mu must be > 0 at some node (0 marks an uninformed node), got all zeros")
     if "M" in args:
         M = args["M"]
         if isinstance(M, bool) or not isinstance(M, (int, np.integer)):

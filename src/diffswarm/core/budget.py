@@ -35,7 +35,7 @@ def gib(n: float) -> str:
     return f"{n / 1024**3:.3g} GiB" if n >= 1024**3 / 10 else f"{n / 1024**2:.3g} MiB"
 
 
-def check(parts: dict, fields: dict, available: int | None = None) -> int:
+def check(parts: dict, fields: dict, available: int | None = None, hint: str = "chunk_runs") -> int:
     """Refuse (ConfigError naming the field behind the largest part) when the sum of ``parts``
     ({what: bytes}) passes FRACTION of the available memory; returns the total."""
     total = int(sum(parts.values()))
@@ -45,7 +45,7 @@ def check(parts: dict, fields: dict, available: int | None = None) -> int:
         detail = ", ".join(f"{k} {gib(v)}" for k, v in sorted(parts.items(), key=lambda kv: -kv[1])[:3])
         raise ConfigError(fields.get(biggest, "simulation"),
                           f"this request needs about {gib(total)} ({detail}) but {gib(avail)} is available; "
-                          "reduce the nodes, runs, iterations or snapshots (or chunk_runs)")
+                          f"reduce the nodes, runs, iterations or snapshots (or {hint})")
     return total
 
 

@@ -70,13 +70,9 @@ class OutputSet:
             raise OutputError(f"--out must name a folder below {out.anchor or '/'}, got {out}")
         if out.exists() and not out.is_dir():
             raise OutputExistsError(f"{out} exists and is a file, not an output folder")
-        if out.is_dir() and any(out.iterdir()):
-            mark = read_mark(out)
-            if mark is None:
-                raise OutputExistsError(f"{out} exists and is not a diffswarm output folder (no {MARK}); "
-                                        "choose another --out")
-            if not self.force:
-                raise OutputExistsError(f"{out} holds the outputs of an earlier run; pass --force to replace them")
+        self.existed = out.is_dir() and any(out.iterdir())
+        if self.existed:
+            self._check_set(out)
         try:
             out.parent.mkdir(parents=True, exist_ok=True)
             probe = out.parent / f".{out.name}.probe-{os.getpid()}"
@@ -86,6 +82,18 @@ class OutputSet:
             raise OutputError(f"cannot write the output folder {out}: a parent is a file, not a folder") from None
         except OSError as exc:
             raise OutputError(f"cannot write the output folder {out}: {exc.strerror or exc}") from None
+
+    def _check_set(self, out: Path) -> None:
+        """``out`` must be an earlier set holding only its own files, and ``--force`` given."""
+        mark = read_mark(out)
+        if mark is None:
+            raise OutputExistsError(f"{out} exists and is not a diffswarm output folder (no {MARK}); choose another --out")
+        if not self.force:
+            raise OutputExistsError(f"{out} holds the outputs of an earlier run; pass --force to replace them")
+        foreign = sorted(p.name for p in out.iterdir() if p.name not in set(mark.get("files", [])) | {MARK})
+        if foreign:  # replacing the set would delete them: refuse rather than guess
+            raise OutputExistsError(f"{out} holds {foreign[0]!r}, which the earlier run did not write; move it out of "
+                                    "the folder first (--force replaces only a run's own files)")
 
     def begin(self) -> Path:
         """A fresh temporary folder to write the set into."""
@@ -106,24 +114,48 @@ class OutputSet:
         mark = {"command": self.command, "status": status, "config_sha256": hashlib.sha256(config_text.encode()).hexdigest(),
                 "config": config_text, "seed": str(seed), "diffswarm_version": __version__, "files": files,
                 "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **extra}
-        with open(self.tmp / MARK, "w", encoding="utf-8") as f:
-            json.dump(mark, f, indent=1)
-            f.flush()
-            os.fsync(f.fileno())
+        try:
+            with open(self.tmp / MARK, "w", encoding="utf-8") as f:
+                json.dump(mark, f, indent=1)
+                f.flush()
+                os.fsync(f.fileno())
+        except OSError as exc:
+            self.abort()
+            raise OutputError(f"cannot write the outputs' mark: {exc.strerror or exc}; {self.out} is unchanged") from None
+        # what is at ``out`` now must still be what check() allowed (another run may have written it meanwhile)
+        if self.out.exists():
+            try:
+                if not self.out.is_dir() or (not self.existed and any(self.out.iterdir())):
+                    raise OutputExistsError(f"{self.out} appeared while this run computed (another run?); its outputs are "
+                                            "kept and this run's are not written")
+                if self.existed:
+                    self._check_set(self.out)
+            except OutputExistsError:
+                self.abort()
+                raise
         try:
             if not self.out.exists():
                 os.rename(self.tmp, self.out)
             elif _exchange(self.tmp, self.out):
                 shutil.rmtree(self.tmp, ignore_errors=True)  # the old set, now at tmp
             else:
-                old = self.out.parent / f".{self.out.name}.old-{os.getpid()}"
-                os.rename(self.out, old)
-                os.rename(self.tmp, self.out)
-                shutil.rmtree(old, ignore_errors=True)
+                self._two_renames()
         except OSError as exc:
             self.abort()
             raise OutputError(f"cannot move the outputs into {self.out}: {exc.strerror or exc}; the earlier outputs are untouched") from None
         return self.out
+
+    def _two_renames(self) -> None:
+        """Where the exchange is missing: old set aside, new set in, old set removed; if the second
+        rename fails, the old set goes back."""
+        old = self.out.parent / f".{self.out.name}.old-{os.getpid()}"
+        os.rename(self.out, old)
+        try:
+            os.rename(self.tmp, self.out)
+        except OSError:
+            os.rename(old, self.out)
+            raise
+        shutil.rmtree(old, ignore_errors=True)
 
     def _clean_stale(self) -> None:
         """Remove temporary folders of earlier writers of this set that are no longer alive."""

@@ -37,7 +37,7 @@ def parse_set(item: str) -> tuple[str, object]:
         raise ConfigError("--set", f"expected section.key=value, got {item!r}")
     try:
         value = tomllib.loads(f"v = {text.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, ValueError):
         value = text.strip()
     return key, value
 

@@ -229,7 +229,7 @@ class Scenario:
     def from_toml(cls, text: str) -> "Scenario":
         try:
             data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
+        except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: an integer of more than 4300 digits
             raise ConfigError("", f"malformed TOML: {exc}") from None
         return cls.from_dict(data)
 

@@ -131,6 +131,8 @@ def run(study: Study, out: Path, executor=None, *, resume=False, force=False, wo
         runs_per_task = study.settings.runs_per_task
     guess_workers = 1 if kind == "inline" else (_workers(workers) if own else (workers or os.cpu_count() or 1))
     rpt = runs_per_task or planning.auto_runs_per_task(study, guess_workers)
+    if not (resume and store.is_study(Path(out))):
+        planning.check_memory(study, rpt)  # every group's task, before the folder is made
     # the executor first: a scheduler that cannot be reached is refused before the folder is made
     ex, close, n_workers = make_executor(kind, workers, scheduler, threads) if own else (executor, lambda: None, 0)
     closers = [close]

@@ -86,6 +86,25 @@ def auto_runs_per_task(study: Study, workers: int = 1) -> int:
     return int(max(1, min(study.runs, c)))
 
 
+def check_memory(study: Study, runs_per_task: int) -> None:
+    """The memory pre-flight of every group's task, before anything runs."""
+    from ..core import budget
+
+    for g in groups(study):
+        ix = g.indices(study)
+        cfg = study.point(ix[0])
+        if study.kind == "static":
+            from ..static import memory_needed
+
+            N = cfg.graph.nodes if cfg.graph.kind == "geometric" else 0
+            parts, fields = memory_needed(cfg, N, len(ix), runs_per_task, keep_runs=True)
+        else:
+            from ..mobile import memory_needed
+
+            parts, fields = memory_needed(cfg, len(ix), runs_per_task, keep_runs=True)
+        budget.check(parts, fields, hint="runs_per_task")
+
+
 def tasks(study: Study, runs_per_task: int) -> list:
     """Every task of the study (group-major, runs in order)."""
     R = study.runs

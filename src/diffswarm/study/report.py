@@ -15,7 +15,7 @@ import numpy as np
 
 from ..core.stats import db
 from .analysis import difference, pareto_front
-from .figures import environments, study_dims
+from .figures import environments, labels, study_dims
 
 
 def _where(ds, flat_index, dims=None, ignored=()):
@@ -23,7 +23,16 @@ def _where(ds, flat_index, dims=None, ignored=()):
     numbers) are written ``any``."""
     dims = study_dims(ds) if dims is None else dims
     ix = np.unravel_index(flat_index, [ds.sizes[d] for d in dims])
-    return ", ".join(f"{d} = {'any' if d in ignored else _fmt(ds[d].values[j])}" for d, j in zip(dims, ix))
+    out = []
+    for d, j in zip(dims, ix):
+        names = labels(ds, d)
+        if d in ignored:
+            out.append(f"{d} = any")
+        elif names is None:
+            out.append(f"{d} = {_fmt(ds[d].values[j])}")
+        else:  # a zipped group names its axes; a list-valued axis shows its value
+            out.append(names[j] if "values" not in ds[d].attrs else f"{d} = {names[j]}")
+    return ", ".join(out)
 
 
 def unused(ds, algorithm, variables=("msd_steady", "messages")) -> set:

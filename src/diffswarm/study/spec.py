@@ -38,7 +38,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..scenario import presets
 from ..scenario.mobile import Config
-from ..scenario.schema import Choice, Int, ListOf, Real, Section, Text, param, read_file, read_scenario
+from ..scenario.schema import MAX_SEED, Choice, Int, ListOf, Real, Section, Text, param, read_file, read_scenario
 from ..scenario.static import StaticConfig
 
 #: at most this many points in one study (each is a full scenario in memory while planning)
@@ -51,7 +51,11 @@ SUMMARIES = ("summaries", "curves")
 
 #: settings that only change the figures and the summary: a study resumed with other values of
 #: them recomputes nothing
-PRESENTATION = ("environment", "heatmap")
+PRESENTATION = ("environment", "heatmap", "runs_per_task")  # runs_per_task changes how work is cut, not a bit
+
+#: names a study dimension may not take: the store's own dimensions and the analysis's variables
+RESERVED = {"algorithm", "run", "at", "iteration", "mean", "se", "se_unpaired", "z", "captured", "capture", "diverged",
+            "diverged_at", "messages", "neighbors", "point"}
 
 
 @dataclass(frozen=True)
@@ -63,7 +67,7 @@ class StudySection(Section):
                       "auto: a preset's kind, or static when the file has a [strategy], [data] or [graph] section")
     algorithms: tuple = param((), ListOf(Text()), "algorithms (static: strategies) to run at every point; [] = the base's")
     runs: int = param(0, Int(0, 10**7), "Monte Carlo runs per point; 0 = the base's simulation.runs")
-    seed: int = param(-1, Int(-1, 2**63 - 1), "root seed: run j is child j of SeedSequence(seed) at every point; -1 = the base's")
+    seed: int = param(-1, Int(-1, MAX_SEED), "root seed: run j is child j of SeedSequence(seed) at every point; -1 = the base's")
     runs_per_task: int = param(0, Int(0, 10**7), "runs per task (a task is a group of points x a chunk of runs); 0 = automatic")
     keep: str = param("summaries", Choice(SUMMARIES), "summaries only, or also per-run curves (`curves`)")
     curves: tuple = param(("msd",), ListOf(Text(), min_len=1), "the curves kept per run when keep = 'curves'")
@@ -188,7 +192,7 @@ def load_study(path: str | Path) -> Study:
 def from_toml(text: str, base_dir: str | Path | None = None) -> Study:
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, ValueError) as exc:
         raise ConfigError("", f"malformed TOML: {exc}") from None
     return dataclasses.replace(from_dict(data, base_dir), source=text)
 
@@ -206,7 +210,9 @@ def from_dict(data: dict, base_dir: str | Path | None = None) -> Study:
         if key not in valid:
             raise ConfigError(f"study.{key}", f"unknown key; valid keys: {', '.join(valid)}")
     settings = StudySection(**body)
-    base = _base(settings, base_dir)
+    base, base_file_dir = _base(settings, base_dir)
+    if base_file_dir is not None:
+        base_dir = base_file_dir
     sweep = data.get("sweep", {})
     if not isinstance(sweep, dict):
         raise ConfigError("sweep", f"must be a table of axes, got {sweep!r}")
@@ -229,6 +235,7 @@ def from_dict(data: dict, base_dir: str | Path | None = None) -> Study:
 
 def _base(settings: StudySection, base_dir):
     name = settings.base
+    base_file_dir = None
     if name in presets.PRESETS:
         cfg = presets.PRESETS[name]()
         if settings.kind not in ("auto", "static" if isinstance(cfg, StaticConfig) else "mobile"):
@@ -246,6 +253,7 @@ def _base(settings: StudySection, base_dir):
                 raise ConfigError("study.base", f"cannot read {path}: {exc}") from None
             kind = "static" if {"strategy", "data", "graph"} & set(sections) else "mobile"
         cfg = read_scenario(path, StaticConfig if kind == "static" else Config)
+        base_file_dir = str(path.resolve().parent)  # the base's own relative files (adjacency, positions)
     static = isinstance(cfg, StaticConfig)
     changes = {}
     if settings.algorithms:
@@ -256,6 +264,8 @@ def _base(settings: StudySection, base_dir):
         changes["simulation.seed"] = settings.seed
     if not static:
         changes["simulation.snapshots"] = []  # a study keeps no positions
+    else:
+        changes["simulation.theory"] = False  # a study keeps no theory curves: do not compute them per task
     try:
         cfg = cfg.replace(**changes)
     except ConfigError as exc:
@@ -271,7 +281,7 @@ def _base(settings: StudySection, base_dir):
         for j, c in enumerate(settings.curves):
             if c not in known:
                 raise ConfigError(f"study.curves[{j}]", f"must be one of {', '.join(known)}, got {c!r}")
-    return cfg
+    return cfg, base_file_dir
 
 
 def axis(path, spec) -> Axis:
@@ -329,6 +339,9 @@ def _expand(kind, spec, where) -> tuple:
 def _dims(axes) -> tuple:
     seen, dims = {}, []
     for a in axes:
+        name = a.zip or a.path
+        if name in RESERVED or name.startswith("msd") or name.startswith("curve_"):
+            raise ConfigError(f"sweep.{a.path}" + (".zip" if a.zip else ""), f"{name!r} is a name the results use; choose another")
         if a.zip is None:
             dims.append(Dim(a.path, (a,)))
         elif a.zip in seen:

@@ -136,8 +136,9 @@ def stored_study(out: Path) -> Study:
 
 
 def _study_from_dict(d: dict, base_dir) -> Study:
-    """The Study a store was made from (rebuilt from its resolved form)."""
-    from .spec import Dim, Axis, StudySection, _validate_points
+    """The Study a store was made from (rebuilt from its resolved form; its values were validated
+    when it was made, and a static graph's files need not be where they were)."""
+    from .spec import Dim, Axis, StudySection
     from ..scenario.mobile import Config
     from ..scenario.static import StaticConfig
 
@@ -146,9 +147,7 @@ def _study_from_dict(d: dict, base_dir) -> Study:
     dims = tuple(Dim(x["name"], tuple(Axis(a["path"], tuple(a["values"]),
                                           None if len(x["axes"]) == 1 and x["name"] == a["path"] else x["name"])
                                      for a in x["axes"])) for x in d["dims"])
-    study = Study(settings, kind.from_dict(d["base"]), dims, base_dir)
-    _validate_points(study)
-    return study
+    return Study(settings, kind.from_dict(d["base"]), dims, base_dir)
 
 
 def open_or_create(out: Path, study: Study, runs_per_task: int, resume: bool, force: bool) -> dict:
@@ -166,6 +165,12 @@ def open_or_create(out: Path, study: Study, runs_per_task: int, resume: bool, fo
             if stored != study.fingerprint():
                 raise ConfigError("--resume", f"{out} holds another study (its study.json differs from this study file); "
                                   "use another --out, or --force to start over")
+            if [t.id for t in planning.tasks(study, meta["runs_per_task"])] != meta["tasks"]:
+                raise ConfigError("--resume", f"{out} was planned by diffswarm {meta.get('diffswarm_version')} into other "
+                                  "tasks than this version makes; finish it with that version, or --force to start over")
+            st = status(out)
+            if st["active"]:
+                raise ConfigError("--resume", f"{out} is being computed by another process right now; wait for it")
             if meta["study"] != study.to_dict():  # only figure settings changed: keep the new ones
                 meta["study"] = study.to_dict()
                 meta["fingerprint"] = study.fingerprint()
@@ -174,13 +179,22 @@ def open_or_create(out: Path, study: Study, runs_per_task: int, resume: bool, fo
             return meta
         if not force:
             raise OutputExistsError(f"{out} holds a study; pass --resume to continue it or --force to start over")
+        if status(out)["active"]:
+            raise ConfigError("--force", f"{out} is being computed by another process right now; stop it first")
         shutil.rmtree(out / ZARR, ignore_errors=True)
         shutil.rmtree(out / DONE, ignore_errors=True)
         for p in outputs_of(out):  # the old study's figures and summary go with it
             p.unlink()
         (out / META).unlink()
-    elif out.exists() and any(out.iterdir()) and not force:
-        raise OutputExistsError(f"{out} exists and is not a study folder; choose another --out (or --force)")
+    elif out.exists() and any(out.iterdir()):
+        ours = {ZARR, DONE, RUNNING, ".figures.tmp"}
+        if any(p.name not in ours for p in out.iterdir()):  # never written into, even with --force
+            raise OutputExistsError(f"{out} exists and is not a study folder; choose another --out")
+        if not force:
+            raise OutputExistsError(f"{out} holds a study interrupted while it was created; --force clears it")
+        for name in (ZARR, DONE, ".figures.tmp"):  # an interrupted creation of a study: its own files only
+            shutil.rmtree(out / name, ignore_errors=True)
+        (out / RUNNING).unlink(missing_ok=True)
     create(out, study, runs_per_task)
     return read_meta(out)
 
@@ -273,9 +287,9 @@ def open_study(out, runs: bool = False) -> xr.Dataset:
     out = Path(out)
     meta = read_meta(out)
     study = _study_from_dict(meta["study"], meta.get("base_dir"))
+    finished = done(out)  # before the data: a task marked later is masked, never half-read
     with xr.open_zarr(out / ZARR, consolidated=False, chunks=None) as z:  # numpy, no dask
         raw = z.load()
-    finished = done(out)
     todo = [t for t in planning.tasks(study, meta["runs_per_task"]) if t.id not in finished]
     gs = planning.groups(study)
     for t in todo:  # mask whatever a task without its mark may have written

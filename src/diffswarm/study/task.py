@@ -90,7 +90,7 @@ def _simulate(study: Study, points, run_ids) -> dict:
         curves, capture, diverged = _batch(study, points, run_ids)
     except _Unstable:
         diverged = True
-    if not diverged:
+    if diverged is False:  # (a divergence at iteration 0 is diverged = 0)
         return _values(study, points, curves, capture)
     if len(points) > 1:  # point by point: the points that do not diverge keep their batch's bits
         parts = [_simulate(study, [p], run_ids) for p in points]
