@@ -42,6 +42,12 @@ def one_line_error(capsys, *needles):
 # the bad-input corpus: every field of both scenarios, wrong types, NaN, inf, integral floats, out of range
 
 
+def _outside(check, step, text):
+    """Values one ``step`` past each bound of ``check``, written by ``text``."""
+    return ([(text(check.lo - step), "below range")] if check.lo is not None else []) + \
+           ([(text(check.hi + step), "above range")] if check.hi is not None else [])
+
+
 def _bad_values(check):
     """(TOML text, what) pairs that ``check`` must refuse."""
     out = []
@@ -49,16 +55,10 @@ def _bad_values(check):
         out += [('"yes"', "string"), ("1", "integer")]
     elif isinstance(check, Int):
         out += [('"3"', "string"), ("2.0", "integral float"), ("nan", "NaN"), ("inf", "infinity"), ("true", "bool")]
-        if check.lo is not None:
-            out.append((str(check.lo - 1), "below range"))
-        if check.hi is not None:
-            out.append((str(check.hi + 1), "above range"))
+        out += _outside(check, 1, str)
     elif isinstance(check, Real):
         out += [('"0.5"', "string"), ("nan", "NaN"), ("inf", "infinity"), ("-inf", "-infinity"), ("true", "bool")]
-        if check.lo is not None:
-            out.append((repr(check.lo - 1.0), "below range"))
-        if check.hi is not None:
-            out.append((repr(check.hi + 1.0), "above range"))
+        out += _outside(check, 1.0, repr)
     elif isinstance(check, Choice):
         out += [("3.5", "number"), ('"no-such-choice"', "unknown name")]
     elif isinstance(check, Text):

@@ -166,6 +166,15 @@ def _style(a):
     return _STYLE.get(a, dict(color=None, marker="."))
 
 
+def _finish(ax, xlabel, ylabel, title):
+    """The labels, title, grid and legend every world-figure panel carries."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+
+
 def _msd_panel(ax, ds, base, title, base_label):
     """MSD (dB) per algorithm: the scenario (solid) and its baseline (dashed, same seed)."""
     it = ds.iteration.values
@@ -177,11 +186,7 @@ def _msd_panel(ax, ds, base, title, base_label):
             ax.plot(base.iteration, base.msd_db.sel(algorithm=a), color=st["color"], lw=1.0, ls="--", alpha=0.8)
     if base is not None:
         ax.plot([], [], color="0.3", ls="--", label=base_label)
-    ax.set_xlabel("iteration i")
-    ax.set_ylabel("network MSD (dB)")
-    ax.set_title(title, fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    _finish(ax, "iteration i", "network MSD (dB)", title)
 
 
 def pursuit_figure(ds, base, path):
@@ -201,11 +206,7 @@ def pursuit_figure(ds, base, path):
             ax.plot(tp[j, :, 0], tp[j, :, 1], color=st["color"], lw=2.0, ls=":")
     ax.scatter(*tp[0, 0, :2], marker="s", color="k", s=40, zorder=5)
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x_1")
-    ax.set_ylabel("x_2")
-    ax.set_title(f"(a) target and centroid paths, run {ds.attrs.get('snapshot_run', 0)}", fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    _finish(ax, "x_1", "x_2", f"(a) target and centroid paths, run {ds.attrs.get('snapshot_run', 0)}")
     _msd_panel(axes[1], ds, base, "(b) MSD against w°(i); dashed: the target stands still", "still target (baseline)")
     ax = axes[2]
     for a in ds.algorithm.values:
@@ -217,11 +218,7 @@ def pursuit_figure(ds, base, path):
             ax.plot(base.iteration, base.centroid_distance.sel(algorithm=a), color=st["color"], lw=1.0, ls="--", alpha=0.8)
     ax.axhline(ds.attrs["capture_radius"], color="k", lw=0.8, ls=":", label=f"capture radius {ds.attrs['capture_radius']:g}")
     ax.set_yscale("log")
-    ax.set_xlabel("iteration i")
-    ax.set_ylabel("||centroid - w°(i)||")
-    ax.set_title("(c) centroid distance (run mean); dashed: still target", fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    _finish(ax, "iteration i", "||centroid - w°(i)||", "(c) centroid distance (run mean); dashed: still target")
     return _save(fig, path)
 
 
@@ -236,11 +233,7 @@ def faults_figure(ds, base, path):
         ax.plot(ds.iteration, ds.component.sel(algorithm=a), color=st["color"], lw=1.2, label=f"largest component, {_label(a)}")
     ax.plot(ds.iteration, ds.live_fraction.isel(algorithm=0), color="k", lw=1.6, ls="--", label="live fraction")
     ax.set_ylim(0, 1.05)
-    ax.set_xlabel("iteration i")
-    ax.set_ylabel("fraction")
-    ax.set_title("(b) live nodes and connectivity (run mean)", fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    _finish(ax, "iteration i", "fraction", "(b) live nodes and connectivity (run mean)")
     return _save(fig, path)
 
 

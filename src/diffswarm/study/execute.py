@@ -147,7 +147,7 @@ def run(study: Study, out: Path, executor=None, *, resume=False, force=False, wo
     t0 = time.perf_counter()
     if not todo:
         close()
-    if todo:
+    else:
 
         def remake():  # a killed worker breaks a whole process pool: a new one takes the tasks left
             new, close_new, _ = make_executor(kind, workers, scheduler, threads)

@@ -63,12 +63,17 @@ def hold(ds, keep, at=None):
                 sel[d] = coord[int(np.argmin(np.abs(coord.astype(float) - float(base))))]
             except (TypeError, ValueError):
                 sel[d] = coord[0]
-        names = labels(ds, d)
-        if names is not None:
-            words.append(names[int(sel[d])] if "values" not in ds[d].attrs else f"{d} = {names[int(sel[d])]}")
-        else:
-            words.append(f"{d} = {sel[d]:g}" if isinstance(sel[d], (int, float, np.number)) else f"{d} = {sel[d]}")
+        found = np.flatnonzero(coord == sel[d])
+        words.append(point_label(ds, d, int(found[0])) if found.size else f"{d} = {fmt(sel[d])}")
     return sel, ", ".join(words)
+
+
+def point_label(ds, d, j: int) -> str:
+    """'dim = value' at index ``j`` of study dimension ``d``; a zipped group names its axes."""
+    names = labels(ds, d)
+    if names is None:
+        return f"{d} = {fmt(ds[d].values[j])}"
+    return names[j] if "values" not in ds[d].attrs else f"{d} = {names[j]}"
 
 
 def _values(ds, variable):
@@ -94,10 +99,10 @@ def labels(ds, dim) -> list | None:
         return [json.dumps(v) for v in json.loads(c.attrs["values"])]
     dims = {d["name"]: [a["path"] for a in d["axes"]] for d in json.loads(ds.attrs["study"])["dims"]}
     parts = [k for k in dims.get(dim, []) if k in ds.coords]  # in the study file's order
-    return [", ".join(f"{k.split('.')[-1]} = {_fmt(ds[k].values[j])}" for k in parts) for j in range(ds.sizes[dim])]
+    return [", ".join(f"{k.split('.')[-1]} = {fmt(ds[k].values[j])}" for k in parts) for j in range(ds.sizes[dim])]
 
 
-def _fmt(v):
+def fmt(v):
     return f"{v:g}" if isinstance(v, (int, float, np.number)) else str(v)
 
 
@@ -143,7 +148,7 @@ def profile(ds, variable: str, axis: str, *, at=None, algorithms=None, title: st
     if not numeric:
         ax.set_xticks(xs, names or [str(v) for v in x], fontsize=8, rotation=20 if names else 0)
     elif len(x) <= 12:
-        ax.set_xticks(xs, [_fmt(v) for v in x])
+        ax.set_xticks(xs, [fmt(v) for v in x])
         ax.minorticks_off()
     if variable in FRACTIONS:
         ax.set_ylim(-0.05, 1.05)
@@ -227,8 +232,9 @@ def environments(ds) -> list:
     return [dict(zip(env, vals)) for vals in itertools.product(*(ds[e].values for e in env))]
 
 
-def _describe(at) -> str:
-    return ", ".join(f"{k} = {v:g}" if isinstance(v, (int, float, np.number)) else f"{k} = {v}" for k, v in at.items())
+def describe_at(at) -> str:
+    """'dim = value, ...' of a selection {dim: value}."""
+    return ", ".join(f"{k} = {fmt(v)}" for k, v in at.items())
 
 
 def tradeoff(ds, error: str = "msd_steady", cost: str = "messages", *, at=None, algorithms=None) -> Figure:
@@ -261,7 +267,7 @@ def tradeoff(ds, error: str = "msd_steady", cost: str = "messages", *, at=None, 
     ax.set_xlabel(f"{cost} (scalars sent per iteration)" if cost == "messages" else cost)
     ax.set_ylabel(f"{error} (dB)" if is_db else error)
     shares = {a: int(sum(1 for k in np.flatnonzero(front) if who[k] == a)) for a in algs}
-    ax.set_title(f"{error} against {cost}" + (f" at {_describe(at)}" if at else "") + f": {int(front.sum())} points on the front\n("
+    ax.set_title(f"{error} against {cost}" + (f" at {describe_at(at)}" if at else "") + f": {int(front.sum())} points on the front\n("
                  + ", ".join(f"{_label(a)} {n}" for a, n in shares.items()) + ")", fontsize=9)
     if hidden:
         ax.text(0.99, 0.01, f"{hidden} point(s) not shown: diverged or undefined", transform=ax.transAxes,

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..core.stats import db
 from .analysis import difference, pareto_front
-from .figures import environments, labels, study_dims
+from .figures import fmt, describe_at, environments, point_label, study_dims
 
 
 def _where(ds, flat_index, dims=None, ignored=()):
@@ -23,16 +23,7 @@ def _where(ds, flat_index, dims=None, ignored=()):
     numbers) are written ``any``."""
     dims = study_dims(ds) if dims is None else dims
     ix = np.unravel_index(flat_index, [ds.sizes[d] for d in dims])
-    out = []
-    for d, j in zip(dims, ix):
-        names = labels(ds, d)
-        if d in ignored:
-            out.append(f"{d} = any")
-        elif names is None:
-            out.append(f"{d} = {_fmt(ds[d].values[j])}")
-        else:  # a zipped group names its axes; a list-valued axis shows its value
-            out.append(names[j] if "values" not in ds[d].attrs else f"{d} = {names[j]}")
-    return ", ".join(out)
+    return ", ".join(f"{d} = any" if d in ignored else point_label(ds, d, j) for d, j in zip(dims, ix))
 
 
 def unused(ds, algorithm, variables=("msd_steady", "messages")) -> set:
@@ -51,10 +42,6 @@ def unused(ds, algorithm, variables=("msd_steady", "messages")) -> set:
         if same:
             out.add(d)
     return out
-
-
-def _fmt(v):
-    return f"{v:g}" if isinstance(v, (int, float, np.number)) else str(v)
 
 
 def compare(ds, a: str, ref: str, error: str = "msd_steady", cost: str = "messages") -> dict:
@@ -106,7 +93,7 @@ def _against_reference(ds, algs, error, cost) -> list:
                 dims = study_dims(ds)
                 ix = np.unravel_index(np.arange(both.size), [ds.sizes[d] for d in dims])
                 for d, j in zip(dims, ix):
-                    counts = [f"{_fmt(v)}: {int(both[j == k].sum())}/{int((j == k).sum())}" for k, v in enumerate(ds[d].values)]
+                    counts = [f"{fmt(v)}: {int(both[j == k].sum())}/{int((j == k).sum())}" for k, v in enumerate(ds[d].values)]
                     lines.append(f"  - by {d}: " + ", ".join(counts))
                 best = np.flatnonzero(both)[np.nanargmax(c["gain_db"][both])]
                 lines.append(f"  - Largest gain {c['gain_db'][best]:.2f} dB (z = {c['z'][best]:.1f}) with "
@@ -134,7 +121,7 @@ def summary(ds, error: str = "msd_steady", cost: str = "messages") -> str:
     for d in study["dims"]:
         for a in d["axes"]:
             group = "" if d["name"] == a["path"] else f" (zipped in {d['name']})"
-            lines.append(f"- Axis `{a['path']}`{group}: " + ", ".join(_fmt(v) if not isinstance(v, list) else str(v) for v in a["values"]))
+            lines.append(f"- Axis `{a['path']}`{group}: " + ", ".join(fmt(v) if not isinstance(v, list) else str(v) for v in a["values"]))
     n_points = int(np.prod([ds.sizes[d] for d in dims])) if dims else 1
     lines.append(f"- {n_points} points x {len(algs)} algorithms; tasks done {ds.attrs['tasks_done']} of {ds.attrs['tasks_total']}"
                  + ("" if ds.attrs["complete"] else " (INCOMPLETE: resume with --resume)") + ".")
@@ -166,7 +153,7 @@ def summary(ds, error: str = "msd_steady", cost: str = "messages") -> str:
             errs = np.stack([db(sub[error].sel(algorithm=a).transpose(*sub_dims).values.ravel()) for a in algs])
             costs = np.stack([sub[cost].sel(algorithm=a).transpose(*sub_dims).values.ravel() for a in algs])
             front = pareto_front(costs, errs).reshape(errs.shape)
-            where = f" at {', '.join(f'{k} = {_fmt(v)}' for k, v in at.items())}" if at else ""
+            where = f" at {describe_at(at)}" if at else ""
             lines.append(f"## Pareto front of {error} against {cost}{where}")
             lines.append("")
             lines.append("- Points on the front by algorithm: " + ", ".join(f"{a} {int(front[j].sum())}" for j, a in enumerate(algs)) + ".")

@@ -404,8 +404,7 @@ def _points_checked(study):
         try:
             yield ix, study.point(ix)
         except ConfigError as exc:
-            where = ", ".join(f"{a.path} = {a.values[j]!r}" for d, j in zip(study.dims, ix) for a in d.axes)
-            raise ConfigError("sweep", f"the point {where} is invalid: {exc}") from None
+            raise ConfigError("sweep", f"the point {_describe(study, ix)} is invalid: {exc}") from None
 
 
 # ----------------------------------------------------------------------------------------------

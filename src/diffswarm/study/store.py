@@ -62,7 +62,7 @@ def variables(study: Study) -> dict:
 
 
 def _scalar(v) -> bool:
-    return isinstance(v, (int, float, str, bool)) and not isinstance(v, bool)
+    return isinstance(v, (int, float, str)) and not isinstance(v, bool)
 
 
 def coordinates(study: Study) -> dict:
@@ -254,7 +254,7 @@ def status(out: Path) -> dict:
     active = False
     try:
         r = json.loads((out / RUNNING).read_text(encoding="utf-8"))
-        active = r["host"] == socket.gethostname() and _alive(r["pid"]) or r["host"] != socket.gethostname()
+        active = _alive(r["pid"]) if r["host"] == socket.gethostname() else True  # another host: trust the file
         if active:
             running = set(r["in_flight"]) - finished
     except (FileNotFoundError, ValueError, KeyError):
