@@ -11,6 +11,10 @@
     independent and cost the same, so by default it times --naive-runs runs of each algorithm and
     scales linearly to 50 (say --naive-runs 50 to time all of it).
 
+(e) threading: workload (a) with each threading setting, idle and beside one busy process that
+    the benchmark starts and stops itself.
+(f) start-up: a fresh install's first run (empty kernel cache) to its first iteration, and a warm start.
+
 (d) studies: a 20-point sweep (diffusion.mu, 2 algorithms x 50 runs x 400 iterations x 50 nodes)
     run inline, against the single-scenario engine on the same 2000 rows (1000 runs) and against a
     shell-style loop of 20 separate runs; and the per-task overhead of the process pool and of Dask.
@@ -164,6 +168,50 @@ def bench_d(repeats: int = 3) -> dict:
     return out
 
 
+LOAD = "import time\nend = time.time() + {seconds}\nwhile time.time() < end:\n    pass\n"
+
+
+def _fresh_a(env: dict, repeats: int = 3) -> dict:
+    """bench_a in a fresh process with ``env`` added (threading settings are read at start)."""
+    code = "import json, run; print(json.dumps(run.bench_a(%d)))" % repeats
+    r = subprocess.run([sys.executable, "-c", code], cwd=HERE, capture_output=True, text=True, env=dict(os.environ, **env))
+    if r.returncode != 0:
+        return {"error": r.stderr.strip().splitlines()[-1:]}
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+THREAD_CASES = (("auto (default)", {}), ("1 thread", {"DIFFSWARM_THREADS": "1"}),
+                ("2 threads, fixed", {"DIFFSWARM_THREADS": "2"}),
+                ("2 threads, OpenMP passive wait", {"DIFFSWARM_THREADS": "2", "OMP_WAIT_POLICY": "PASSIVE"}),
+                ("2 threads, workqueue layer", {"DIFFSWARM_THREADS": "2", "NUMBA_THREADING_LAYER": "workqueue"}))
+
+
+def bench_e(rounds: int = 2) -> dict:
+    """Workload (a) with each threading setting, on an idle machine and beside one busy process
+    (started here, bounded in time, stopped after); rounds interleave the settings."""
+    out = {}
+    for rnd in range(rounds):
+        for loaded in (False, True):
+            load = subprocess.Popen([sys.executable, "-c", LOAD.format(seconds=600)]) if loaded else None
+            try:
+                if load is not None:
+                    time.sleep(1.0)
+                for name, env in THREAD_CASES:
+                    res = _fresh_a(env)
+                    key = f"{name} | {'loaded' if loaded else 'idle'}"
+                    if "error" in res:
+                        out[key] = {"error": res["error"]}
+                        continue
+                    prev = out.get(key, {"best_s": math.inf, "medians": []})
+                    out[key] = {"best_s": min(prev["best_s"], res["best_s"]), "medians": prev["medians"] + [res["median_s"]]}
+                    print(f"  (e) round {rnd} {key}: {res['best_s']:.3f} s", file=sys.stderr)
+            finally:
+                if load is not None:
+                    load.kill()
+                    load.wait()
+    return out
+
+
 def _warm(_):
     import diffswarm
 
@@ -308,6 +356,16 @@ def table(res: dict) -> str:
         lines += ["(c) naive per-node reference on the work of (a)",
                   f"    naive {c['naive_full_s']:.1f} s ({how}); engine {c['engine_s']:.3f} s; "
                   f"speed-up {c['speedup']:.0f}x   target >= 200x: {ok}", ""]
+    if "e" in res:
+        e = res["e"]
+        lines += ["(e) threading: workload (a), idle and beside one busy process (best of rounds x 3 repeats; medians per round)",
+                  "    | setting | idle (s) | loaded (s) | loaded / idle |", "    |---|---|---|---|"]
+        for name, _ in THREAD_CASES:
+            i, l = e.get(f"{name} | idle", {}), e.get(f"{name} | loaded", {})
+            if "best_s" in i and "best_s" in l:
+                lines.append(f"    | {name} | {i['best_s']:.3f} ({', '.join(f'{m:.2f}' for m in i['medians'])}) | "
+                             f"{l['best_s']:.3f} ({', '.join(f'{m:.2f}' for m in l['medians'])}) | {l['best_s'] / i['best_s']:.2f} |")
+        lines.append("")
     if "d" in res:
         d = res["d"]
         ok = "met" if d["sweep_vs_engine"] >= 0.9 else "MISSED"
@@ -335,7 +393,7 @@ def table(res: dict) -> str:
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--only", default="a,b,c,d", help="comma-separated subset of a,b,c,d")
+    p.add_argument("--only", default="a,b,c,d,e,f", help="comma-separated subset of a,b,c,d,e,f")
     p.add_argument("--sizes", default="1e3,1e4,1e5,1e6")
     p.add_argument("--dims", default="2,3", help="comma-separated dimensions for (b)")
     p.add_argument("--rules", default="nearest,radius", help="comma-separated neighbour rules for (b)")
@@ -355,6 +413,8 @@ def main(argv=None):
         res["c"] = bench_c(args.naive_runs, res.get("a", {}).get("best_s"))
     if "d" in which:
         res["d"] = bench_d()
+    if "e" in which:
+        res["e"] = bench_e()
     if args.baseline:
         res["baseline"] = {"tree": str(Path(args.baseline).resolve()), "rows": bench_baseline(
             Path(args.baseline).resolve(), [int(float(x)) for x in args.sizes.split(",")],
@@ -365,7 +425,7 @@ def main(argv=None):
             old = json.loads(path.read_text())
         except ValueError:
             old = {}
-        for k in ("a", "b", "c", "d"):
+        for k in ("a", "b", "c", "d", "e", "f"):
             if k in res:
                 res[f"{k}_date"] = res["date"]
             elif k in old:

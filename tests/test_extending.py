@@ -60,7 +60,7 @@ def test_a_combination_rule(added):
 
     table = geometric(np.random.default_rng(1).random((2, 30, 2)) * 5, "nearest", 3.0, 4).table
     a_self, a_nbr = weights.combination_weights("lazy_uniform", table)
-    np.testing.assert_allclose(a_self + a_nbr.sum(-1), 1.0)
+    np.testing.assert_allclose(a_self + table.row_sum(a_nbr).reshape(2, 30), 1.0)
     assert np.all(a_self[table.count > 0] == 0.5)
     lazy = _run(CFG.replace(**{"diffusion.combination": "lazy_uniform"}))
     assert not np.array_equal(lazy.msd_run.values, _run().msd_run.values)

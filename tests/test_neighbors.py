@@ -8,7 +8,18 @@ from diffswarm.stages.diffusion import combine
 
 
 def _sets(table, r):
-    return [set(table.idx[r, k][table.valid[r, k]].tolist()) for k in range(table.idx.shape[1])]
+    idx, valid = table.padded()
+    return [set(idx[r, k][valid[r, k]].tolist()) for k in range(table.N)]
+
+
+def _padded_dist(g):
+    """The distances in the table's padded layout (+inf on unused slots)."""
+    t = g.table
+    K = int(t.sizes.max()) if t.n_slots else 0
+    out = np.full((t.B * t.N, K), np.inf)
+    row = np.repeat(np.arange(t.B * t.N), t.sizes)
+    out[row, np.arange(t.n_slots) - t.start[row]] = g.dist
+    return out.reshape(t.B, t.N, K)
 
 
 def _brute(x, rule, radius, n_nn):
@@ -29,14 +40,14 @@ def test_tables_match_brute_force(rule, backend, M, rng):
     g = nb.geometric(x, rule, 3.0, 4, backend)
     for r in range(3):
         assert _sets(g.table, r) == _brute(x[r], rule, 3.0, 4)
-    for r in range(3):
-        k = np.broadcast_to(np.arange(120)[:, None], g.table.shape[1:])
-        v = g.table.valid[r]
-        np.testing.assert_allclose(g.dist[r][v], np.linalg.norm(x[r][g.table.idx[r][v]] - x[r][k[v]], axis=-1))
-    assert np.all(np.isinf(g.dist[~g.table.valid]))
-    # unused slots point at the node itself, so gathers are always safe
-    own = np.broadcast_to(np.arange(120)[None, :, None], g.table.shape)
-    assert np.all(g.table.idx[~g.table.valid] == own[~g.table.valid])
+    v = g.table.valid
+    np.testing.assert_allclose(g.dist[v], np.linalg.norm(g.table.gather(x)[v] - g.table.own(x)[v], axis=-1))
+    assert np.all(np.isinf(g.dist[~v]))
+    assert np.all(g.table.gather(np.arange(3 * 120).reshape(3, 120)) // 120 == g.table.own(np.arange(3 * 120).reshape(3, 120)) // 120)
+    if rule == "radius":  # one slot per link: memory proportional to the links, not N x (largest degree)
+        assert v.all() and g.table.n_slots == sum(len(s) for r in range(3) for s in _brute(x[r], rule, 3.0, 4))
+    else:
+        assert g.table.n_slots == 3 * 120 * 4
 
 
 @pytest.mark.parametrize("rule", ["nearest", "radius"])
@@ -49,7 +60,8 @@ def test_backends_build_identical_tables(rule, rng):
     ref = nb.geometric(x, rule, 2.5, 4, "dense")
     for backend in ("cells", "kdtree"):
         g = nb.geometric(x, rule, 2.5, 4, backend)
-        assert np.array_equal(g.table.idx, ref.table.idx) and np.array_equal(g.table.valid, ref.table.valid), backend
+        for a, b in zip(g.table.csr(), ref.table.csr()):
+            assert np.array_equal(a, b), backend
         assert np.array_equal(g.dist, ref.dist), backend
     assert nb.choose_backend(nb.DENSE_MAX_NODES) == "dense" and nb.choose_backend(nb.DENSE_MAX_NODES + 1) == "cells"
 
@@ -66,7 +78,7 @@ def test_isolated_and_tiny_networks():
     assert g.table.count.tolist() == [[0, 0]]
     for backend in ("dense", "cells", "kdtree"):
         g1 = nb.geometric(np.zeros((2, 1, 2)), "radius", 6.0, 4, backend)
-        assert g1.table.shape == (2, 1, 0)
+        assert g1.table.n_slots == 0 and g1.table.count.shape == (2, 1)
 
 
 def test_selective_structure(rng):
@@ -77,10 +89,8 @@ def test_selective_structure(rng):
     sel = nb.selective(g.table, sig2)
     best = sig2.argmin(axis=1)
     assert np.all(sel.count[np.arange(20), best] == 0)
-    for r in range(20):  # every edge goes to a strictly smaller sigma^2: a topological order exists
-        k = np.broadcast_to(np.arange(50)[:, None], sel.idx.shape[1:])
-        v = sel.valid[r]
-        assert np.all(sig2[r][sel.idx[r][v]] < sig2[r][k[v]])
+    v = sel.valid  # every edge goes to a strictly smaller sigma^2: a topological order exists
+    assert np.all(sel.gather(sig2)[v] < sel.own(sig2)[v])
     assert sel.count.mean() < 4
     assert set.union(*[s for s in _sets(sel, 0)]) <= set(range(50))
     for a, b in zip(_sets(sel, 0), _sets(g.table, 0)):
@@ -88,15 +98,32 @@ def test_selective_structure(rng):
 
 
 def test_combine_is_bit_stable_under_padding(rng):
-    """Unused slots are skipped, so padding a table never changes a neighbourhood sum by a bit."""
+    """Unused slots are skipped, so a padded layout of the same table never changes a neighbourhood
+    sum by a bit (the CSR radius table against its padded form with 5 spare slots per node)."""
     x = rng.random((2, 60, 2)) * 8
     g = nb.geometric(x, "radius", 3.0, 4, "dense")
-    vals, wts, own = rng.standard_normal((2, 60, 2)), rng.random(g.table.shape), rng.random((2, 60))
-    assert g.table.shape[2] > 0
-    pad = nb.Table(np.concatenate([g.table.idx, np.zeros((2, 60, 5), np.int64)], 2),
-                   np.concatenate([g.table.valid, np.zeros((2, 60, 5), bool)], 2))
-    wpad = np.concatenate([wts, np.full((2, 60, 5), np.nan)], 2)
-    assert np.array_equal(combine(vals, g.table, own, wts), combine(vals, pad, own, wpad))
+    vals, own = rng.standard_normal((2, 60, 2)), rng.random((2, 60))
+    idx, valid = g.table.padded()
+    assert idx.shape[2] > 0 and not valid.all()  # degrees differ: the padded form has unused slots
+    wts = rng.random(idx.shape)
+    pad = nb.Table.from_padded(np.concatenate([idx, np.zeros((2, 60, 5), np.int64)], 2),
+                               np.concatenate([valid, np.zeros((2, 60, 5), bool)], 2))
+    wpad = np.concatenate([np.where(valid, wts, np.nan), np.full((2, 60, 5), np.nan)], 2).reshape(-1)
+    assert np.array_equal(combine(vals, g.table, own, wts[valid]), combine(vals, pad, own, wpad))
+
+
+def test_select_and_slots_keep_each_rows_table(rng):
+    """A sub-batch's table (select) is each row's table renumbered; slots() finds the same slots."""
+    x = rng.random((4, 40, 2)) * 8
+    t = nb.geometric(x, "radius", 2.5, 4, "dense").table
+    for rows in (slice(1, 3), np.array([3, 0]), np.array([2])):
+        sub, slots = t.select(rows), t.slots(rows)
+        ids = np.arange(4)[rows]
+        assert sub.B == ids.size and np.array_equal(sub.valid, t.valid[slots])
+        for j, r in enumerate(ids):
+            assert _sets(sub, j) == _sets(t, r)
+        vals = rng.random((4, 40))
+        assert np.array_equal(sub.gather(vals[ids]), t.gather(vals)[slots])
 
 
 @pytest.mark.parametrize("backend", ["dense", "cells"])
@@ -107,7 +134,7 @@ def test_hint_prunes_but_never_changes_the_table(backend, M, rng):
     prev = nb.geometric(x, "nearest", 3.0, 4, backend).table
     moved = x + rng.normal(0, 0.4, x.shape)
     exact = nb.geometric(moved, "nearest", 3.0, 4, backend)
-    wrong = nb.Table(rng.integers(0, 300, prev.idx.shape), prev.valid)
+    wrong = nb.Table.from_padded(rng.integers(0, 300, (2, 300, 4)), prev.padded()[1])
     for hint in (prev, wrong, None):
         g = nb.geometric(moved, "nearest", 3.0, 4, backend, hint)
-        assert np.array_equal(g.table.idx, exact.table.idx) and np.array_equal(g.dist, exact.dist)
+        assert np.array_equal(g.table.nbr, exact.table.nbr) and np.array_equal(g.dist, exact.dist)

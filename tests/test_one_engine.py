@@ -93,7 +93,7 @@ def test_adaptive_memory_is_kept_per_pair_of_node_identities():
     nu = np.array([[0.25]])
     psi = np.array([[[1.0, 0.0], [3.0, 0.0], [0.0, 2.0]]])
     w_prev = np.zeros((1, 3, 2))
-    only = lambda l: Table(np.array([[[l], [1], [2]]]), np.array([[[True], [False], [False]]]))  # noqa: E731
+    only = lambda l: Table.from_padded(np.array([[[l], [1], [2]]]), np.array([[[True], [False], [False]]]))  # noqa: E731
     mem = adaptive_memory(1, 3)
     _, _, mem = adaptive_relative_variance(only(1), psi, w_prev, mem, nu)  # node 0 hears node 1
     assert mem[0, 0, 1] == 9.0 and mem[0, 0, 0] == 1.0 and np.isnan(mem[0, 0, 2])
@@ -103,7 +103,7 @@ def test_adaptive_memory_is_kept_per_pair_of_node_identities():
     assert mem[0, 0, 1] == 9.0  # 0.75 * 9 + 0.25 * 9: resumed, not restarted
     g_self = 0.75 * 1.75 + 0.25 * 1.0
     assert a_self[0, 0] == pytest.approx((1 / g_self) / (1 / g_self + 1 / 9.0))
-    assert a_nbr[0, 0, 0] == pytest.approx((1 / 9.0) / (1 / g_self + 1 / 9.0))
+    assert a_nbr[0] == pytest.approx((1 / 9.0) / (1 / g_self + 1 / 9.0))
 
 
 def test_adaptive_rule_is_refused_with_cta():
@@ -159,8 +159,9 @@ def test_failed_nodes_neither_communicate_nor_move():
     _with_stages(cfg, 2, fault, lambda ns, i: (x0.append(ns["x_next"][:, 0].copy()), tables.append(ns["table"])))
     assert all(np.array_equal(x, x0[0]) for x in x0)
     for t in tables:
-        assert not t.valid[:, 0].any()  # node 0 hears nobody
-        assert not (t.valid & (t.idx == 0)).any()  # and nobody hears node 0
+        idx, valid = t.padded()
+        assert not valid[:, 0].any()  # node 0 hears nobody
+        assert not (valid & (idx == 0)).any()  # and nobody hears node 0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -335,9 +336,10 @@ def test_corrupted_data_and_links_decided_by_identity():
     np.testing.assert_allclose(dirty.dn[:, 5] - clean.sig2_true[:, 5] ** 0.5 * 0, dirty.dn[:, 5])  # shapes agree
     assert not np.allclose(dirty.dn[:, 5], clean.dn[:, 5])
     table = neighbors.geometric(x, "radius", 3.0, 4).table
-    no_link_to_3 = lambda t: t.idx != 3  # noqa: E731  (decided by who the neighbour is)
+    no_link_to_3 = lambda t: t.nbr % t.N != 3  # noqa: E731  (decided by who the neighbour is)
     cut = neighbors.available(table, None, no_link_to_3)
-    assert not (cut.valid & (cut.idx == 3)).any() and (table.valid & (table.idx == 3)).any()
+    l = table.nbr % table.N
+    assert not (cut.valid & (l == 3)).any() and (table.valid & (l == 3)).any()
 
 
 def test_review_refusals():

@@ -119,9 +119,9 @@ def test_link_failures_are_symmetric_and_have_probability_p():
 
     ctx = InputContext(rows, 60, 2, {}, 7)
     up = faults.links(4, ctx, p=0.3).link_up(table)
-    b, k, j = np.nonzero(table.valid)
-    l = table.idx[b, k, j]
-    pair = {(bb, kk, ll): u for bb, kk, ll, u in zip(b, k, l, up[b, k, j])}
+    row = np.repeat(np.arange(table.B * table.N), table.sizes)
+    b, k, l = row // 60, row % 60, table.nbr % 60
+    pair = {(bb, kk, ll): u for bb, kk, ll, u in zip(b, k, l, up)}
     assert all(pair[(bb, ll, kk)] == u for (bb, kk, ll), u in pair.items())  # the same in both directions
     down = 1 - up[table.valid].mean()
     n = table.valid.sum() / 2
@@ -181,7 +181,8 @@ def test_robust_combiners_are_the_median_and_trimmed_mean():
     trim = diffusion.robust_combine(psi, table, "trimmed_mean", 0.25)
     for b in range(2):
         for k in range(30):
-            vals = np.vstack([psi[b, k], psi[b, table.idx[b, k][table.valid[b, k]]]])
+            idx, valid = table.padded()
+            vals = np.vstack([psi[b, k], psi[b, idx[b, k][valid[b, k]]]])
             np.testing.assert_allclose(med[b, k], np.median(vals, axis=0), rtol=1e-14)
             n = len(vals)
             cut = int(np.floor(0.25 * n))

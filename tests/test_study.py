@@ -208,16 +208,20 @@ def test_seed_and_steady_fraction_are_used(tmp_path):
 def test_threads_reach_the_worker(monkeypatch, reference, tmp_path):
     import numba
 
+    from diffswarm.core import threads as threads_mod
+
     seen = []
     monkeypatch.setattr(numba, "set_num_threads", lambda n: seen.append(n))
     monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 8)
     monkeypatch.setattr(numba, "get_num_threads", lambda: 2)
     st, _, _ = reference
     S.sweep(st, tmp_path / "t", threads=3, runs_per_task=4)
-    assert seen == [3, 2] * 2  # set for each of the two tasks, then put back
+    assert 3 in seen and set(seen) == {3, 2} and seen[-1] == 2  # 3 while the tasks run, then put back
     seen.clear()
+    monkeypatch.delenv("DIFFSWARM_THREADS", raising=False)
+    monkeypatch.setattr(threads_mod, "others_running", lambda: 1)  # one other busy task
     S.sweep(st, tmp_path / "t2", runs_per_task=4)
-    assert seen == []  # inline, by default: this process's own threads
+    assert 1 in seen and seen[-1] == 2  # inline, by default: auto, which gives way to the busy task
 
 
 dask = pytest.importorskip("distributed")

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from ._version import __version__
+from .core import threads as threads_setting
 from .scenario import overrides, presets
 from .scenario.mobile import Config
 from .scenario import load_config
@@ -44,6 +45,8 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--iterations", type=int, default=None, help="iterations (default: the scenario's)"
                         + ("; later snapshots are dropped" if mobile else ""))
         sp.add_argument("--seed", type=int, default=None, help="root seed (default: the scenario's)")
+        sp.add_argument("--threads", default=None, metavar="N|auto",
+                        help="numba threads (default: DIFFSWARM_THREADS, else auto: every core, one fewer per other busy task)")
         sp.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help=f"change one field (a TOML value), e.g. --set {example}; repeatable")
 
@@ -65,7 +68,8 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--executor", default="inline", help="inline (default), processes or dask")
     sw.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786")
     sw.add_argument("--workers", type=int, default=None, help="worker processes (processes, or a local Dask cluster; default: the cores)")
-    sw.add_argument("--threads", type=int, default=None, help="numba threads per worker process (default 1; inline: all cores)")
+    sw.add_argument("--threads", default=None, metavar="N|auto",
+                    help="numba threads per worker process (default 1); inline: the process's (default: DIFFSWARM_THREADS, else auto)")
     sw.add_argument("--resume", action="store_true", help="continue the study in --out: compute only the tasks not done")
     sw.add_argument("--force", action="store_true", help="start the study in --out over")
     sw.add_argument("--status", metavar="DIR", default=None, help="say how many tasks of the study in DIR are done, running and left")
@@ -195,8 +199,7 @@ def _sweep(args) -> int:
         raise UsageError(f"--format: must be a comma-separated list of {', '.join(FORMATS)}, got {args.format!r}")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers: must be an integer >= 1, got {args.workers}")
-    if args.threads is not None and args.threads < 1:
-        raise UsageError(f"--threads: must be an integer >= 1, got {args.threads}")
+    threads = _threads_option(args.threads)
     if args.executor not in execute.EXECUTORS:
         raise UsageError(f"--executor: must be one of {', '.join(execute.EXECUTORS)}, got {args.executor!r}")
     if args.executor == "inline" and (args.workers is not None or args.scheduler is not None):
@@ -207,7 +210,7 @@ def _sweep(args) -> int:
     out = Path(args.out) if args.out else Path(args.study).with_suffix("")
     try:
         info = execute.run(study, out, args.executor, resume=args.resume, force=args.force, workers=args.workers,
-                           scheduler=args.scheduler, threads=args.threads, progress=not args.quiet)
+                           scheduler=args.scheduler, threads=threads, progress=not args.quiet)
     except (KeyboardInterrupt, SystemError) as exc:
         if isinstance(exc, SystemError) and not _interrupted(exc):
             raise
@@ -221,6 +224,16 @@ def _sweep(args) -> int:
         print(f"study: {info['computed']} task(s) computed, {info['skipped']} already done, {info['seconds']:.1f} s; "
               f"wrote {out / store.ZARR}, summary.md and {len(written)} figure(s) to {out}/", file=sys.stderr)
     return 0
+
+
+def _threads_option(value):
+    """--threads N|auto (None: not given)."""
+    if value is None:
+        return None
+    try:
+        return threads_setting.parse(value, "--threads")
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _interrupted(exc) -> bool:
@@ -256,6 +269,18 @@ def _write_study_outputs(ds, out: Path, formats) -> list:
     return final[:-1]
 
 
+def _simulation(args) -> int:
+    """diffswarm reproduce | run | static."""
+    if args.command == "reproduce":
+        algs = ["atc", "proposed"] + (["vss", "selective", "noncooperative"] if args.ablations else [])
+        cfg = _overridden(presets.paper().replace(**{"simulation.algorithms": algs}), args)  # --set may change them
+        return _run_mobile(cfg, Path(args.out), args.force, args.quiet)
+    if args.command == "run":
+        cfg = _overridden(load_config(args.config), args)
+        return _run_mobile(cfg, Path(args.out), args.force, args.quiet, Path(args.config).resolve().parent)
+    return _run_static(args.config, args)
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -269,15 +294,9 @@ def main(argv=None) -> int:
                 raise UsageError(f"--preset: must be one of {', '.join(presets.PRESETS)}, study; got {args.preset!r}")
             sys.stdout.write(presets.PRESETS[args.preset]().to_toml(comments=True))
             return 0
-        if args.command == "reproduce":
-            algs = ["atc", "proposed"] + (["vss", "selective", "noncooperative"] if args.ablations else [])
-            cfg = _overridden(presets.paper().replace(**{"simulation.algorithms": algs}), args)  # --set may change them
-            return _run_mobile(cfg, Path(args.out), args.force, args.quiet)
-        if args.command == "run":
-            cfg = _overridden(load_config(args.config), args)
-            return _run_mobile(cfg, Path(args.out), args.force, args.quiet, Path(args.config).resolve().parent)
-        if args.command == "static":
-            return _run_static(args.config, args)
+        if args.command in ("reproduce", "run", "static"):
+            with threads_setting.use(_threads_option(args.threads)):
+                return _simulation(args)
         if args.command == "sweep":
             return _sweep(args)
     except DiffswarmError as exc:

@@ -42,6 +42,7 @@ from typing import Callable
 import numpy as np
 
 from .core.record import Curves, guard
+from .core.threads import Governor
 from .errors import SimulationDiverged
 
 
@@ -100,24 +101,26 @@ def run(comp: Composition, ns: dict, draw: Callable, iterations: int, curves: Cu
             ns.setdefault(st.keeps, None)
     state = set(ns) | {"i", "z"}
     limit = None
-    for i in range(iterations):
-        ns["i"] = i
-        ns["z"] = draw()
-        with np.errstate(over="ignore", invalid="ignore"):
-            for st in comp.stages:
-                ns.update(st(ns))
-            m = comp.metrics(ns)
-        guard(m, comp.guard, i, describe, limit)
-        if i == 0 and comp.divergence > 0:
-            limit = comp.divergence * np.maximum(np.nan_to_num(m[comp.guard[0]], nan=1.0), 1.0)
-        curves.store(m, i, runs, P, A)
-        for observe in comp.observers:
-            observe(ns, i)
-        for dst, src in comp.carry.items():
-            ns[dst] = ns[src]
-        for name in [n for n in ns if n not in state]:
-            del ns[name]
-        progress.update(1)
+    with Governor() as threads:  # numba's thread count: fixed, or giving way to other work (core/threads.py)
+        for i in range(iterations):
+            threads.tick()
+            ns["i"] = i
+            ns["z"] = draw()
+            with np.errstate(over="ignore", invalid="ignore"):
+                for st in comp.stages:
+                    ns.update(st(ns))
+                m = comp.metrics(ns)
+            guard(m, comp.guard, i, describe, limit)
+            if i == 0 and comp.divergence > 0:
+                limit = comp.divergence * np.maximum(np.nan_to_num(m[comp.guard[0]], nan=1.0), 1.0)
+            curves.store(m, i, runs, P, A)
+            for observe in comp.observers:
+                observe(ns, i)
+            for dst, src in comp.carry.items():
+                ns[dst] = ns[src]
+            for name in [n for n in ns if n not in state]:
+                del ns[name]
+            progress.update(1)
 
 
 def run_chunks(run_ids, chunk: int, build: Callable, iterations: int, curves: Curves, P: int, A: int, progress):

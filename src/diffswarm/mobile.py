@@ -27,6 +27,7 @@ from . import engine
 from .algorithms import ALGORITHMS, any_adaptive, check_combinations
 from .core import budget
 from .core import progress as progress_bar
+from .core import threads as threads_setting
 from .core.batch import Batch, column
 from .core.stats import run_mean
 from .core.dataset import attributes, curve_variables, one_point
@@ -142,13 +143,12 @@ def _metrics(cfg: Config, batch: Batch, model):
 
     def metrics(ns):
         table, geom, fl = ns["table"], ns["geom"], ns["faults"]
-        B = batch.size
         n_comb = table.count.astype(float)
         alive = everyone if fl.alive is None else fl.alive
         if central.any():
             n_comb[central] = (alive[central].sum(axis=1, keepdims=True) - 1.0) * alive[central]
         counted = fl.counted()
-        m = swarm_metrics(ns["w"], ns["w_o"], ns["x"], ns["v"], ns["vg"], ns["mu"], n_comb, geom.dist.reshape(B, -1),
+        m = swarm_metrics(ns["w"], ns["w_o"], ns["x"], ns["v"], ns["vg"], ns["mu"], n_comb, geom.dist, geom.table.start,
                           everyone if counted is None else counted, ns["v_o"])
         messages = m[:, 3] * per_link + sel_rows * geom.table.count.sum(axis=1)
         if central.any():  # every live node sends its data and velocity and receives w and v^g
@@ -159,7 +159,7 @@ def _metrics(cfg: Config, batch: Batch, model):
             "centroid_distance": m[:, 4], "centroid_speed": m[:, 5], "mean_speed": m[:, 6],
             "min_separation": np.where(np.isfinite(m[:, 7]), m[:, 7], np.nan),
             "velocity_mse": m[:, 8], "disagreement": m[:, 9], "lag": m[:, 10],
-            "live_fraction": alive.sum(axis=1) / N, "component": largest_component(reach.idx, reach.valid, alive),
+            "live_fraction": alive.sum(axis=1) / N, "component": largest_component(*reach.csr(), alive),
             DEFINED: m[:, 11] > 0,
         }
 
@@ -257,9 +257,10 @@ def memory_needed(cfg: Config, P: int, R: int, chunk_runs: int | None = None, ke
     B = P * A * min(R, c)
     if cfg.neighbors.rule == "nearest":
         K, tables = cfg.neighbors.n_nn + 1, 2
-    else:  # the table holds the largest degree: twice the initial box's mean degree (the swarm compresses), at most N
+    else:  # one slot per link: twice the initial box's mean degree (the swarm compresses), at most N; measured
+        # 34 bytes per slot at 10^6 nodes (index, use flag, distance, weights and their temporaries)
         ball = np.pi * cfg.neighbors.radius**2 if M == 2 else 4 / 3 * np.pi * cfg.neighbors.radius**3
-        K, tables = int(min(N, max(64, 2 * N * ball / max(cfg.initial.size, 1e-9) ** M))), 6
+        K, tables = int(min(N, max(8, 2 * N * ball / max(cfg.initial.size, 1e-9) ** M))), 6
     parts = {"state": 12 * B * N * M * 8, "neighbour tables": tables * B * N * K * 8,
              "curves": (2 if keep_runs else 1) * (len(METRICS) + 2) * P * A * R * T * 8,
              "snapshots": 2 * P * A * len(cfg.simulation.snapshots) * N * M * 8, "paths": 2 * P * A * T * M * 8}
@@ -290,7 +291,7 @@ def default_chunk(cfg: Config, R: int, rows_per_run: int = 1) -> int:
 def simulate(config: Config | None = None, algorithms: Sequence[str] | None = None, runs: int | Sequence[int] | None = None,
              iterations: int | None = None, seed: int | None = None, keep_runs: bool = False,
              progress: bool = False, chunk_runs: int | None = None, raise_on_divergence: bool = True,
-             base_dir: str | Path | None = None, inputs=()) -> xr.Dataset:
+             base_dir: str | Path | None = None, inputs=(), threads: int | str | None = None) -> xr.Dataset:
     """Simulate a mobile adaptive network and return the run-averaged curves as an xarray Dataset.
 
     config: a :class:`Config` (default: the paper's setup). algorithms, runs, iterations, seed
@@ -304,15 +305,17 @@ def simulate(config: Config | None = None, algorithms: Sequence[str] | None = No
     :mod:`diffswarm.stages.faults`). A non-finite state raises
     :class:`SimulationDiverged`, whose ``partial`` holds the Dataset computed until then (or, with
     raise_on_divergence=False, that Dataset is returned with attribute ``diverged_at_iteration``).
+    ``threads``: numba threads, a number or 'auto' (default: DIFFSWARM_THREADS, else 'auto', which
+    gives way to other running work; :mod:`diffswarm.core.threads`); the numbers do not depend on it.
     """
     cfg = _config(config)
     return one_point(lambda: simulate_batch([cfg], algorithms, runs, iterations, seed, keep_runs, progress, chunk_runs,
-                                            True, base_dir, inputs), raise_on_divergence)
+                                            True, base_dir, inputs, threads), raise_on_divergence)
 
 
 def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterations=None, seed=None, keep_runs: bool = False,
                    progress: bool = False, chunk_runs: int | None = None, raise_on_divergence: bool = True,
-                   base_dir: str | Path | None = None, inputs=()) -> xr.Dataset:
+                   base_dir: str | Path | None = None, inputs=(), threads: int | str | None = None) -> xr.Dataset:
     """Simulate several scenarios (points) that differ only in per-row parameters (mu, delta, xi,
     R, kappa, ...) and in their initial state and target, on one batch; the Dataset gains a
     ``point`` dimension. Row (p, a, r) equals point p simulated alone, bit for bit."""
@@ -322,12 +325,14 @@ def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterati
     resolved, run_ids = overrides.apply_all(points, Config, EXAMPLE, runs=runs, iterations=iterations, seed=seed,
                                             algorithms=algorithms)
     chunk_runs = overrides.chunk(chunk_runs)
+    threads = None if threads is None else threads_setting.parse(threads)
     cfg = resolved[0]
     budget.check(*memory_needed(cfg, len(resolved), len(run_ids), chunk_runs, keep_runs))
     bar = progress_bar.bar(cfg.simulation.iterations * _n_chunks(cfg, len(run_ids), chunk_runs, len(resolved)),
                            "diffswarm", progress)
     try:
-        out = run_points(resolved, run_ids, chunk_runs, bar, None if base_dir is None else Path(base_dir), tuple(inputs))
+        with threads_setting.use(threads):
+            out = run_points(resolved, run_ids, chunk_runs, bar, None if base_dir is None else Path(base_dir), tuple(inputs))
     finally:
         bar.close()
     ds = dataset(out, resolved, run_ids, keep_runs)

@@ -27,6 +27,7 @@ from . import engine, theory
 from .algorithms import ALGORITHMS, any_adaptive, check_combinations
 from .core import budget
 from .core import progress as progress_bar
+from .core import threads as threads_setting
 from .core.batch import Batch, column
 from .core.dataset import attributes, curve_variables, one_point
 from .core.record import DEFINED, Curves, estimate_msd, largest_component
@@ -134,7 +135,7 @@ def composition(cfg: StaticConfig, nets, batch: Batch, data: sensing.Regression,
         alive = everyone if fl.alive is None else fl.alive
         msd = estimate_msd(ns["w"], ns["w_o"], counted)
         out = {"msd": msd, "live_fraction": alive.mean(axis=1),
-               "component": largest_component(reach.idx, reach.valid, alive)}
+               "component": largest_component(*reach.csr(), alive)}
         if counted is not None:
             out[DEFINED] = counted.any(axis=1)
         return out
@@ -152,18 +153,17 @@ def fixed_matrices(nets, batch: Batch):
     A = C = I on the rows of non-cooperative strategies."""
     B, N = batch.size, nets[0].N
     links = table_of(nets[0].adjacency, B)
-    a_self, a_nbr = np.empty((B, N)), np.empty((B, N, links.shape[2]))
+    a_self, a_nbr = np.empty((B, N)), np.empty(links.n_slots)
     c_self, c_nbr = np.empty_like(a_self), np.empty_like(a_nbr)
     block = len(batch.algorithms) * batch.runs
     for p, net in enumerate(nets):
         for cooperative, rows in batch.groups(lambda alg: alg.cooperative):
             rows = np.arange(B)[rows]
             rows = rows[(rows >= p * block) & (rows < (p + 1) * block)]  # this point's rows of the group
-            sub = links.select(rows)
-            n = sub.shape[0]
-            a = from_matrix(net.A, sub, n) if cooperative else identity_weights(sub)
-            c = from_matrix(net.C, sub, n) if cooperative else identity_weights(sub)
-            a_self[rows], a_nbr[rows], c_self[rows], c_nbr[rows] = a[0], a[1], c[0], c[1]
+            sub, slots = links.select(rows), links.slots(rows)
+            a = from_matrix(net.A, sub, sub.B) if cooperative else identity_weights(sub)
+            c = from_matrix(net.C, sub, sub.B) if cooperative else identity_weights(sub)
+            a_self[rows], a_nbr[slots], c_self[rows], c_nbr[slots] = a[0], a[1], c[0], c[1]
     return (a_self, a_nbr), (c_self, c_nbr)
 
 
@@ -195,7 +195,7 @@ STATIC_PER_POINT = ("strategy.mu", "strategy.combination", "strategy.data_sharin
 
 def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
                     keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None,
-                    raise_on_divergence: bool = True, inputs=(), A=None, C=None) -> xr.Dataset:
+                    raise_on_divergence: bool = True, inputs=(), A=None, C=None, threads=None) -> xr.Dataset:
     """Simulate a static network for each strategy; return MSD curves with theory where it applies.
 
     Variables: ``msd``, ``msd_db``, ``msd_se`` over (strategy, iteration); ``msd_theory`` (tier 3,
@@ -206,16 +206,17 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
     combination rule. Overrides, ``inputs`` and divergence as in :func:`diffswarm.simulate`.
     ``A`` and ``C`` (N x N, on the graph's links and the diagonal, non-negative; A's columns sum to
     one, C's rows or columns) replace the matrices of ``strategy.combination`` and
-    ``strategy.data_sharing``, e.g. ``C = A.T``; the theory then uses them too.
+    ``strategy.data_sharing``, e.g. ``C = A.T``; the theory then uses them too. ``threads`` as in
+    :func:`diffswarm.simulate`.
     """
     cfg = overrides.scenario(cfg, StaticConfig, EXAMPLE)
     return one_point(lambda: simulate_static_batch([cfg], strategies, runs, iterations, seed, base_dir, keep_runs, progress,
-                                                   chunk_runs, True, inputs, A, C), raise_on_divergence)
+                                                   chunk_runs, True, inputs, A, C, threads), raise_on_divergence)
 
 
 def simulate_static_batch(points, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
                           keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None,
-                          raise_on_divergence: bool = True, inputs=(), A=None, C=None) -> xr.Dataset:
+                          raise_on_divergence: bool = True, inputs=(), A=None, C=None, threads=None) -> xr.Dataset:
     """Several static scenarios (points) on one batch: the same graph, data model, strategies and
     simulation, each with its own steps, noise and regressor variances, weights and w°
     (:data:`STATIC_PER_POINT`). The Dataset gains a ``point`` dimension; row (p, a, r) equals point
@@ -225,6 +226,7 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
     overrides.flags("simulate_static", keep_runs=keep_runs, progress=progress, raise_on_divergence=raise_on_divergence)
     inputs = overrides.stages("simulate_static", inputs)
     chunk_runs = overrides.chunk(chunk_runs)
+    threads = None if threads is None else threads_setting.parse(threads)
     base = overrides.base_dir("simulate_static", base_dir)
     if cfgs[0].graph.kind == "geometric":  # before the graph is drawn (an adjacency is already in memory)
         budget.check(*memory_needed(cfgs[0], cfgs[0].graph.nodes, len(cfgs), len(run_ids), keep_runs))
@@ -254,7 +256,7 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
                     theory.check_stability(A_s, C_s, mu_s, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg, strategy=strat)
     curves = Curves(STATIC_METRICS, P, S, R, T)
     err_sum, err_sq, counted = np.zeros((P * S, T, N, M)), np.zeros((P * S, T, N, M)), np.zeros(T)
-    K = max(1, table_of(nets[0].adjacency).shape[2])
+    K = max(1, int(nets[0].adjacency.sum(axis=1).max()))  # slots per node, at most
     chunk = chunk_runs or int(max(1, min(R, 8_000_000 // max(1, P * S * N * K * M))))
 
     def build(ids, start):
@@ -279,7 +281,8 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
 
     bar = progress_bar.bar(T * -(-R // chunk), "diffswarm static", progress)
     try:
-        diverged = engine.run_chunks(run_ids, chunk, build, T, curves, P, S, bar)
+        with threads_setting.use(threads):
+            diverged = engine.run_chunks(run_ids, chunk, build, T, curves, P, S, bar)
     finally:
         bar.close()
     with np.errstate(invalid="ignore", divide="ignore"):

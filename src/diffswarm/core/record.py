@@ -65,19 +65,20 @@ def estimate_msd(w, w_o, counted=None) -> np.ndarray:
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def largest_component(idx, valid, alive):
-    """Per row: the largest connected component of the live nodes over the table's links, as a
-    fraction of the live nodes (union-find; NaN with no live node). idx, valid (B, N, K); alive (B, N)."""
-    B, N, K = idx.shape
+def largest_component(start, nbr, valid, alive):
+    """Per row: the largest connected component of the live nodes over a table's links, as a
+    fraction of the live nodes (union-find; NaN with no live node). start, nbr, valid: the table's
+    CSR arrays (:meth:`~diffswarm.stages.neighbors.Table.csr`); alive (B, N)."""
+    B, N = alive.shape
     out = np.empty(B)
     for b in prange(B):
         parent = np.arange(N)
         for k in range(N):
             if not alive[b, k]:
                 continue
-            for j in range(K):
-                if valid[b, k, j]:
-                    rk, rl = _root(parent, k), _root(parent, idx[b, k, j])
+            for s in range(start[b * N + k], start[b * N + k + 1]):
+                if valid[s]:
+                    rk, rl = _root(parent, k), _root(parent, nbr[s] - b * N)
                     if rk != rl:
                         parent[max(rk, rl)] = min(rk, rl)
         size = np.zeros(N, np.int64)
@@ -100,7 +101,7 @@ def _root(parent, k):
 
 
 @njit(parallel=True, cache=True, nogil=True, error_model="numpy")
-def swarm_metrics(w, w_o, x, v, vg, mu, n_comb, dist, counted, v_o):
+def swarm_metrics(w, w_o, x, v, vg, mu, n_comb, dist, start, counted, v_o):
     """Per-row metrics of a mobile network, one pass (model.md 1.5, 2.2 step 9), over the n nodes
     that ``counted`` (B, N) marks (live and honest; all of them when nothing fails): columns
     0 msd = (1/n) sum_k ||w°(i) - w_k||^2   1 mean mu_k        2 mean (|N_k| - 1)   3 sum over all N of (|N_k| - 1)
@@ -108,7 +109,8 @@ def swarm_metrics(w, w_o, x, v, vg, mu, n_comb, dist, counted, v_o):
     8 (1/n) sum_k ||v-bar - v^g_k||^2        9 (1/n) sum_k ||v-bar - v_k||^2
     10 lag = (w°(i) - x-bar) . v° / ||v°||^2 (time the target needs to cover the along-track gap;
        NaN when it stands still)            11 n
-    x-bar, v-bar: means over the counted nodes. Arrays (B, N, M) / (B, N) / w_o, v_o (B, M) / dist (B, N*K)."""
+    x-bar, v-bar: means over the counted nodes. Arrays (B, N, M) / (B, N) / w_o, v_o (B, M); dist
+    (L,) per slot of a table with row starts ``start`` (B*N + 1,)."""
     R, N, M = x.shape
     out = np.empty((R, 12))
     for r in prange(R):
@@ -159,8 +161,8 @@ def swarm_metrics(w, w_o, x, v, vg, mu, n_comb, dist, counted, v_o):
                 b = vbar[m] - v[r, k, m]
                 dg += b * b
         mind = np.inf
-        for j in range(dist.shape[1]):
-            mind = min(mind, dist[r, j])
+        for s in range(start[r * N], start[(r + 1) * N]):
+            mind = min(mind, dist[s])
         out[r, 0] = msd / n
         out[r, 1] = smu / n
         out[r, 2] = links / n

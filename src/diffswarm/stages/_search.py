@@ -12,8 +12,6 @@ from numba import njit, prange
 _OPTS = dict(cache=True, nogil=True)
 
 
-
-
 @njit(inline="always")
 def _insert(best_d, best_i, d2, l, K):
     """Insert (d2, l) into the K-best list sorted by (d2, index)."""
@@ -82,12 +80,9 @@ def dense_nearest(x, K, R2, hint):
 
 
 @njit(parallel=True, **_OPTS)
-def dense_radius(x, R2, K):
-    """All others within sqrt(R2[r]), in index order: idx (R, N, K), d2 (R, N, K) (+inf on unused
-    slots) and the count found per node (R, N). K is the capacity; K = 0 only counts."""
+def dense_radius_count(x, R2):
+    """The number of others within sqrt(R2[r]) of each node, (R, N)."""
     R, N, M = x.shape
-    idx = np.empty((R, N, K), np.int64)
-    d2o = np.full((R, N, K), np.inf)
     count = np.zeros((R, N), np.int64)
     for t in prange(R * N):
         r = t // N
@@ -100,14 +95,33 @@ def dense_radius(x, R2, K):
                     dx = x[r, l, m] - x[r, k, m]
                     s += dx * dx
                 if s <= R2[r]:
-                    if c < K:
-                        idx[r, k, c] = l
-                        d2o[r, k, c] = s
                     c += 1
         count[r, k] = c
-        for j in range(min(c, K), K):
-            idx[r, k, j] = k
-    return idx, d2o, count
+    return count
+
+
+@njit(parallel=True, **_OPTS)
+def dense_radius_fill(x, R2, start):
+    """All others within sqrt(R2[r]), in index order, into the slots start[b]:start[b+1] of flat
+    row b = r N + k (from :func:`dense_radius_count`): nbr (L,) flat rows r N + l, d2 (L,)."""
+    R, N, M = x.shape
+    nbr = np.empty(start[-1], np.int64)
+    d2o = np.empty(start[-1])
+    for t in prange(R * N):
+        r = t // N
+        k = t - r * N
+        c = start[t]
+        for l in range(N):
+            if l != k:
+                s = 0.0
+                for m in range(M):
+                    dx = x[r, l, m] - x[r, k, m]
+                    s += dx * dx
+                if s <= R2[r]:
+                    nbr[c] = r * N + l
+                    d2o[c] = s
+                    c += 1
+    return nbr, d2o
 
 
 @njit(**_OPTS)
@@ -147,7 +161,7 @@ def cell_grid(x, origin, side, pad, ext, strides):
 
 
 @njit(parallel=True, **_OPTS)
-def cells_query(xs, order, cell, start, strides, origin, side, K, R2, mode, hint):
+def cells_query(xs, order, cell, start, strides, origin, side, K, R2, mode, hint, slot):
     """Cell-list search in one run.
 
     xs (N, M): positions sorted by cell key; order (N,): node id of each sorted position; cell
@@ -157,8 +171,10 @@ def cells_query(xs, order, cell, start, strides, origin, side, K, R2, mode, hint
     Each node scans only the cells that meet its search ball: radius R, or, in mode 0 with a
     ``hint`` (N, Kh) of node ids, the largest hinted distance when K distinct hinted nodes lie
     within R (a bound on the K-th nearest, as in :func:`dense_nearest`).
-    mode 0: the K nearest within R by (d2, index); mode 1: all within R in index order (K is the
-    capacity; K = 0 only counts). Returns idx (N, K), d2 (N, K) by node id, and counts (N,).
+    Results go into the slots slot[k]:slot[k+1] of node id k (L = slot[-1]).
+    mode 0: the K nearest within R by (d2, index), K slots per node (+inf on unused slots);
+    mode 1: all within R in index order; an empty ``slot`` only counts.
+    Returns idx (L,) node ids, d2 (L,) and counts (N,) (mode 1).
     """
     N, M = xs.shape
     Kc = max(K, 1)
@@ -166,13 +182,20 @@ def cells_query(xs, order, cell, start, strides, origin, side, K, R2, mode, hint
     pos = np.empty(N, np.int64)  # sorted position of each node id
     for p in range(N):
         pos[order[p]] = p
-    idx = np.empty((N, Kc), np.int64)
-    d2o = np.full((N, Kc), np.inf)
+    fill = slot.size > 0
+    L = slot[-1] if fill else 0
+    cap = 0  # the largest row: the size of the sorting scratch (mode 1)
+    if fill and mode == 1:
+        for k in range(N):
+            cap = max(cap, slot[k + 1] - slot[k])
+    idx = np.empty(L, np.int64)
+    d2o = np.empty(L)
     counts = np.zeros(N, np.int64)
     n_blocks = min(N, 256)
     for blk in prange(n_blocks):  # scratch per block of nodes, not per node
         best_d = np.empty(Kc)
         best_i = np.empty(Kc, np.int64)
+        found = np.empty(cap, np.int64)
         lo = np.empty(3, np.int64)
         hi = np.zeros(3, np.int64)
         st = np.zeros(3, np.int64)
@@ -226,27 +249,34 @@ def cells_query(xs, order, cell, start, strides, origin, side, K, R2, mode, hint
                                     if s < best_d[K - 1] or (s == best_d[K - 1] and l < best_i[K - 1]):
                                         _insert(best_d, best_i, s, l, K)
                                 else:
-                                    if c < K:
-                                        idx[k, c] = l
-                                        d2o[k, c] = s
+                                    if fill:
+                                        found[c] = l
                                     c += 1
             if mode == 0:
                 for j in range(K):
-                    idx[k, j] = best_i[j]
-                    d2o[k, j] = best_d[j]
+                    idx[slot[k] + j] = best_i[j]
+                    d2o[slot[k] + j] = best_d[j]
             else:
                 counts[k] = c
-                n = min(c, K)
-                for a in range(1, n):  # index order (canonical): insertion sort on the few found
-                    vi = idx[k, a]
-                    vd = d2o[k, a]
-                    b = a - 1
-                    while b >= 0 and idx[k, b] > vi:
-                        idx[k, b + 1] = idx[k, b]
-                        d2o[k, b + 1] = d2o[k, b]
-                        b -= 1
-                    idx[k, b + 1] = vi
-                    d2o[k, b + 1] = vd
-                for j in range(n, K):
-                    idx[k, j] = k
-    return idx[:, :K], d2o[:, :K], counts
+                if fill:
+                    # index order (canonical): sort the ids found in cache-resident scratch (each
+                    # cell's ids arrive ascending), then write them and their d2 once; d2 is
+                    # recomputed in the same operation order, so it is the same number
+                    for a in range(1, c):
+                        vi = found[a]
+                        b = a - 1
+                        while b >= 0 and found[b] > vi:
+                            found[b + 1] = found[b]
+                            b -= 1
+                        found[b + 1] = vi
+                    o = slot[k]
+                    for a in range(c):
+                        l = found[a]
+                        q = pos[l]
+                        s = 0.0
+                        for m in range(M):
+                            dx = xs[q, m] - xs[p, m]
+                            s += dx * dx
+                        idx[o + a] = l
+                        d2o[o + a] = s
+    return idx, d2o, counts

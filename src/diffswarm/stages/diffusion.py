@@ -8,7 +8,7 @@ and the orders that compose them:
 
 The centre-of-gravity velocity v^g diffuses the same way with identity regressor, data v_{l,i}
 and step delta (model.md 1.3). Weights come as (self, neighbours) pairs: ``c_self`` (B, N) is
-c_kk and ``c_nbr`` (B, N, K) is c_lk on the table's slots. The sums over neighbours run in the
+c_kk and ``c_nbr`` (L,) is c_lk on the table's slots. The sums over neighbours run in the
 compiled kernels below, in slot order and skipping unused slots, so a row's numbers do not depend
 on which rows share its batch.
 """
@@ -20,6 +20,7 @@ from numba import njit, prange
 
 from ..core.batch import take_rows
 from ..core.vec import rows
+from .weights import no_neighbour_weights
 
 ORDERS = ("atc", "cta", "centralized")
 
@@ -30,8 +31,7 @@ def adapt_lms(w, u, d, table, c_self, c_nbr, mu):
     w (B, N, M) estimates w_{k,i-1}; u (B, N, M) row regressors; d (B, N); mu (B, N).
     """
     B, N, M = w.shape
-    fi, fv = table.flat()
-    out = adapt_lms_rows(rows(w), rows(u), rows(d), fi, fv, rows(c_self), rows(c_nbr).reshape(B * N, -1), rows(mu))
+    out = adapt_lms_rows(rows(w), rows(u), rows(d), *table.csr(), rows(c_self), _slots(c_nbr), rows(mu))
     return out.reshape(B, N, M)
 
 
@@ -45,8 +45,7 @@ def adapt_identity(w, q, table, c_self, c_nbr, mu):
         full = np.empty((B, N))
         full[...] = mu
         mu = full
-    fi, fv = table.flat()
-    out = adapt_identity_rows(rows(w), rows(q), fi, fv, rows(c_self), rows(c_nbr).reshape(B * N, -1), rows(mu))
+    out = adapt_identity_rows(rows(w), rows(q), *table.csr(), rows(c_self), _slots(c_nbr), rows(mu))
     return out.reshape(B, N, M)
 
 
@@ -54,10 +53,16 @@ def combine(psi, table, a_self, a_nbr, sent=None):
     """w_k = a_kk psi_k + sum_{l in N_k} a_lk psi'_l  (A left-stochastic: column k is node k's weights);
     psi'_l is what node l shares (``sent``: forged on adversaries; None: psi itself)."""
     B, N, M = psi.shape
-    fi, fv = table.flat()
     own = rows(psi)
-    return combine_rows(own, own if sent is None else rows(sent), fi, fv, rows(a_self),
-                        rows(a_nbr).reshape(B * N, -1)).reshape(B, N, M)
+    return combine_rows(own, own if sent is None else rows(sent), *table.csr(), rows(a_self), _slots(a_nbr)).reshape(B, N, M)
+
+
+def _slots(values):
+    """Per-slot weights for a kernel; C = I's zero view becomes an empty array (the kernels then
+    skip the neighbour sums, whose terms would all be zero)."""
+    if no_neighbour_weights(values):
+        return np.zeros(0)
+    return np.ascontiguousarray(values, dtype=np.float64)
 
 
 #: how a combine step merges the neighbourhood: with A's weights, or robustly (unweighted)
@@ -72,10 +77,9 @@ def robust_combine(psi, table, combiner, trim, sent=None):
 
     Unweighted; cost O(M n log n) per node (a sort per coordinate) against O(M n) for weights."""
     B, N, M = psi.shape
-    fi, fv = table.flat()
     own = rows(psi)
     t = 0.5 if combiner == "median" else float(trim)
-    return robust_rows(own, own if sent is None else rows(sent), fi, fv, t, combiner == "median").reshape(B, N, M)
+    return robust_rows(own, own if sent is None else rows(sent), *table.csr(), t, combiner == "median").reshape(B, N, M)
 
 
 def _centre(w):
@@ -111,41 +115,40 @@ def centralized_identity(w, q, delta, alive=None):
 
 
 # ----------------------------------------------------------------------------------------------
-# compiled sums over neighbourhoods (flat rows b = r N + k; idx holds flat row indices)
+# compiled sums over neighbourhoods (flat rows b = r N + k; the slots of row b are
+# start[b]:start[b+1], nbr holds flat row indices)
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def combine_rows(psi, sent, idx, valid, a_self, a_nbr):
-    """w_b = a_self[b] psi_b + sum_j a_nbr[b, j] sent[idx[b, j]]   (psi (B, M)) — the combine step.
+def combine_rows(psi, sent, start, nbr, valid, a_self, a_nbr):
+    """w_b = a_self[b] psi_b + sum_s a_nbr[s] sent[nbr[s]]   (psi (B, M)) — the combine step.
 
     Every sum here starts with node b's own term, then its neighbours in slot order."""
-    B, K = idx.shape
-    M = psi.shape[1]
+    B, M = psi.shape
     out = np.empty((B, M))
     for b in prange(B):
         for m in range(M):
             acc = a_self[b] * psi[b, m]
-            for j in range(K):
-                if valid[b, j]:
-                    acc += a_nbr[b, j] * sent[idx[b, j], m]
+            for s in range(start[b], start[b + 1]):
+                if valid[s]:
+                    acc += a_nbr[s] * sent[nbr[s], m]
             out[b, m] = acc
     return out
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def robust_rows(psi, sent, idx, valid, trim, median):
-    """Coordinate-wise median or trimmed mean of {psi_b} ∪ {sent[idx[b, j]] : valid} per flat row b."""
-    B, K = idx.shape
-    M = psi.shape[1]
+def robust_rows(psi, sent, start, nbr, valid, trim, median):
+    """Coordinate-wise median or trimmed mean of {psi_b} ∪ {sent[nbr[s]] : valid} per flat row b."""
+    B, M = psi.shape
     out = np.empty((B, M))
     for b in prange(B):
-        buf = np.empty(K + 1)
+        buf = np.empty(start[b + 1] - start[b] + 1)
         for m in range(M):
             n = 1
             buf[0] = psi[b, m]
-            for j in range(K):
-                if valid[b, j]:
-                    buf[n] = sent[idx[b, j], m]
+            for s in range(start[b], start[b + 1]):
+                if valid[s]:
+                    buf[n] = sent[nbr[s], m]
                     n += 1
             vals = np.sort(buf[:n])
             if median:
@@ -163,41 +166,41 @@ def robust_rows(psi, sent, idx, valid, trim, median):
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def adapt_identity_rows(w, q, idx, valid, c_self, c_nbr, mu):
-    """psi_b = w_b + mu_b [c_self[b] (q_b - w_b) + sum_j c_nbr[b, j] (q[idx[b, j]] - w_b)]."""
-    B, K = idx.shape
-    M = q.shape[1]
+def adapt_identity_rows(w, q, start, nbr, valid, c_self, c_nbr, mu):
+    """psi_b = w_b + mu_b [c_self[b] (q_b - w_b) + sum_s c_nbr[s] (q[nbr[s]] - w_b)]."""
+    B, M = q.shape
     out = np.empty((B, M))
+    skip = c_nbr.size == 0  # C = I: no neighbour terms
     for b in prange(B):
         for m in range(M):
             acc = c_self[b] * (q[b, m] - w[b, m])
-            for j in range(K):
-                if valid[b, j]:
-                    acc += c_nbr[b, j] * (q[idx[b, j], m] - w[b, m])
+            for s in range(start[b], start[b] if skip else start[b + 1]):
+                if valid[s]:
+                    acc += c_nbr[s] * (q[nbr[s], m] - w[b, m])
             out[b, m] = w[b, m] + mu[b] * acc
     return out
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def adapt_lms_rows(w, u, d, idx, valid, c_self, c_nbr, mu):
+def adapt_lms_rows(w, u, d, start, nbr, valid, c_self, c_nbr, mu):
     """psi_b = w_b + mu_b sum_{l in {b} + N_b} c_lb u_l^T (d_l - u_l w_b)   — the LMS adapt step."""
-    B, K = idx.shape
-    M = w.shape[1]
+    B, M = w.shape
     out = np.empty((B, M))
+    skip = c_nbr.size == 0  # C = I: no neighbour terms
     for b in prange(B):
         e = d[b]
         for m in range(M):
             e -= u[b, m] * w[b, m]
         for m in range(M):
             out[b, m] = c_self[b] * e * u[b, m]  # out accumulates the gradient, own term first
-        for j in range(K):
-            if valid[b, j]:
-                l = idx[b, j]
+        for s in range(start[b], start[b] if skip else start[b + 1]):
+            if valid[s]:
+                l = nbr[s]
                 e = d[l]
                 for m in range(M):
                     e -= u[l, m] * w[b, m]
                 for m in range(M):
-                    out[b, m] += c_nbr[b, j] * e * u[l, m]
+                    out[b, m] += c_nbr[s] * e * u[l, m]
         for m in range(M):
             out[b, m] = w[b, m] + mu[b] * out[b, m]
     return out
@@ -239,8 +242,9 @@ def _diffuse_groups(w, vg, v, obs, table, a, c, mu, memory, faults, form, delta,
     for how, sel in groups:
         pick = lambda x: take_rows(x, sel)  # noqa: E731
         forge = None if faults.forge is None else (lambda values, sel=sel: _forge_rows(faults.forge, values, sel, w.shape))
+        slots = table.slots(sel)
         part = _diffuse(how, w[sel], pick(vg), pick(v), obs.select(sel), table.select(sel),
-                        None if a is None else (a[0][sel], a[1][sel]), (c[0][sel], c[1][sel]), mu[sel],
+                        None if a is None else (a[0][sel], a[1][slots]), (c[0][sel], c[1][slots]), mu[sel],
                         pick(memory), pick(faults.alive), forge, form, pick(delta), pick(nu), trim)
         out["w"][sel] = part["w"]
         if vg is not None:

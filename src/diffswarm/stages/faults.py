@@ -11,7 +11,7 @@ data of the iteration:
 - ``alive`` (B, N): a failed node neither senses nor communicates: it leaves every table
   (:func:`~diffswarm.stages.neighbors.available`), keeps its estimates, step size and noise
   estimate, and stops (or drifts at its last velocity); the metrics count live nodes only.
-- ``link_up(table) -> (B, N, K) bool``: which links of a table are up, decided from the two node
+- ``link_up(table) -> (L,) bool``: which links of a table are up, decided from the two node
   identities (symmetric), not from the slot.
 - ``noise_scale`` (B, N): the factor on each node's measurement noise (sensor outliers).
 - ``adversary`` (B, N) and ``forge(values) -> values``: nodes that share false intermediate
@@ -125,11 +125,11 @@ def links(i, ctx, *, p):
     key = ctx.memory.get("key")
     if key is None:
         key = ctx.memory["key"] = ctx.per_run(lambda g: g.integers(0, 2**63, dtype=np.uint64))
-    p = np.asarray(p, float)
-    p = p.reshape(-1, 1, 1) if p.ndim else p  # one value, or one per row
+    p = np.asarray(p, float).reshape(-1)  # one value, or one per row
 
     def link_up(table):
-        return link_uniforms(table.idx, key, np.uint64(i)) >= p
+        u = link_uniforms(table.start, table.nbr, table.N, key, np.uint64(i))
+        return u >= (table.of_rows(p) if p.size > 1 else p)
 
     return Availability(link_up=link_up)
 
@@ -177,17 +177,18 @@ def attack(i, ctx, *, kind, nodes=(), fraction=0.0, decoy=None, bias=None, sigma
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def link_uniforms(idx, key, i):
-    """U in [0, 1) for every slot (b, k, j) of a table from (key[b], i, min(k, l), max(k, l))."""
-    B, N, K = idx.shape
-    out = np.empty((B, N, K))
-    for b in prange(B):
-        for k in range(N):
-            for j in range(K):
-                l = idx[b, k, j]
-                lo, hi = (k, l) if k < l else (l, k)
-                h = _mix(key[b] ^ _mix(i ^ _mix(np.uint64(lo) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(hi))))
-                out[b, k, j] = (h >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+def link_uniforms(start, nbr, N, key, i):
+    """U in [0, 1) for every slot s of a table (CSR ``start``, ``nbr``; flat row b = r N + k,
+    neighbour nbr[s] = r N + l) from (key[r], i, min(k, l), max(k, l))."""
+    out = np.empty(nbr.size)
+    for t in prange(start.size - 1):
+        r = t // N
+        k = t - r * N
+        for s in range(start[t], start[t + 1]):
+            l = nbr[s] - r * N
+            lo, hi = (k, l) if k < l else (l, k)
+            h = _mix(key[r] ^ _mix(i ^ _mix(np.uint64(lo) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(hi))))
+            out[s] = (h >> np.uint64(11)) * (1.0 / 9007199254740992.0)
     return out
 
 

@@ -71,10 +71,6 @@ def load_adjacency(inline, file: str, base_dir: Path | None = None) -> np.ndarra
 def table_of(adj: np.ndarray, R: int = 1) -> Table:
     """The neighbour table (index order) of an adjacency matrix, repeated for R rows."""
     N = adj.shape[0]
-    K = int(adj.sum(1).max()) if N > 1 else 0
-    idx = np.repeat(np.arange(N)[:, None], K, axis=1)
-    valid = np.zeros((N, K), bool)
-    for k in range(N):
-        nb = np.flatnonzero(adj[k])
-        idx[k, :nb.size], valid[k, :nb.size] = nb, True
-    return Table(np.ascontiguousarray(np.broadcast_to(idx, (R, N, K))), np.ascontiguousarray(np.broadcast_to(valid, (R, N, K))))
+    k, l = np.nonzero(adj)  # row-major: by k, then l (index order)
+    sizes = np.bincount(k, minlength=N)
+    return Table.from_rows(np.tile(sizes, R), np.tile(l, R), R, N)

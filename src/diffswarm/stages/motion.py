@@ -29,23 +29,21 @@ def move(w, x, vg, geom, sig2, *, xi1, xi2, xi3, xi_g, dt, r, s_h, h, normalize_
     xi1 ... s_h: (B,) per row; h: 'unit' or 'saturated'; normalize_spacing: divide delta by |G_k| - 1.
     """
     B, N, M = x.shape
-    fi, fv = geom.table.flat()
-    v, xn = motion_rows(rows(w), rows(x), rows(vg), fi, fv, geom.dist.reshape(B * N, -1), rows(sig2),
+    v, xn = motion_rows(rows(w), rows(x), rows(vg), *geom.table.csr(), geom.dist, rows(sig2),
                         xi1, xi2, xi3, xi_g, r, h == "saturated", s_h, normalize_spacing, dt, N)
     return v.reshape(B, N, M), xn.reshape(B, N, M)
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def motion_rows(w, x, vg, idx, valid, dist, sig2, xi1, xi2, xi3, xi_g, r, saturate, s_h, normalize, dt, N):
+def motion_rows(w, x, vg, start, nbr, valid, dist, sig2, xi1, xi2, xi3, xi_g, r, saturate, s_h, normalize, dt, N):
     """The motion law for every flat row b = q N + k (batch row q):
 
     v_b = xi1 h(w_b - x_b) + xi2 v^g_b + xi3 delta_b [+ xi_g g_b/||g_b||],   x_b <- x_b + dt v_b
     delta_b = sum_l (||x_l - x_b|| - r)(x_l - x_b)/||x_l - x_b||  (optionally / |G_b|)
     g_b = -sum_l (sig2_l - sig2_b)(x_l - x_b)/||x_l - x_b||;  coincident neighbours are skipped.
-    ``dist`` (B, K) holds ||x_l - x_b|| from the neighbour search; the weights are (R,) per batch
-    row. Returns (v_new, x_new)."""
-    B, K = idx.shape
-    M = x.shape[1]
+    ``dist`` (L,) holds ||x_l - x_b|| per slot from the neighbour search; the weights are (R,) per
+    batch row. Returns (v_new, x_new)."""
+    B, M = x.shape
     v = np.empty((B, M))
     xn = np.empty((B, M))
     for b in prange(B):
@@ -70,11 +68,11 @@ def motion_rows(w, x, vg, idx, valid, dist, sig2, xi1, xi2, xi3, xi_g, r, satura
         for m in range(M):
             v[b, m] = 0.0
             xn[b, m] = 0.0  # holds g until the end
-        for j in range(K):
-            if valid[b, j]:
+        for s in range(start[b], start[b + 1]):
+            if valid[s]:
                 cnt += 1
-                l = idx[b, j]
-                dl = dist[b, j]
+                l = nbr[s]
+                dl = dist[s]
                 if dl > 0:
                     for m in range(M):
                         v[b, m] += (dl - rq) * (x[l, m] - x[b, m]) / dl

@@ -1,10 +1,14 @@
 """Neighbour tables: who node k hears from (model.md E11, E12, E15; section 4 "neighbourhood selection").
 
-A :class:`Table` is a padded, batched list of the *other* nodes of each neighbourhood:
-``idx[r, k, j]`` is the j-th neighbour of node k in run r and ``valid[r, k, j]`` says whether the
-slot is used (unused slots point at k itself, so a gather is always safe). Node k itself is never in
-the table; combination weights carry it separately as ``a_kk``. Every stage (adapt, combine,
-spacing, selective filter, metrics) works on this one structure, whichever backend built it.
+A :class:`Table` lists the *other* nodes of each neighbourhood in compressed sparse rows (CSR) over
+the flat rows b = r N + k of a batch (run or row r, node k): the slots of row b are
+``start[b]:start[b+1]``, ``nbr[s]`` is the flat row r N + l of slot s's neighbour l and
+``valid[s]`` says whether the slot is used this iteration. Memory is proportional to the number of
+links, not to N x (largest degree). Node k itself is never in the table; combination weights
+carry it separately as ``a_kk``. Per-slot values (distances, a_lk, c_lk) are flat arrays (L,)
+aligned with the slots. Every stage (adapt, combine, spacing, selective filter, metrics) works on
+this one structure, whichever backend built it; restricting a table (failures, the selective
+rule) only clears ``valid``, so per-slot values stay aligned within an iteration.
 
 Rules
 - ``nearest``: G_{k,i} = {k} ∪ the n_nn nearest others with ||x_l - x_k|| <= R (the seed's ATC).
@@ -17,7 +21,8 @@ Rules
 Backends (all give the same table; order: nearest rule by (distance, index), radius rule by index):
 ``dense`` (pairwise scan per node, compiled; small N), ``cells`` (cell lists of side R/2, compiled,
 linear in N) and ``kdtree`` (scipy cKDTree per run). None builds an N x N array. ``auto`` takes
-dense up to :data:`DENSE_MAX_NODES` nodes and cells above.
+dense up to :data:`DENSE_MAX_NODES` nodes and cells above. The nearest rule keeps n_nn slots per
+node (a slot is unused when fewer others lie within R); the radius rule has exactly one slot per link.
 """
 
 from __future__ import annotations
@@ -26,59 +31,168 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 from . import _search as kernels
-from ..core.vec import slot_sum, sq_norm
+from ..core.vec import sq_norm
 
 DENSE_MAX_NODES = 256
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Table:
-    """Padded neighbour table of shape (R, N, K); see the module docstring."""
+    """Neighbour table in compressed sparse rows over B x N flat rows; see the module docstring."""
 
-    idx: np.ndarray  # (R, N, K) int64
-    valid: np.ndarray  # (R, N, K) bool
+    start: np.ndarray  # (B*N + 1,) int64: the slots of flat row b are start[b]:start[b+1]
+    nbr: np.ndarray  # (L,) int64: flat row r N + l of each slot's neighbour
+    valid: np.ndarray  # (L,) bool
+    B: int
+    N: int
 
     @property
-    def shape(self):
-        return self.idx.shape
+    def n_slots(self) -> int:
+        return self.nbr.size
+
+    @cached_property
+    def sizes(self) -> np.ndarray:
+        """Slots per flat row (B*N,), used or not."""
+        return np.diff(self.start)
 
     @cached_property
     def count(self) -> np.ndarray:
-        """|N_k| - 1, the number of *other* nodes in each neighbourhood, shape (R, N)."""
-        return slot_sum(self.valid.astype(np.int64))
+        """|N_k| - 1, the number of *other* nodes in each neighbourhood, shape (B, N)."""
+        return row_count(self.start, self.valid).reshape(self.B, self.N)
 
-    @cached_property
-    def flat_idx(self) -> np.ndarray:
-        R, N, _ = self.idx.shape
-        return self.idx + (np.arange(R) * N)[:, None, None]
+    def csr(self):
+        """(start, nbr, valid): the arrays the compiled kernels take."""
+        return self.start, self.nbr, self.valid
 
-    def flat(self):
-        """(flat_idx, valid) as (R*N, K) arrays for the compiled kernels."""
-        R, N, K = self.idx.shape
-        return self.flat_idx.reshape(R * N, K), self.valid.reshape(R * N, K)
+    def row_sum(self, values: np.ndarray) -> np.ndarray:
+        """sum over each flat row's slots, in slot order (B*N,); ``values`` (L,) (zero where unused).
+
+        A slot-order sum: a row's result does not depend on the other rows of its batch."""
+        return row_sum(self.start, values)
+
+    def own(self, values: np.ndarray, unused=None) -> np.ndarray:
+        """values[r, k, ...] of each slot's owner k: shape (L, ...); with ``unused`` (a number),
+        that number on the unused slots instead."""
+        v = values.reshape(self.B * self.N, *values.shape[2:])
+        if v.ndim == 1 and v.dtype == np.float64:
+            return spread(self.start, v, self.valid, np.nan if unused is None else float(unused), unused is not None)
+        out = np.repeat(v, self.sizes, axis=0)
+        if unused is not None:
+            out[~self.valid] = unused
+        return out
 
     def gather(self, values: np.ndarray) -> np.ndarray:
-        """values[r, l, ...] for every table slot: shape (R, N, K, ...)."""
-        R, N = values.shape[:2]
-        return values.reshape(R * N, *values.shape[2:])[self.flat_idx]
+        """values[r, l, ...] of each slot's neighbour l: shape (L, ...)."""
+        return values.reshape(self.B * self.N, *values.shape[2:])[self.nbr]
+
+    def of_rows(self, values: np.ndarray) -> np.ndarray:
+        """A per-batch-row value (B,) on each slot: shape (L,)."""
+        if values.dtype == np.float64:
+            per_node = np.repeat(values, self.N)
+            return spread(self.start, per_node, self.valid, 0.0, False)
+        return np.repeat(values, np.diff(self.start[:: self.N]))
 
     def restrict(self, keep: np.ndarray) -> "Table":
-        """The sub-table of slots where ``keep`` (R, N, K) holds; the padding is left in place."""
-        valid = self.valid & keep
-        idx = np.where(valid, self.idx, np.arange(self.idx.shape[1])[None, :, None])
-        return Table(idx, valid)
+        """The sub-table of slots where ``keep`` (L,) holds; the slots stay where they are."""
+        return Table(self.start, self.nbr, self.valid & keep, self.B, self.N)
+
+    def slots(self, rows) -> np.ndarray:
+        """Slot indices (in order) of some batch rows (a slice or an index array)."""
+        r = np.arange(self.B)[rows]
+        lo, hi = self.start[r * self.N], self.start[(r + 1) * self.N]
+        if r.size and np.all(r[1:] == r[:-1] + 1):  # a contiguous block of rows
+            return np.arange(lo[0], hi[-1])
+        return np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)]) if r.size else np.zeros(0, np.int64)
 
     def select(self, rows) -> "Table":
-        """The table of some batch rows (a slice or an index array)."""
-        return Table(self.idx[rows], self.valid[rows])
+        """The table of some batch rows (a slice or an index array), renumbered 0 .. len - 1."""
+        r = np.arange(self.B)[rows]
+        s = self.slots(rows)
+        sizes = self.sizes.reshape(self.B, self.N)[r].reshape(-1)
+        start = np.zeros(sizes.size + 1, np.int64)
+        np.cumsum(sizes, out=start[1:])
+        shift = np.repeat((r - np.arange(r.size)) * self.N, sizes.reshape(r.size, self.N).sum(axis=1))
+        return Table(start, self.nbr[s] - shift, self.valid[s], r.size, self.N)
+
+    def padded(self):
+        """(idx (B, N, K), valid (B, N, K)) with K the largest row size and node indices l
+        (unused slots point at k itself): the table as dense arrays, for inspection and tests."""
+        B, N = self.B, self.N
+        sizes = self.sizes
+        K = int(sizes.max()) if sizes.size else 0
+        if self.n_slots == B * N * K:  # every row has K slots (the nearest rule): a reshape
+            idx = (self.nbr.reshape(B, N, K) - (np.arange(B) * N)[:, None, None])
+            return idx, self.valid.reshape(B, N, K)
+        idx = np.broadcast_to(np.arange(N)[None, :, None], (B, N, K)).copy().reshape(B * N, K)
+        valid = np.zeros((B * N, K), bool)
+        row = np.repeat(np.arange(B * N), sizes)
+        col = np.arange(self.n_slots) - self.start[row]
+        idx[row, col] = self.nbr - (row // N) * N
+        valid[row, col] = self.valid
+        return idx.reshape(B, N, K), valid.reshape(B, N, K)
+
+    @classmethod
+    def from_padded(cls, idx: np.ndarray, valid: np.ndarray) -> "Table":
+        """The table of dense arrays idx, valid (B, N, K) of node indices (K slots per node)."""
+        B, N, K = idx.shape
+        nbr = (idx + (np.arange(B) * N)[:, None, None]).reshape(-1)
+        return cls(np.arange(B * N + 1, dtype=np.int64) * K, nbr, np.ascontiguousarray(valid).reshape(-1), B, N)
+
+    @classmethod
+    def from_rows(cls, sizes: np.ndarray, local: np.ndarray, B: int, N: int) -> "Table":
+        """All-valid table from slots per flat row (B*N,) and each slot's node index l (L,)."""
+        start = np.zeros(B * N + 1, np.int64)
+        np.cumsum(sizes, out=start[1:])
+        nbr = local.astype(np.int64, copy=False)
+        if B > 1:
+            nbr = nbr + np.repeat(np.arange(B) * N, np.diff(start[::N]))
+        return cls(start, nbr, np.ones(nbr.size, bool), B, N)
 
     @classmethod
     def empty(cls, R: int, N: int) -> "Table":
         """No neighbours at all (A = C = I)."""
-        return cls(np.broadcast_to(np.arange(N)[None, :, None], (R, N, 0)).copy(), np.zeros((R, N, 0), bool))
+        return cls(np.zeros(R * N + 1, np.int64), np.zeros(0, np.int64), np.zeros(0, bool), R, N)
+
+
+@njit(cache=True, nogil=True)  # the light per-slot kernels are serial: memory-bound, and 3x faster to compile
+def row_sum(start, values):
+    """out[b] = sum_{s in start[b]:start[b+1]} values[s], in slot order."""
+    n = start.size - 1
+    out = np.zeros(n, values.dtype)
+    for b in range(n):
+        acc = out[b]
+        for s in range(start[b], start[b + 1]):
+            acc += values[s]
+        out[b] = acc
+    return out
+
+
+@njit(cache=True, nogil=True)
+def spread(start, values, valid, fill, use_fill):
+    """out[s] = values[b] on the slots s of flat row b (``fill`` on unused slots if ``use_fill``)."""
+    out = np.empty(start[-1])
+    for b in range(start.size - 1):
+        v = values[b]
+        for s in range(start[b], start[b + 1]):
+            out[s] = v if (valid[s] or not use_fill) else fill
+    return out
+
+
+@njit(cache=True, nogil=True)
+def row_count(start, valid):
+    """out[b] = the number of used slots of flat row b."""
+    n = start.size - 1
+    out = np.zeros(n, np.int64)
+    for b in range(n):
+        c = 0
+        for s in range(start[b], start[b + 1]):
+            c += valid[s]
+        out[b] = c
+    return out
 
 
 @dataclass(frozen=True)
@@ -86,7 +200,7 @@ class Geometry:
     """A geometric table and its distances (for the spacing law and the metrics)."""
 
     table: Table
-    dist: np.ndarray  # (R, N, K): ||x_l - x_k||, +inf on unused slots
+    dist: np.ndarray  # (L,): ||x_l - x_k|| per slot, +inf on unused slots
 
 
 BACKENDS = ("dense", "cells", "kdtree")
@@ -116,48 +230,52 @@ def geometric(x: np.ndarray, rule: str, radius, n_nn: int, backend: str = "auto"
     x = np.ascontiguousarray(x, dtype=np.float64)
     radius = np.full(B, float(radius)) if np.ndim(radius) == 0 else np.asarray(radius, float)
     R2 = radius * radius
-    h = hint.idx if hint is not None and hint.idx.shape[:2] == (B, N) else None
+    h = hint.padded()[0] if hint is not None and (hint.B, hint.N) == (B, N) else None
     if backend == "dense":
         if rule == "nearest":
             idx, d2 = kernels.dense_nearest(x, min(n_nn, N - 1), R2, np.zeros((B, N, 0), np.int64) if h is None else h)
+            table = Table.from_padded(idx, np.isfinite(d2))
+            d2 = d2.reshape(-1)
         else:
-            K = int(kernels.dense_radius(x, R2, 0)[2].max()) if N > 1 else 0
-            idx, d2, _ = kernels.dense_radius(x, R2, K)
+            start = np.zeros(B * N + 1, np.int64)
+            np.cumsum(kernels.dense_radius_count(x, R2).reshape(-1), out=start[1:])
+            nbr, d2 = kernels.dense_radius_fill(x, R2, start)
+            table = Table(start, nbr, np.ones(nbr.size, bool), B, N)
     else:
         if backend == "cells":
             parts = [_cells(x[b], rule, radius[b], n_nn, None if h is None else h[b]) for b in range(B)]
         else:
             parts = [_kdtree(x[b], rule, radius[b], n_nn) for b in range(B)]
         if B == 1:  # no stacking copy for a single (large) run
-            idx, d2 = parts[0][0][None], parts[0][1][None]
+            sizes, local, d2 = parts[0]
         else:
-            K = max(p[0].shape[1] for p in parts)
-            idx = np.stack([_pad(p[0], K, np.arange(N)[:, None]) for p in parts])
-            d2 = np.stack([_pad(p[1], K, np.inf) for p in parts])
+            sizes, local, d2 = (np.concatenate([p[j] for p in parts]) for j in range(3))
         del parts
-    valid = np.isfinite(d2)
-    return Geometry(Table(idx, valid), np.sqrt(d2, out=d2))  # d2 becomes the distances, in place
+        table = Table.from_rows(sizes, local, B, N)
+        if rule == "nearest":  # n_nn slots per node; a slot is unused when fewer lie within R
+            table = table.restrict(np.isfinite(d2))
+    return Geometry(table, np.sqrt(d2, out=d2))  # d2 becomes the distances, in place
 
 
 def selective(table: Table, sig2: np.ndarray, rows: np.ndarray | None = None) -> Table:
     """Keep neighbour j of node k only where sig2_j <= sig2_k (seed eq. (nnei), model.md E12);
     ``rows`` (R,) bool limits the filter to those rows (the others keep their whole table)."""
-    keep = table.gather(sig2) <= sig2[:, :, None]
+    keep = table.gather(sig2) <= table.own(sig2)
     if rows is not None:
-        keep |= ~rows[:, None, None]
+        keep |= table.of_rows(~rows)
     return table.restrict(keep)
 
 
 def available(table: Table, alive: np.ndarray | None = None, link_up=None) -> Table:
     """The sub-table of links whose both ends are ``alive`` (B, N) and that are up; None means all.
-    ``link_up(table) -> (B, N, K) bool`` decides each slot's link from the node identities
-    (``table.idx``), so a link's state does not depend on where it sits in a padded table. A node
-    that is not alive hears nobody and is heard by nobody."""
+    ``link_up(table) -> (L,) bool`` decides each slot's link from the node identities, so a link's
+    state does not depend on where it sits in the table. A node that is not alive hears nobody and
+    is heard by nobody."""
     if alive is None and link_up is None:
         return table
-    keep = np.ones(table.shape, bool)
+    keep = np.ones(table.n_slots, bool)
     if alive is not None:
-        keep &= alive[:, :, None] & table.gather(alive)
+        keep &= table.own(alive) & table.gather(alive)
     if link_up is not None:
         keep &= link_up(table)
     return table.restrict(keep)
@@ -178,15 +296,20 @@ def combining_neighbourhoods(links, rank_var, faults, *, selective_rows, coopera
     if selective_rows.any():
         table = selective(table, rank_var, rows=selective_rows)
     if not cooperative_rows.all():
-        table = table.restrict(cooperative_rows[:, None, None])
+        table = table.restrict(table.of_rows(cooperative_rows))
     return {"table": table, "reachable": reachable}
 
 
 # ----------------------------------------------------------------------------------------------
-# per-run backends for large N: (N, M) -> idx (N, K), d2 (N, K) (+inf on unused slots)
+# per-run backends for large N: (N, M) -> sizes (N,) slots per node, local (L,) node index of
+# each slot, d2 (L,) squared distance (+inf on unused slots)
 
 
 CELLS_PER_RADIUS = 2  # cell side R/2: a node scans only the cells that meet its search ball
+
+
+def _none(N):
+    return np.zeros(N, np.int64), np.zeros(0, np.int64), np.zeros(0)
 
 
 def _cells(x, rule, radius, n_nn, hint=None):
@@ -197,7 +320,7 @@ def _cells(x, rule, radius, n_nn, hint=None):
     """
     N, M = x.shape
     if N <= 1:
-        return np.zeros((N, 0), np.int64), np.zeros((N, 0))
+        return _none(N)
     side = radius / CELLS_PER_RADIUS
     pad = CELLS_PER_RADIUS + 1
     origin = x.min(axis=0)
@@ -211,24 +334,30 @@ def _cells(x, rule, radius, n_nn, hint=None):
     args = (xs, order, cells, start, strides, origin, side)
     R2 = radius * radius
     if rule == "nearest":
+        K = min(n_nn, N - 1)
         h = hint if hint is not None and hint.shape[0] == N else np.zeros((N, 0), np.int64)
-        idx, d2, _ = kernels.cells_query(*args, min(n_nn, N - 1), R2, 0, h)
-        return idx, d2
+        sizes = np.full(N, K, np.int64)
+        local, d2, _ = kernels.cells_query(*args, K, R2, 0, h, np.arange(N + 1, dtype=np.int64) * K)
+        return sizes, local, d2
     none = np.zeros((N, 0), np.int64)
-    _, _, counts = kernels.cells_query(*args, 0, R2, 1, none)
-    idx, d2, _ = kernels.cells_query(*args, int(counts.max()), R2, 1, none)
-    return idx, d2
+    _, _, sizes = kernels.cells_query(*args, 0, R2, 1, none, np.zeros(0, np.int64))  # count only
+    slot = np.zeros(N + 1, np.int64)
+    np.cumsum(sizes, out=slot[1:])
+    local, d2, _ = kernels.cells_query(*args, 0, R2, 1, none, slot)
+    return sizes, local, d2
 
 
 def _kdtree(x, rule, radius, n_nn):
     """scipy cKDTree (nearest: query with a distance bound; radius: query_pairs)."""
     N = x.shape[0]
+    if N <= 1:
+        return _none(N)
     tree = cKDTree(x)
     own = np.arange(N)[:, None]
     if rule == "nearest":
         K = min(n_nn, N - 1)
         if K <= 0:
-            return np.zeros((N, 0), np.int64), np.zeros((N, 0))
+            return _none(N)
         # nextafter: cKDTree's bound is strict; the dense rule (and model.md) include distance == R.
         # Three spare candidates, re-ranked by exact (d2, index), make ties canonical as in the other backends.
         k = min(K + 4, N)
@@ -241,24 +370,14 @@ def _kdtree(x, rule, radius, n_nn):
         order = _rank(d2, ii)[:, :K]
         idx = np.take_along_axis(ii, order, 1).astype(np.int64)
         d2 = np.take_along_axis(d2, order, 1)
-        return np.where(np.isfinite(d2), idx, own), d2
-    else:
-        pairs = tree.query_pairs(radius, output_type="ndarray")
-        src = np.concatenate([pairs[:, 0], pairs[:, 1]])
-        dst = np.concatenate([pairs[:, 1], pairs[:, 0]])
-        o = np.lexsort((dst, src))  # canonical: index order within a row
-        src, dst = src[o], dst[o]
-        counts = np.bincount(src, minlength=N)
-        K = int(counts.max()) if N else 0
-        start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-        slot = np.arange(src.size) - start[src]
-        idx = np.repeat(own, K, axis=1).astype(np.int64)
-        valid = np.zeros((N, K), bool)
-        idx[src, slot] = dst
-        valid[src, slot] = True
-    diff = x[idx] - x[:, None, :]  # exact d2, as the other backends compute it
-    d2 = np.where(valid, sq_norm(diff), np.inf)
-    return idx, d2
+        return np.full(N, K, np.int64), np.where(np.isfinite(d2), idx, own).reshape(-1), d2.reshape(-1)
+    pairs = tree.query_pairs(radius, output_type="ndarray")
+    src = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    dst = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    o = np.lexsort((dst, src))  # canonical: index order within a row
+    src, dst = src[o], dst[o].astype(np.int64)
+    diff = x[dst] - x[src]  # exact d2, as the other backends compute it
+    return np.bincount(src, minlength=N).astype(np.int64), dst, sq_norm(diff)
 
 
 def _rank(d2, ii):
@@ -266,11 +385,3 @@ def _rank(d2, ii):
     o = np.argsort(ii, axis=1, kind="stable")
     o2 = np.argsort(np.take_along_axis(d2, o, 1), axis=1, kind="stable")
     return np.take_along_axis(o, o2, 1)
-
-
-def _pad(a, K, fill):
-    if a.shape[1] == K:
-        return a
-    pad = np.empty((a.shape[0], K - a.shape[1]), a.dtype)
-    pad[...] = fill
-    return np.concatenate([a, pad], axis=1)

@@ -1,15 +1,16 @@
 """Combination rules (model.md section 4) on neighbour tables.
 
 A rule returns node k's weights over its neighbourhood: ``a_self`` (R, N) for a_kk and ``a_nbr``
-(R, N, K) for a_lk on the table's slots (0 on unused slots). Column k of A is node k's weights,
+(L,) for a_lk on the table's slots (0 on unused slots). Column k of A is node k's weights,
 so every rule is **left-stochastic**: a_kk + sum_l a_lk = 1. n_k = |N_k| counts k itself.
 
 ``var`` (R, N) is the per-node noise measure that variance-based rules use
 (gamma_l^2 = mu_l^2 sigma_l^2 Tr R_l, model.md section 4).
 
-A new rule is a function ``(table, var) -> (a_self, a_nbr)`` registered with :func:`rule`; sums over
-a neighbourhood use :func:`~diffswarm.core.vec.slot_sum`, so a run's weights do not depend on the
-padded width of its batch's table.
+A new rule is a function ``(table, var) -> (a_self, a_nbr)`` registered with :func:`rule`; per-node
+values reach the slots by ``table.own`` (node k's) and ``table.gather`` (neighbour l's), and sums
+over a neighbourhood use ``table.row_sum`` (in slot order, so a run's weights do not depend on the
+other rows of its batch).
 Metropolis, maximum degree and Hastings are left-stochastic on any table (the diagonal fills each
 column) but have their stated Perron vectors only on symmetric neighbourhoods.
 
@@ -25,7 +26,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..core.vec import slot_sum, sq_norm
+from ..core.vec import sq_norm
 from ..errors import ConfigError
 
 
@@ -65,36 +66,40 @@ def _degree(table):
     return table.count + 1.0  # n_k, including k
 
 
+def _row_sum(values, table):
+    return table.row_sum(values).reshape(table.B, table.N)
+
+
 def _fill_diagonal(a_nbr, table):
     a_nbr = np.where(table.valid, a_nbr, 0.0)
-    return 1.0 - slot_sum(a_nbr), a_nbr
+    return 1.0 - _row_sum(a_nbr, table), a_nbr
 
 
 def _normalised(score_self, score_nbr, table):
     score_nbr = np.where(table.valid, score_nbr, 0.0)
-    total = score_self + slot_sum(score_nbr)
-    return score_self / total, score_nbr / total[..., None]
+    total = score_self + _row_sum(score_nbr, table)
+    return score_self / total, score_nbr / table.own(total)
 
 
 @rule("uniform")
 def uniform(table, var=None):
     """a_lk = 1/n_k (averaging rule; the seed's 1/|N_k|)."""
     n = _degree(table)
-    return 1.0 / n, np.where(table.valid, 1.0 / n[..., None], 0.0)
+    return 1.0 / n, table.own(1.0 / n, unused=0.0)
 
 
 @rule("max_degree", symmetric=True)
 def max_degree(table, var=None):
     """a_lk = 1/n_max with n_max the largest n_k of the run; a_kk = 1 - (n_k - 1)/n_max."""
     n_max = _degree(table).max(axis=1)  # per run
-    return _fill_diagonal(np.broadcast_to(1.0 / n_max[:, None, None], table.shape), table)
+    return _fill_diagonal(table.of_rows(1.0 / n_max), table)
 
 
 @rule("metropolis", symmetric=True)
 def metropolis(table, var=None):
     """a_lk = 1/max(n_k, n_l); a_kk fills the column."""
     n = _degree(table)
-    return _fill_diagonal(1.0 / np.maximum(n[..., None], table.gather(n)), table)
+    return _fill_diagonal(1.0 / np.maximum(table.own(n), table.gather(n)), table)
 
 
 @rule("relative_degree")
@@ -125,16 +130,17 @@ def hastings(table, var):
     n = _degree(table)
     v = np.maximum(var, _VAR_FLOOR)
     nv = n * v
-    return _fill_diagonal(v[..., None] / np.maximum(nv[..., None], table.gather(nv)), table)
+    return _fill_diagonal(table.own(v) / np.maximum(table.own(nv), table.gather(nv)), table)
 
 
 def from_matrix(Mx: np.ndarray, table, B: int):
     """(self, neighbour) weights of a dense matrix on a (fixed-graph) table: column k of Mx is node
     k's weights; every row of the batch gets the same weights."""
-    N, K = table.shape[1:]
-    k = np.arange(N)[:, None]
-    a_nbr = np.where(table.valid[0], Mx[table.idx[0], k], 0.0)
-    return np.broadcast_to(np.diag(Mx), (B, N)).copy(), np.broadcast_to(a_nbr, (B, N, K)).copy()
+    N = table.N
+    first = table.select(slice(0, 1))  # the graph's table (the same in every row)
+    l, k = first.nbr, np.repeat(np.arange(N), first.sizes)
+    a_nbr = np.where(first.valid, Mx[l, k], 0.0)
+    return np.broadcast_to(np.diag(Mx), (B, N)).copy(), np.tile(a_nbr, B)
 
 
 #: name of the learned rule (model.md 4): not in COMBINATION_RULES, it needs psi and keeps state
@@ -165,18 +171,21 @@ def adaptive_relative_variance(table, psi, w_prev, memory, nu, shared=None):
     memory (B, N, N) is memory[b, k, l] = gamma^2_lk; nu (B, 1). ``shared``: the psi_l the neighbours
     sent (forged by adversaries; None: psi). Returns (a_self, a_nbr, memory).
     """
-    B, N, K = table.shape
+    B, N = table.B, table.N
     diag = np.arange(N)
     cur_self = sq_norm(psi - w_prev)
-    cur_nbr = sq_norm(table.gather(psi if shared is None else shared) - w_prev[:, :, None, :])
+    cur_nbr = sq_norm(table.gather(psi if shared is None else shared) - table.own(w_prev))
     old_self = memory[:, diag, diag]
-    old_nbr = np.take_along_axis(memory, table.idx, axis=2)
+    pair = np.repeat(np.arange(B * N), table.sizes) * N + table.nbr % N  # (b, k, l) in memory, flat
+    flat = memory.reshape(-1)
+    old_nbr = flat[pair]
     keep = 1.0 - nu
     new_self = np.where(np.isnan(old_self), cur_self, keep * old_self + nu * cur_self)
-    new_nbr = np.where(np.isnan(old_nbr), cur_nbr, keep[..., None] * old_nbr + nu[..., None] * cur_nbr)
-    new_nbr = np.where(table.valid, new_nbr, old_nbr)  # unused slots point at k: write back its old value
+    nu_s, keep_s = table.of_rows(nu[:, 0]), table.of_rows(keep[:, 0])
+    new_nbr = np.where(np.isnan(old_nbr), cur_nbr, keep_s * old_nbr + nu_s * cur_nbr)
     memory = memory.copy()
-    np.put_along_axis(memory, table.idx, new_nbr, axis=2)
+    used = table.valid
+    memory.reshape(-1)[pair[used]] = new_nbr[used]
     memory[:, diag, diag] = new_self
     a_self, a_nbr = _normalised(1.0 / np.maximum(new_self, _VAR_FLOOR), 1.0 / np.maximum(new_nbr, _VAR_FLOOR), table)
     return a_self, a_nbr, memory
@@ -186,9 +195,10 @@ def as_matrix(a_self: np.ndarray, a_nbr: np.ndarray, table, run: int = 0) -> np.
     """The dense N x N matrix A (column k = node k's weights) of one run, for theory and tests."""
     N = a_self.shape[1]
     A = np.zeros((N, N))
-    k = np.broadcast_to(np.arange(N)[:, None], table.idx.shape[1:])
-    v = table.valid[run]
-    np.add.at(A, (table.idx[run][v], k[v]), a_nbr[run][v])
+    s = table.slots(slice(run, run + 1))
+    k = np.repeat(np.arange(N), table.sizes[run * N:(run + 1) * N])
+    v = table.valid[s]
+    np.add.at(A, (table.nbr[s][v] - run * N, k[v]), a_nbr[s][v])
     A[np.arange(N), np.arange(N)] += a_self[run]
     return A
 
@@ -204,14 +214,19 @@ def fixed_weights(table, faults, *, a, c):
 
 def _keep_mass(w, table):
     a_self, a_nbr = w
-    lost = slot_sum(np.where(table.valid, 0.0, a_nbr))
+    lost = _row_sum(np.where(table.valid, 0.0, a_nbr), table)
     return a_self + lost, np.where(table.valid, a_nbr, 0.0)
 
 
 def identity_weights(table):
-    """A = I (or C = I) on a table: a_kk = 1, no neighbour weights."""
-    B, N, K = table.shape
-    return np.ones((B, N)), np.zeros((B, N, K))
+    """A = I (or C = I) on a table: a_kk = 1, no neighbour weights (a read-only zero view that
+    costs no memory, and that the adapt kernels recognise to skip the neighbour sums)."""
+    return np.ones((table.B, table.N)), np.broadcast_to(np.zeros(1), (table.n_slots,))
+
+
+def no_neighbour_weights(a_nbr) -> bool:
+    """Is ``a_nbr`` the zero view of :func:`identity_weights`?"""
+    return a_nbr.ndim == 1 and a_nbr.strides == (0,) and (a_nbr.size == 0 or a_nbr[0] == 0.0)
 
 
 def mixing_weights(table, mu, rank_var, *, groups):
@@ -221,14 +236,15 @@ def mixing_weights(table, mu, rank_var, *, groups):
     if len(groups) == 1:
         (rule, share), rows = groups[0]
         return dict(zip(("a", "c"), _weights(rule, share, table, mu, rank_var)))
-    B, N, K = table.shape
-    a = (np.empty((B, N)), np.empty((B, N, K)))
-    c = (np.empty((B, N)), np.empty((B, N, K)))
+    B, N, L = table.B, table.N, table.n_slots
+    a = (np.empty((B, N)), np.empty(L))
+    c = (np.empty((B, N)), np.empty(L))
     for (rule, share), rows in groups:
         ar, cr = _weights(rule, share, table.select(rows), mu[rows], rank_var[rows])
+        slots = table.slots(rows)
         for dst, src in ((a, ar), (c, cr)):
             if src is not None:
-                dst[0][rows], dst[1][rows] = src
+                dst[0][rows], dst[1][slots] = src
     return {"a": None if all(g[0][0] == ADAPTIVE_RULE for g in groups) else a, "c": c}
 
 

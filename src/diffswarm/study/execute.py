@@ -6,7 +6,8 @@ child), a Dask ``distributed.Client``'s executor, or the caller's own (an MPIPoo
 reusable executor). Workers compute; only this process writes the store, one task at a time,
 so a worker needs no access to the study folder. Every worker process uses ``threads`` numba
 threads (default 1), so that W workers keep to W cores; inline, a study uses this process's
-threads (all cores unless NUMBA_NUM_THREADS or ``threads`` says otherwise).
+setting (:mod:`diffswarm.core.threads`: DIFFSWARM_THREADS, else auto) unless ``threads`` says
+otherwise.
 """
 
 from __future__ import annotations

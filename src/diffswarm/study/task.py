@@ -24,6 +24,7 @@ import os
 
 import numpy as np
 
+from ..core import threads as threads_setting
 from ..core.stats import run_mean
 from .plan import groups
 from .spec import Study
@@ -33,24 +34,13 @@ SCALARS = {"mobile": ("msd_steady", "msd_final", "messages", "neighbors", "captu
            "static": ("msd_steady", "msd_final", "diverged_at")}
 
 
-def set_threads(threads: int | None) -> int | None:
-    """Set this process's numba threads (None: leave them); returns the previous count."""
-    if not threads:
-        return None
-    import numba
-
-    before = numba.get_num_threads()
-    numba.set_num_threads(min(int(threads), numba.config.NUMBA_NUM_THREADS))
-    return before
-
-
 def init_worker(threads: int, parent: int) -> None:
     """A process-pool worker: its numba threads, and a watch that ends it when its parent is gone
     (a parent killed with -9 cannot shut the pool down, and the worker would wait forever)."""
     import threading
     import time
 
-    set_threads(threads)
+    threads_setting.set_default(threads)
 
     def watch():
         while True:
@@ -64,12 +54,9 @@ def init_worker(threads: int, parent: int) -> None:
 def run_task(study: Study, group: int, runs: tuple, threads: int | None = None) -> dict:
     """{name: array of shape (*region, A, runs[1]-runs[0], ...)} for one task (pure: the same
     arguments give the same bits in any process, with any number of threads). ``threads``: numba
-    threads while it runs (None: this process's setting), restored afterwards."""
-    before = set_threads(threads)
-    try:
+    threads while it runs (None: this process's setting, :mod:`diffswarm.core.threads`)."""
+    with threads_setting.use(threads):
         return _run(study, group, runs)
-    finally:
-        set_threads(before)
 
 
 def _run(study: Study, group: int, runs: tuple) -> dict:
@@ -185,4 +172,4 @@ def _unstable(study: Study, cfg) -> dict:
     return out
 
 
-__all__ = ["SCALARS", "run_task", "set_threads"]
+__all__ = ["SCALARS", "run_task"]
