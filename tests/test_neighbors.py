@@ -138,3 +138,40 @@ def test_hint_prunes_but_never_changes_the_table(backend, M, rng):
     for hint in (prev, wrong, None):
         g = nb.geometric(moved, "nearest", 3.0, 4, backend, hint)
         assert np.array_equal(g.table.nbr, exact.table.nbr) and np.array_equal(g.dist, exact.dist)
+
+
+@pytest.mark.parametrize("rule", ["nearest", "radius"])
+@pytest.mark.parametrize("backend", ["dense", "cells", "kdtree"])
+def test_symmetry_flag_and_the_component_metric(rule, backend, rng):
+    """Radius tables (and what failures leave of them) are symmetric, nearest and selective ones
+    not; the component metric, which joins each link of a symmetric table once, matches scipy."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from diffswarm.core.record import largest_component
+
+    x = rng.random((3, 80, 2)) * 14
+    t = nb.geometric(x, rule, 2.2, 2, backend).table
+    idx, valid = t.padded()
+    mutual = all(((idx[r] == k) & valid[r])[l].any() for r in range(3) for k in range(80) for l in idx[r, k][valid[r, k]])
+    assert t.symmetric == (rule == "radius") and (mutual or rule == "nearest")
+    alive = rng.random((3, 80)) > 0.2
+    cut = nb.available(t, alive)
+    assert cut.symmetric == t.symmetric and not nb.selective(t, rng.random((3, 80))).symmetric
+    got = largest_component(*cut.csr(), alive, cut.symmetric)
+    idx, valid = cut.padded()
+    for r in range(3):
+        k, j = np.nonzero(valid[r])
+        g = coo_matrix((np.ones(k.size), (k, idx[r][k, j])), shape=(80, 80))
+        _, lab = connected_components(g, directed=False)
+        assert got[r] == np.bincount(lab[alive[r]]).max() / alive[r].sum()
+
+
+def test_graph_tables_are_symmetric():
+    from diffswarm.stages.graph import table_of
+
+    adj = np.zeros((5, 5), bool)
+    for k, l in ((0, 1), (1, 2), (3, 4)):
+        adj[k, l] = adj[l, k] = True
+    t = table_of(adj, 2)
+    assert t.symmetric and [sorted(s) for s in _sets(t, 1)] == [[1], [0, 2], [1], [4], [3]]

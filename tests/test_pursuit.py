@@ -232,6 +232,7 @@ def _tracking(runs, iterations, factors):
     return tracking_sweep(cfg, factors=factors, grid=3)
 
 
+@pytest.mark.slow  # 15 s; the default suite checks tracking theory in tests/test_tracking_theory.py
 def test_static_random_walk_tracking_matches_theory_at_three_steps():
     """Steady-state tracking MSD of noncooperative, ATC and CTA: simulation against the exact tier
     within 3 % and 4 standard errors at a small, the optimal and a large step (0.5x, 1x, 4x ATC's

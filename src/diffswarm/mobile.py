@@ -159,7 +159,7 @@ def _metrics(cfg: Config, batch: Batch, model):
             "centroid_distance": m[:, 4], "centroid_speed": m[:, 5], "mean_speed": m[:, 6],
             "min_separation": np.where(np.isfinite(m[:, 7]), m[:, 7], np.nan),
             "velocity_mse": m[:, 8], "disagreement": m[:, 9], "lag": m[:, 10],
-            "live_fraction": alive.sum(axis=1) / N, "component": largest_component(*reach.csr(), alive),
+            "live_fraction": alive.sum(axis=1) / N, "component": largest_component(*reach.csr(), alive, reach.symmetric),
             DEFINED: m[:, 11] > 0,
         }
 

@@ -135,7 +135,7 @@ def composition(cfg: StaticConfig, nets, batch: Batch, data: sensing.Regression,
         alive = everyone if fl.alive is None else fl.alive
         msd = estimate_msd(ns["w"], ns["w_o"], counted)
         out = {"msd": msd, "live_fraction": alive.mean(axis=1),
-               "component": largest_component(*reach.csr(), alive)}
+               "component": largest_component(*reach.csr(), alive, reach.symmetric)}
         if counted is not None:
             out[DEFINED] = counted.any(axis=1)
         return out

@@ -65,10 +65,11 @@ def estimate_msd(w, w_o, counted=None) -> np.ndarray:
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def largest_component(start, nbr, valid, alive):
+def largest_component(start, nbr, valid, alive, symmetric=False):
     """Per row: the largest connected component of the live nodes over a table's links, as a
     fraction of the live nodes (union-find; NaN with no live node). start, nbr, valid: the table's
-    CSR arrays (:meth:`~diffswarm.stages.neighbors.Table.csr`); alive (B, N)."""
+    CSR arrays (:meth:`~diffswarm.stages.neighbors.Table.csr`); alive (B, N). A ``symmetric``
+    table lists each link twice, so only the links to higher indices are joined."""
     B, N = alive.shape
     out = np.empty(B)
     for b in prange(B):
@@ -77,8 +78,9 @@ def largest_component(start, nbr, valid, alive):
             if not alive[b, k]:
                 continue
             for s in range(start[b * N + k], start[b * N + k + 1]):
-                if valid[s]:
-                    rk, rl = _root(parent, k), _root(parent, nbr[s] - b * N)
+                l = nbr[s] - b * N
+                if valid[s] and (l > k or not symmetric):
+                    rk, rl = _root(parent, k), _root(parent, l)
                     if rk != rl:
                         parent[max(rk, rl)] = min(rk, rl)
         size = np.zeros(N, np.int64)

@@ -41,36 +41,47 @@ def dense_nearest(x, K, R2, hint):
     idx = np.empty((R, N, K), np.int64)
     d2o = np.empty((R, N, K))
     for r in prange(R):  # scratch per run: heap allocation per node would dominate
-        D = np.empty((N, N))  # squared distances, each pair computed once
+        dk = np.empty(N)  # squared distances from node k (a row at a time: the loop vectorises)
         best_d = np.empty(K)
         best_i = np.empty(K, np.int64)
-        for k in range(N):
-            D[k, k] = np.inf
-            for l in range(k + 1, N):
-                s = 0.0
-                for m in range(M):
-                    dx = x[r, l, m] - x[r, k, m]
-                    s += dx * dx
-                D[k, l] = s
-                D[l, k] = s
         R2r = R2[r]
+        X0 = np.empty(N)  # the coordinates as contiguous columns (2-D)
+        X1 = np.empty(N)
+        if M == 2:
+            for l in range(N):
+                X0[l] = x[r, l, 0]
+                X1[l] = x[r, l, 1]
         for k in range(N):
+            if M == 2:  # unrolled: the same operations in the same order as the loop (0 + a == a)
+                xk, yk = X0[k], X1[k]
+                for l in range(N):
+                    dx = X0[l] - xk
+                    dy = X1[l] - yk
+                    dk[l] = dx * dx + dy * dy
+            else:
+                for l in range(N):
+                    s = 0.0
+                    for m in range(M):
+                        dx = x[r, l, m] - x[r, k, m]
+                        s += dx * dx
+                    dk[l] = s
+            dk[k] = np.inf
             tau = R2r
             if Kh >= K:
                 t = 0.0
                 n_ok = 0
                 for h in range(Kh):
                     l = hint[r, k, h]
-                    if l != k and D[k, l] <= R2r:
+                    if l != k and dk[l] <= R2r:
                         n_ok += 1
-                        t = max(t, D[k, l])
+                        t = max(t, dk[l])
                 if n_ok >= K:
                     tau = t
             for j in range(K):
                 best_d[j] = np.inf
                 best_i[j] = k
             for l in range(N):
-                s = D[k, l]
+                s = dk[l]
                 if s <= tau and (s < best_d[K - 1] or (s == best_d[K - 1] and l < best_i[K - 1])):
                     _insert(best_d, best_i, s, l, K)
             for j in range(K):
@@ -201,6 +212,8 @@ def cells_query(xs, order, cell, start, strides, origin, side, K, R2, mode, hint
         st = np.zeros(3, np.int64)
         for p in range(blk * N // n_blocks, (blk + 1) * N // n_blocks):
             k = order[p]
+            x0 = xs[p, 0]
+            x1 = xs[p, 1] if M > 1 else 0.0
             tau = R2
             if mode == 0 and Kh >= K:
                 t = 0.0
@@ -239,10 +252,15 @@ def cells_query(xs, order, cell, start, strides, origin, side, K, R2, mode, hint
                         for q in range(start[key], start[key + 1]):
                             if q == p:
                                 continue
-                            s = 0.0
-                            for m in range(M):
-                                dx = xs[q, m] - xs[p, m]
-                                s += dx * dx
+                            if M == 2:  # unrolled: the same operations in the same order (0 + a == a)
+                                dx = xs[q, 0] - x0
+                                dy = xs[q, 1] - x1
+                                s = dx * dx + dy * dy
+                            else:
+                                s = 0.0
+                                for m in range(M):
+                                    dx = xs[q, m] - xs[p, m]
+                                    s += dx * dx
                             if s <= tau:
                                 l = order[q]
                                 if mode == 0:

@@ -57,6 +57,15 @@ def combine(psi, table, a_self, a_nbr, sent=None):
     return combine_rows(own, own if sent is None else rows(sent), *table.csr(), rows(a_self), _slots(a_nbr)).reshape(B, N, M)
 
 
+def combine_both(psi, psi_v, table, a_self, a_nbr, sent=None):
+    """:func:`combine` of w's psi (shared as ``sent``) and of v^g's with the same weights, in one
+    pass over the table (the same numbers as two calls)."""
+    B, N, M = psi.shape
+    own = rows(psi)
+    w, vg = combine2_rows(own, own if sent is None else rows(sent), rows(psi_v), *table.csr(), rows(a_self), _slots(a_nbr))
+    return w.reshape(B, N, M), vg.reshape(B, N, M)
+
+
 def _slots(values):
     """Per-slot weights for a kernel; C = I's zero view becomes an empty array (the kernels then
     skip the neighbour sums, whose terms would all be zero)."""
@@ -134,6 +143,26 @@ def combine_rows(psi, sent, start, nbr, valid, a_self, a_nbr):
                     acc += a_nbr[s] * sent[nbr[s], m]
             out[b, m] = acc
     return out
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def combine2_rows(psi, sent, psi_v, start, nbr, valid, a_self, a_nbr):
+    """:func:`combine_rows` of (psi, sent) and of (psi_v, psi_v) at once: one pass over the slots."""
+    B, M = psi.shape
+    out = np.empty((B, M))
+    out_v = np.empty((B, M))
+    for b in prange(B):
+        for m in range(M):
+            acc = a_self[b] * psi[b, m]
+            acc_v = a_self[b] * psi_v[b, m]
+            for s in range(start[b], start[b + 1]):
+                if valid[s]:
+                    l = nbr[s]
+                    acc += a_nbr[s] * sent[l, m]
+                    acc_v += a_nbr[s] * psi_v[l, m]
+            out[b, m] = acc
+            out_v[b, m] = acc_v
+    return out, out_v
 
 
 @njit(parallel=True, cache=True, nogil=True)
@@ -287,6 +316,10 @@ def _diffuse(how, w, vg, v, obs, table, a, c, mu, memory, alive, forge, form, de
         # a failed node senses nothing, so it learns nothing: its own row of the pair memory stays
         memory = learned if alive is None else np.where(alive[:, :, None], learned, memory)
         a = (a_self, a_nbr)
+    if mobile and combiner not in ("median", "trimmed_mean"):  # w and v^g with the same A: one pass
+        psi_v = adapt_identity(vg, v, table, *c, delta)
+        w_new, vg_new = combine_both(psi, psi_v, table, *a, sent=None if forge is None else forge(psi))
+        return {"w": w_new, "vg": vg_new, "memory": memory}
     w_new = merge(psi, a)
     vg_new = combine(adapt_identity(vg, v, table, *c, delta), table, *a) if mobile else None
     return {"w": w_new, "vg": vg_new, "memory": memory}

@@ -73,4 +73,4 @@ def table_of(adj: np.ndarray, R: int = 1) -> Table:
     N = adj.shape[0]
     k, l = np.nonzero(adj)  # row-major: by k, then l (index order)
     sizes = np.bincount(k, minlength=N)
-    return Table.from_rows(np.tile(sizes, R), np.tile(l, R), R, N)
+    return Table.from_rows(np.tile(sizes, R), np.tile(l, R), R, N, symmetric=True)

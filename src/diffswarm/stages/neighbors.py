@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from scipy.spatial import cKDTree
 
 from . import _search as kernels
@@ -49,6 +49,7 @@ class Table:
     valid: np.ndarray  # (L,) bool
     B: int
     N: int
+    symmetric: bool = False  # l in N_k exactly when k in N_l (radius rule, graphs, and their failures)
 
     @property
     def n_slots(self) -> int:
@@ -96,9 +97,10 @@ class Table:
             return spread(self.start, per_node, self.valid, 0.0, False)
         return np.repeat(values, np.diff(self.start[:: self.N]))
 
-    def restrict(self, keep: np.ndarray) -> "Table":
-        """The sub-table of slots where ``keep`` (L,) holds; the slots stay where they are."""
-        return Table(self.start, self.nbr, self.valid & keep, self.B, self.N)
+    def restrict(self, keep: np.ndarray, symmetric: bool = False) -> "Table":
+        """The sub-table of slots where ``keep`` (L,) holds; the slots stay where they are.
+        ``symmetric``: keep decides a link the same way from both ends (the table stays symmetric)."""
+        return Table(self.start, self.nbr, self.valid & keep, self.B, self.N, self.symmetric and symmetric)
 
     def slots(self, rows) -> np.ndarray:
         """Slot indices (in order) of some batch rows (a slice or an index array)."""
@@ -116,7 +118,7 @@ class Table:
         start = np.zeros(sizes.size + 1, np.int64)
         np.cumsum(sizes, out=start[1:])
         shift = np.repeat((r - np.arange(r.size)) * self.N, sizes.reshape(r.size, self.N).sum(axis=1))
-        return Table(start, self.nbr[s] - shift, self.valid[s], r.size, self.N)
+        return Table(start, self.nbr[s] - shift, self.valid[s], r.size, self.N, self.symmetric)
 
     def padded(self):
         """(idx (B, N, K), valid (B, N, K)) with K the largest row size and node indices l
@@ -143,14 +145,14 @@ class Table:
         return cls(np.arange(B * N + 1, dtype=np.int64) * K, nbr, np.ascontiguousarray(valid).reshape(-1), B, N)
 
     @classmethod
-    def from_rows(cls, sizes: np.ndarray, local: np.ndarray, B: int, N: int) -> "Table":
+    def from_rows(cls, sizes: np.ndarray, local: np.ndarray, B: int, N: int, symmetric: bool = False) -> "Table":
         """All-valid table from slots per flat row (B*N,) and each slot's node index l (L,)."""
         start = np.zeros(B * N + 1, np.int64)
         np.cumsum(sizes, out=start[1:])
         nbr = local.astype(np.int64, copy=False)
         if B > 1:
             nbr = nbr + np.repeat(np.arange(B) * N, np.diff(start[::N]))
-        return cls(start, nbr, np.ones(nbr.size, bool), B, N)
+        return cls(start, nbr, np.ones(nbr.size, bool), B, N, symmetric)
 
     @classmethod
     def empty(cls, R: int, N: int) -> "Table":
@@ -171,11 +173,11 @@ def row_sum(start, values):
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit(parallel=True, cache=True, nogil=True)
 def spread(start, values, valid, fill, use_fill):
     """out[s] = values[b] on the slots s of flat row b (``fill`` on unused slots if ``use_fill``)."""
     out = np.empty(start[-1])
-    for b in range(start.size - 1):
+    for b in prange(start.size - 1):
         v = values[b]
         for s in range(start[b], start[b + 1]):
             out[s] = v if (valid[s] or not use_fill) else fill
@@ -240,7 +242,7 @@ def geometric(x: np.ndarray, rule: str, radius, n_nn: int, backend: str = "auto"
             start = np.zeros(B * N + 1, np.int64)
             np.cumsum(kernels.dense_radius_count(x, R2).reshape(-1), out=start[1:])
             nbr, d2 = kernels.dense_radius_fill(x, R2, start)
-            table = Table(start, nbr, np.ones(nbr.size, bool), B, N)
+            table = Table(start, nbr, np.ones(nbr.size, bool), B, N, symmetric=True)
     else:
         if backend == "cells":
             parts = [_cells(x[b], rule, radius[b], n_nn, None if h is None else h[b]) for b in range(B)]
@@ -251,7 +253,7 @@ def geometric(x: np.ndarray, rule: str, radius, n_nn: int, backend: str = "auto"
         else:
             sizes, local, d2 = (np.concatenate([p[j] for p in parts]) for j in range(3))
         del parts
-        table = Table.from_rows(sizes, local, B, N)
+        table = Table.from_rows(sizes, local, B, N, symmetric=rule == "radius")
         if rule == "nearest":  # n_nn slots per node; a slot is unused when fewer lie within R
             table = table.restrict(np.isfinite(d2))
     return Geometry(table, np.sqrt(d2, out=d2))  # d2 becomes the distances, in place
@@ -268,9 +270,9 @@ def selective(table: Table, sig2: np.ndarray, rows: np.ndarray | None = None) ->
 
 def available(table: Table, alive: np.ndarray | None = None, link_up=None) -> Table:
     """The sub-table of links whose both ends are ``alive`` (B, N) and that are up; None means all.
-    ``link_up(table) -> (L,) bool`` decides each slot's link from the node identities, so a link's
-    state does not depend on where it sits in the table. A node that is not alive hears nobody and
-    is heard by nobody."""
+    ``link_up(table) -> (L,) bool`` decides each slot's link from the node identities, the same
+    from both ends (a link is up or down), so a link's state does not depend on where it sits in
+    the table. A node that is not alive hears nobody and is heard by nobody."""
     if alive is None and link_up is None:
         return table
     keep = np.ones(table.n_slots, bool)
@@ -278,7 +280,7 @@ def available(table: Table, alive: np.ndarray | None = None, link_up=None) -> Ta
         keep &= table.own(alive) & table.gather(alive)
     if link_up is not None:
         keep &= link_up(table)
-    return table.restrict(keep)
+    return table.restrict(keep, symmetric=True)
 
 
 def geometric_neighbourhoods(x, geom, *, rule, radius, n_nn, backend):
