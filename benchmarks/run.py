@@ -39,7 +39,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-TARGETS = {"a_seconds": 1.0, "n1e5_it_per_s": 10.0, "n1e6_it_per_s": 1.0, "n1e6_rss_mb": 2048.0, "c_speedup": 200.0}
+TARGETS = {"a_seconds": 1.0, "a_floor_seconds": 0.35, "n1e5_it_per_s": 10.0, "n1e6_it_per_s": 1.0, "n1e6_rss_mb": 2048.0, "c_speedup": 200.0}
 
 
 def machine() -> dict:
@@ -212,6 +212,32 @@ def bench_e(rounds: int = 2) -> dict:
     return out
 
 
+STARTUP = """
+import json, time
+t0 = time.perf_counter()
+import diffswarm
+t1 = time.perf_counter()
+diffswarm.simulate(diffswarm.presets.paper(), runs=2, iterations=1)
+t2 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "first_iteration_s": t2 - t1, "total_s": t2 - t0}))
+"""
+
+
+def bench_f(rounds: int = 2) -> dict:
+    """Start-up of the paper scenario in a fresh process: with an empty kernel cache (a fresh
+    install: every kernel the run uses is compiled) and again with the cache it left (every later run)."""
+    import tempfile
+
+    out = {"cold": [], "warm": []}
+    for _ in range(rounds):
+        with tempfile.TemporaryDirectory() as cache:
+            for kind in ("cold", "warm"):
+                r = subprocess.run([sys.executable, "-c", STARTUP], capture_output=True, text=True,
+                                   env=dict(os.environ, NUMBA_CACHE_DIR=cache))
+                out[kind].append(json.loads(r.stdout.strip().splitlines()[-1]) if r.returncode == 0 else {"error": r.stderr[-300:]})
+    return out
+
+
 def _warm(_):
     import diffswarm
 
@@ -334,8 +360,10 @@ def table(res: dict) -> str:
     if "a" in res:
         a = res["a"]
         ok = "met" if a["best_s"] <= TARGETS["a_seconds"] else "MISSED"
+        near = "met" if a["best_s"] <= TARGETS["a_floor_seconds"] else "MISSED"
         lines += ["(a) reproduce workload, 2 algorithms x 50 runs x 400 iterations x 50 nodes",
-                  f"    best {a['best_s']:.3f} s, median {a['median_s']:.3f} s of {a['repeats']}   target <= 1.0 s: {ok}", ""]
+                  f"    best {a['best_s']:.3f} s, median {a['median_s']:.3f} s of {a['repeats']}   target <= 1.0 s: {ok}; "
+                  f"nearer the floor, <= 0.35 s: {near}", ""]
     if "b" in res:
         lines += ["(b) one run, time per iteration and peak RSS (paper density)",
                   "    | N | M | rule | s / iteration | iterations / s | peak RSS (MB) | growth exponent vs N/10 | mean neighbours first -> last iteration |",
@@ -347,7 +375,8 @@ def table(res: dict) -> str:
             g = f"{r['growth_exponent']:.2f}" if "growth_exponent" in r else ""
             lines.append(f"    | {r['N']:.0e} | {r['M']} | {r['rule']} | {r['s_per_it']:.4f} | {r['it_per_s']:.1f} | "
                          f"{r['peak_rss_mb']:.0f} | {g} | {r['neighbors_first']:.1f} -> {r['neighbors_last']:.1f} |")
-        lines.append("    targets: N = 1e5 >= 10 it/s; N = 1e6 >= 1 it/s with RSS < 2048 MB; growth <= N log N (exponent ~1)")
+        lines.append("    targets: nearest N = 1e5 >= 10 it/s, N = 1e6 >= 1 it/s with RSS < 2048 MB; radius (CSR tables) "
+                     "N = 1e5 >= 3 it/s, N = 1e6 >= 0.3 it/s with RSS < 3072 MB; growth <= N log N (exponent ~1)")
         lines.append("")
     if "c" in res:
         c = res["c"]
@@ -365,6 +394,15 @@ def table(res: dict) -> str:
             if "best_s" in i and "best_s" in l:
                 lines.append(f"    | {name} | {i['best_s']:.3f} ({', '.join(f'{m:.2f}' for m in i['medians'])}) | "
                              f"{l['best_s']:.3f} ({', '.join(f'{m:.2f}' for m in l['medians'])}) | {l['best_s'] / i['best_s']:.2f} |")
+        lines.append("")
+    if "f" in res:
+        f = res["f"]
+        lines += ["(f) start-up, paper scenario, fresh process: import + the first iteration (2 runs)"]
+        for kind, label in (("cold", "fresh install (empty kernel cache)"), ("warm", "later runs (cached kernels)")):
+            ok = [r for r in f[kind] if "total_s" in r]
+            if ok:
+                lines.append(f"    {label}: " + ", ".join(f"{r['total_s']:.2f} s (import {r['import_s']:.2f})" for r in ok))
+        lines.append("    target: <= 5 s from a fresh install")
         lines.append("")
     if "d" in res:
         d = res["d"]
@@ -415,6 +453,8 @@ def main(argv=None):
         res["d"] = bench_d()
     if "e" in which:
         res["e"] = bench_e()
+    if "f" in which:
+        res["f"] = bench_f()
     if args.baseline:
         res["baseline"] = {"tree": str(Path(args.baseline).resolve()), "rows": bench_baseline(
             Path(args.baseline).resolve(), [int(float(x)) for x in args.sizes.split(",")],

@@ -27,20 +27,6 @@ def norm(a: np.ndarray) -> np.ndarray:
     return np.sqrt(dot(a, a))
 
 
-def slot_sum(a: np.ndarray) -> np.ndarray:
-    """sum over the last (neighbour-slot) axis, added in slot order.
-
-    numpy's pairwise reduction rounds differently for different axis lengths, and a table's padded
-    width depends on the batch; a slot-order sum with zeros in unused slots does not.
-    """
-    if a.shape[-1] == 0:
-        return np.zeros(a.shape[:-1], a.dtype)
-    acc = a[..., 0].copy()
-    for j in range(1, a.shape[-1]):
-        acc += a[..., j]
-    return acc
-
-
 def rows(a: np.ndarray) -> np.ndarray:
     """(R, N, ...) -> contiguous float (R*N, ...): the flat rows the compiled kernels work on."""
     a = np.ascontiguousarray(a, dtype=np.float64)
