@@ -233,7 +233,7 @@ def test_an_error_while_writing_leaves_the_earlier_set_untouched(tmp_path, capsy
     before = _files(out)
     from diffswarm import plots
 
-    def broken(ds, folder):
+    def broken(ds, folder, *figure_options):
         (Path(folder) / "fig2_msd.png").write_bytes(b"half a figure")
         raise OSError(28, "No space left on device")
 
@@ -242,19 +242,21 @@ def test_an_error_while_writing_leaves_the_earlier_set_untouched(tmp_path, capsy
     one_line_error(capsys, "No space left on device", "unchanged")
     assert _files(out) == before
     assert not list(tmp_path.glob(".o.*"))
-    monkeypatch.setattr(plots, "paper_figures", lambda ds, folder: 1 / 0)  # a bug in a figure: one line too
+    monkeypatch.setattr(plots, "paper_figures", lambda ds, folder, *figure_options: 1 / 0)  # a bug in a figure: one line too
     assert main(["reproduce", "--runs", "2", "--iterations", "30", "--out", str(out), "--force", "--quiet"]) == 2
     one_line_error(capsys, "ZeroDivisionError")
     assert _files(out) == before
 
 
-def test_kill_9_leaves_the_old_set_or_the_new_one(tmp_path):
+@pytest.mark.parametrize("delays", [(0.3, 1.6, 2.8), pytest.param((1.0, 2.2, 3.4), marks=pytest.mark.slow)])
+def test_kill_9_leaves_the_old_set_or_the_new_one(tmp_path, delays):
+    """Killed at start-up, while computing and while writing: --out holds one whole set."""
     out = tmp_path / "o"
     env = dict(os.environ, NUMBA_NUM_THREADS="1")
     cmd = [sys.executable, "-m", "diffswarm.cli", "reproduce", "--runs", "2", "--out", str(out), "--quiet", "--force"]
     subprocess.run(cmd + ["--iterations", "20", "--seed", "1"], env=env, check=True)
     seen = set()
-    for k, delay in enumerate((0.3, 1.0, 1.6, 2.2, 2.8, 3.4)):
+    for k, delay in enumerate(delays):
         proc = subprocess.Popen(cmd + ["--iterations", "20", "--seed", str(10 + k)], env=env)
         time.sleep(delay)
         proc.send_signal(signal.SIGKILL)
@@ -265,7 +267,7 @@ def test_kill_9_leaves_the_old_set_or_the_new_one(tmp_path):
         ds = diffswarm.load_results(out / "results.nc")
         assert ds.attrs["seed"] == mark["seed"]  # results and mark from the same run
         seen.add(mark["seed"])
-    assert len(seen) >= 1
+    assert seen <= {"1"} | {str(10 + k) for k in range(len(delays))}  # only sets these runs wrote
 
 
 def test_static_divergence_factor():

@@ -101,6 +101,7 @@ MOBILE = {  # field: (base changes, the change)
     "simulation.iterations": ({}, {"simulation.iterations": 30}),
     "simulation.seed": ({}, {"simulation.seed": 1}),
     "simulation.snapshots": ({}, {"simulation.snapshots": [0, 10]}),
+    "simulation.record_every": ({}, {"simulation.record_every": 10}),
 }
 #: fields whose effect only shows on a diverging run, tested where that run is
 ELSEWHERE = {"simulation.divergence_factor": "test_cli.py::test_divergence_writes_partial_results (mobile), "

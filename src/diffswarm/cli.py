@@ -49,6 +49,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="numba threads (default: DIFFSWARM_THREADS, else auto: every core, one fewer per other busy task)")
         sp.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help=f"change one field (a TOML value), e.g. --set {example}; repeatable")
+        sp.add_argument("--format", default="png", help="figure formats, comma-separated (png, pdf, svg; default png)")
+        sp.add_argument("--dpi", default=None, metavar="N", help="resolution of PNG figures (default 120)")
 
     rp = sub.add_parser("reproduce", help="the seed paper's experiment (50 runs x 400 iterations): results.nc, Figs. 2-5, summary.md")
     rp.add_argument("--ablations", action="store_true", help="also run vss, selective and noncooperative")
@@ -75,6 +77,25 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--status", metavar="DIR", default=None, help="say how many tasks of the study in DIR are done, running and left")
     sw.add_argument("--format", default="png", help="figure formats, comma-separated (png, pdf, svg)")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    an = sub.add_parser("animate", help="an animation of the swarm from a results file (GIF, or MP4 with the video extra)")
+    an.add_argument("results", help="results.nc of `diffswarm reproduce` or `diffswarm run` (with simulation.record_every)")
+    an.add_argument("--out", default="swarm.gif", help="swarm.gif (default) or swarm.mp4")
+    an.add_argument("--run", type=int, default=0, help="which recorded run (default 0, the first)")
+    an.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
+    an.add_argument("--force", action="store_true", help="overwrite an existing file")
+    an.add_argument("--quiet", action="store_true", help="no progress messages")
+
+    ex = sub.add_parser("export", help="a results file as MATLAB .mat or a tidy CSV")
+    ex.add_argument("results", help="a results file (results.nc of reproduce, run or static)")
+    ex.add_argument("--to", required=True, help="mat or csv")
+    ex.add_argument("--out", default=None, help="output file (default: the results file with .mat or .csv)")
+    ex.add_argument("--force", action="store_true", help="overwrite an existing file")
+
+    xp = sub.add_parser("explore", help="an interactive explorer in the browser (needs the explore extra)")
+    xp.add_argument("--port", type=int, default=5006, help="local port (default 5006)")
+    xp.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1, this machine only)")
+    xp.add_argument("--no-browser", action="store_true", help="do not open a browser window")
 
     cp = sub.add_parser("config", help="print a complete, commented config")
     cp.add_argument("--preset", default="paper", help="one of: " + ", ".join(presets.PRESETS) + ", study (a study file)")
@@ -127,7 +148,8 @@ def _overridden(cfg, args, **kw):
         raise UsageError(f"{opt}: {str(exc).split(': ', 1)[1]}") from None
 
 
-def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool, base_dir: Path | None = None) -> int:
+def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool, base_dir: Path | None = None,
+                formats=("png",), dpi: int = 120) -> int:
     """The scenario, and for a moving target, faults or adversaries also its baselines (the same
     seed without the change: diffswarm.pursuit) and their figures."""
     from . import plots, pursuit, summary
@@ -142,18 +164,19 @@ def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool, base_dir: Path
 
     def write(ds, folder):
         (folder / "summary.md").write_text(summary.render(ds, cfg) + summary.world_summary(ds, baselines), encoding="utf-8")
-        plots.paper_figures(ds, folder)
-        plots.world_figures(ds, baselines, folder)
+        plots.paper_figures(ds, folder, formats, dpi)
+        plots.world_figures(ds, baselines, folder, formats, dpi)
 
     return _execute(out, "run", force, quiet, compute, write, cfg.to_toml)
 
 
 def _run_static(path: str, args) -> int:
-    from .plots import static_figure, tracking_figure
+    from .plots import save, static_figure, tracking_figure
     from .scenario.static import StaticConfig
     from .static import simulate_static, tracking_sweep
     from .summary import static_summary, tracking_summary
 
+    formats, dpi = _figure_options(args)
     cfg = _overridden(load_config(path, StaticConfig), args)
     out, force, quiet = Path(args.out), args.force, args.quiet
     tracking = cfg.data.q2 > 0  # a random walk of w°: also MSD against the step size
@@ -168,14 +191,31 @@ def _run_static(path: str, args) -> int:
 
     def write(ds, folder):
         (folder / "summary.md").write_text(static_summary(ds) + (tracking_summary(sweep["ds"]) if sweep else ""), encoding="utf-8")
-        static_figure(ds, folder / "fig_static_msd.png")
+        save(static_figure(ds), folder / "fig_static_msd", formats, dpi)
         if sweep:
-            tracking_figure(sweep["ds"], folder / "fig_tracking.png")
+            save(tracking_figure(sweep["ds"]), folder / "fig_tracking", formats, dpi)
 
     return _execute(out, "static", force, quiet, compute, write, cfg.to_toml)
 
 
 FORMATS = ("png", "pdf", "svg")
+MAX_DPI = 2400  # 20 inches at 2400 dpi is already a 48000-pixel-wide PNG
+
+
+def _figure_options(args):
+    """(formats, dpi) of --format and --dpi, checked before anything runs."""
+    formats = tuple(dict.fromkeys(f.strip() for f in args.format.split(",") if f.strip()))
+    if not formats or any(f not in FORMATS for f in formats):
+        raise UsageError(f"--format: must be a comma-separated list of {', '.join(FORMATS)}, got {args.format!r}")
+    if args.dpi is None:
+        return formats, 120
+    try:
+        dpi = int(args.dpi.strip(), 10)
+    except ValueError:
+        dpi = None
+    if dpi is None or not 1 <= dpi <= MAX_DPI:
+        raise UsageError(f"--dpi: must be an integer from 1 to {MAX_DPI}, got {args.dpi!r}")
+    return formats, dpi
 
 
 def _sweep(args) -> int:
@@ -272,12 +312,14 @@ def _write_study_outputs(ds, out: Path, formats) -> list:
 def _simulation(args) -> int:
     """diffswarm reproduce | run | static."""
     if args.command == "reproduce":
+        formats, dpi = _figure_options(args)
         algs = ["atc", "proposed"] + (["vss", "selective", "noncooperative"] if args.ablations else [])
         cfg = _overridden(presets.paper().replace(**{"simulation.algorithms": algs}), args)  # --set may change them
-        return _run_mobile(cfg, Path(args.out), args.force, args.quiet)
+        return _run_mobile(cfg, Path(args.out), args.force, args.quiet, formats=formats, dpi=dpi)
     if args.command == "run":
+        formats, dpi = _figure_options(args)
         cfg = _overridden(load_config(args.config), args)
-        return _run_mobile(cfg, Path(args.out), args.force, args.quiet, Path(args.config).resolve().parent)
+        return _run_mobile(cfg, Path(args.out), args.force, args.quiet, Path(args.config).resolve().parent, formats, dpi)
     return _run_static(args.config, args)
 
 
@@ -299,6 +341,18 @@ def main(argv=None) -> int:
                 return _simulation(args)
         if args.command == "sweep":
             return _sweep(args)
+        if args.command == "animate":
+            from .animate import cli_animate
+
+            return cli_animate(args)
+        if args.command == "export":
+            from .export import cli_export
+
+            return cli_export(args)
+        if args.command == "explore":
+            from .explore import cli_explore
+
+            return cli_explore(args)
     except DiffswarmError as exc:
         print(f"diffswarm: error: {exc}", file=sys.stderr)
         return 2

@@ -30,7 +30,7 @@ from .core import progress as progress_bar
 from .core import threads as threads_setting
 from .core.batch import Batch, column
 from .core.stats import run_mean
-from .core.dataset import attributes, curve_variables, one_point
+from .core.dataset import attributes, curve_variables, describe, one_point
 from .core.record import DEFINED, Curves, largest_component, swarm_metrics
 from .core.rng import NoiseStream, run_generators
 from .errors import SimulationDiverged
@@ -204,6 +204,13 @@ class Outcome:
     velocities: np.ndarray
     paths: dict  # PATHS -> (P, A, T, M) of the first run
     diverged: SimulationDiverged | None
+    frames: tuple | None = None  # (positions, velocities) (P, A, F, N, M) of the first run every record_every iterations
+
+
+def frame_iterations(cfg: Config) -> np.ndarray:
+    """The iterations 0, k, 2k, ... < T at which simulation.record_every = k records a frame (none when k = 0)."""
+    k = cfg.simulation.record_every
+    return np.arange(0, cfg.simulation.iterations, k, dtype=np.int64) if k else np.zeros(0, np.int64)
 
 
 def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None, progress=None,
@@ -217,6 +224,8 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
     pos = np.full((P * A, len(snaps), N, M), np.nan)
     vel = np.full((P * A, len(snaps), N, M), np.nan)
     paths = {name: np.full((P * A, T, M), np.nan) for name in PATHS}
+    every, n_frames = cfg.simulation.record_every, len(frame_iterations(cfg))
+    frames = (np.full((P * A, n_frames, N, M), np.nan), np.full((P * A, n_frames, N, M), np.nan)) if every else None
 
     def build(ids, start):
         batch = make_batch(points, len(ids))
@@ -232,6 +241,9 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
             if i in snaps:
                 pos[:, snaps[i]] = ns["x"][first]
                 vel[:, snaps[i]] = ns["v"][first]
+            if every and i % every == 0:
+                frames[0][:, i // every] = ns["x"][first]
+                frames[1][:, i // every] = ns["v"][first]
             paths["target_path"][:, i] = ns["w_o"][first]
             x, counted = ns["x"][first], ns["faults"].counted()
             live = np.ones(x.shape[:2], bool) if counted is None else counted[first]
@@ -245,13 +257,14 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
     bar = progress if progress is not None else progress_bar.bar(0, "", False)
     diverged = engine.run_chunks(run_ids, chunk, build, T, curves, P, A, bar)
     return Outcome(curves, pos.reshape(P, A, *pos.shape[1:]), vel.reshape(P, A, *vel.shape[1:]),
-                   {k: v.reshape(P, A, T, M) for k, v in paths.items()}, diverged)
+                   {k: v.reshape(P, A, T, M) for k, v in paths.items()}, diverged,
+                   None if frames is None else tuple(f.reshape(P, A, n_frames, N, M) for f in frames))
 
 
 def memory_needed(cfg: Config, P: int, R: int, chunk_runs: int | None = None, keep_runs: bool = False):
     """({part: bytes}, {part: the config field behind it}) of a request of P points x R runs: the
     batch's state and neighbour tables (one chunk of runs at a time), the recorded curves, the
-    first run's snapshots and paths, and the adaptive rule's pair memory."""
+    first run's snapshots, paths and frames, and the adaptive rule's pair memory."""
     A, N, M, T = len(cfg.simulation.algorithms), cfg.network.nodes, cfg.network.dim, cfg.simulation.iterations
     c = chunk_runs or default_chunk(cfg, R, P * A)
     B = P * A * min(R, c)
@@ -263,11 +276,13 @@ def memory_needed(cfg: Config, P: int, R: int, chunk_runs: int | None = None, ke
         K, tables = int(min(N, max(8, 2 * N * ball / max(cfg.initial.size, 1e-9) ** M))), 6
     parts = {"state": 12 * B * N * M * 8, "neighbour tables": tables * B * N * K * 8,
              "curves": (2 if keep_runs else 1) * (len(METRICS) + 2) * P * A * R * T * 8,
-             "snapshots": 2 * P * A * len(cfg.simulation.snapshots) * N * M * 8, "paths": 2 * P * A * T * M * 8}
+             "snapshots": 2 * P * A * len(cfg.simulation.snapshots) * N * M * 8, "paths": 2 * P * A * T * M * 8,
+             "frames": 2 * P * A * len(frame_iterations(cfg)) * N * M * 8}
     if any_adaptive((ALGORITHMS[a] for a in cfg.simulation.algorithms), cfg.diffusion.combination):
         parts["pair memory"] = B * N * N * 8
     fields = {"state": "network.nodes", "neighbour tables": "network.nodes", "curves": "simulation.iterations",
-              "snapshots": "simulation.snapshots", "paths": "simulation.iterations", "pair memory": "network.nodes"}
+              "snapshots": "simulation.snapshots", "paths": "simulation.iterations", "pair memory": "network.nodes",
+              "frames": "simulation.record_every"}
     if parts["curves"] >= max(parts.values()) and R * P > T:
         fields["curves"] = "simulation.runs"
     return parts, fields
@@ -373,9 +388,15 @@ def dataset(out: Outcome, points: Sequence[Config], run_ids, keep_runs: bool) ->
     path_dims = ("point", "algorithm", "iteration", "dim")
     data["target_path"] = (path_dims, out.paths["target_path"], {"long_name": "w°(i) of the first run"})
     data["centroid_path"] = (path_dims, out.paths["centroid_path"], {"long_name": "x-bar_i, the live honest nodes' centroid, of the first run"})
+    if out.frames is not None:  # simulation.record_every > 0; absent otherwise, so earlier files are unchanged
+        frame_dims = ("point", "algorithm", "frame", "node", "dim")
+        data["frame_positions"] = (frame_dims, out.frames[0], {"long_name": "x_{k,i} of the first run at i = frame_iteration"})
+        data["frame_velocities"] = (frame_dims, out.frames[1], {"long_name": "v_{k,i} of the first run at i = frame_iteration"})
     coords = {"point": np.arange(len(points)), "algorithm": list(cfg.simulation.algorithms), "iteration": np.arange(T),
               "run": np.asarray(run_ids, dtype=np.int64), "snapshot": np.asarray(cfg.simulation.snapshots, dtype=np.int64),
               "dim": np.arange(cfg.network.dim)}
+    if out.frames is not None:
+        coords["frame_iteration"] = ("frame", frame_iterations(cfg), {"long_name": "iteration i of each frame (every simulation.record_every)"})
     attrs = attributes("diffswarm mobile adaptive network", cfg, cfg.simulation.seed, len(run_ids),
                        capture_radius=float(cfg.target.capture_radius), snapshot_run=int(run_ids[0]))
     if len(points) > 1:
@@ -383,7 +404,7 @@ def dataset(out: Outcome, points: Sequence[Config], run_ids, keep_runs: bool) ->
     if out.diverged is not None:
         attrs["diverged_at_iteration"] = int(out.diverged.iteration)
         attrs["diverged"] = str(out.diverged)
-    return xr.Dataset(data, coords=coords, attrs=attrs)
+    return describe(xr.Dataset(data, coords=coords, attrs=attrs), "mobile")
 
 
 def tracking_variables(dist: np.ndarray, lag: np.ndarray, radius: float) -> dict:

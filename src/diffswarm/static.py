@@ -29,7 +29,7 @@ from .core import budget
 from .core import progress as progress_bar
 from .core import threads as threads_setting
 from .core.batch import Batch, column
-from .core.dataset import attributes, curve_variables, one_point
+from .core.dataset import attributes, curve_variables, describe, one_point
 from .core.record import DEFINED, Curves, estimate_msd, largest_component
 from .core.rng import NoiseStream, run_generators
 from .core.stats import accumulate_rows, run_mean, run_se
@@ -291,7 +291,7 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
     parts = [_dataset(c, net, names, {k: v[p] for k, v in curves.values.items()}, keep_runs, err_mean[p], err_sq_mean[p],
                       run_ids, theory_applies=not inputs and not _faulty(c)) for p, (c, net) in enumerate(zip(cfgs, nets))]
     ds = xr.concat(parts, dim="point", combine_attrs="override") if P > 1 else parts[0].expand_dims("point")
-    ds = ds.assign_coords(point=np.arange(P))
+    ds = describe(ds.assign_coords(point=np.arange(P)), "static")
     if P > 1:
         ds.attrs["points"] = "\n# ---- next point ----\n".join(c.to_toml() for c in cfgs)
     if inputs:
@@ -479,4 +479,4 @@ def tracking_sweep(cfg: StaticConfig, factors=(0.25, 0.5, 1.0, 2.0, 4.0), grid: 
          "mu_edge": (("strategy",), np.array([opts[s].mu_edge for s in names]), {"long_name": "mean-square stability edge"})},
         coords={"strategy": names, "mu": np.array(mus), "mu_grid": mu_grid},
         attrs={**ds.attrs, "q2": float(q2), "title": "diffswarm static network: tracking MSD against the step size"})
-    return out
+    return describe(out, "static")

@@ -45,7 +45,7 @@ def check(parts: dict, fields: dict, available: int | None = None, hint: str = "
         detail = ", ".join(f"{k} {gib(v)}" for k, v in sorted(parts.items(), key=lambda kv: -kv[1])[:3])
         raise ConfigError(fields.get(biggest, "simulation"),
                           f"this request needs about {gib(total)} ({detail}) but {gib(avail)} is available; "
-                          f"reduce the nodes, runs, iterations or snapshots (or {hint})")
+                          f"reduce the nodes, runs, iterations, snapshots or frames (or {hint})")
     return total
 
 

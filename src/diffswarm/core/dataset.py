@@ -16,6 +16,7 @@ import xarray as xr
 from .._version import __version__
 from ..errors import OutputExistsError, SimulationDiverged
 from .stats import db, run_mean, run_se
+from .units import describe, undescribed
 
 
 def curve_variables(values: dict, docs: dict, dims: tuple, keep_runs: bool, se=("msd",), decibels=("msd",)) -> dict:
@@ -112,4 +113,4 @@ def load(path) -> xr.Dataset:
     return ds
 
 
-__all__ = ["attributes", "check_writable", "curve_variables", "load", "one_point", "save"]
+__all__ = ["attributes", "check_writable", "curve_variables", "describe", "load", "one_point", "save", "undescribed"]

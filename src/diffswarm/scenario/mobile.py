@@ -164,6 +164,8 @@ class SimulationSection(Section):
     seed: int = param(2016, Int(0, MAX_SEED), "root seed")
     snapshots: tuple = param([1, 50, 150, 300], ListOf(Int(0, MAX_ITERATIONS)),
                              "iterations at which run 0's positions are stored (sorted; a repeat is stored once)")
+    record_every: int = param(0, Int(0, MAX_ITERATIONS),
+                              "k: store the first run's positions and velocities at i = 0, k, 2k, ... for `diffswarm animate`; 0: off")
     divergence_factor: float = param(1e8, Real(0), "a run has diverged when its MSD passes this multiple of max(its first value, 1); 0: only when it overflows")
 
     def check(self):

@@ -264,6 +264,7 @@ def _base(settings: StudySection, base_dir):
         changes["simulation.seed"] = settings.seed
     if not static:
         changes["simulation.snapshots"] = []  # a study keeps no positions
+        changes["simulation.record_every"] = 0  # nor frames
     else:
         changes["simulation.theory"] = False  # a study keeps no theory curves: do not compute them per task
     try:
