@@ -2,7 +2,7 @@ import os
 
 # The kernels' threads buy nothing on the tests' small batches, and two processes that each spin two
 # OpenMP threads on two cores slow each other down many times over; one thread keeps the suite
-# steady on a busy machine. tests/test_engine.py checks that two threads give the same bits.
+# steady on a busy machine. tests/test_threads.py checks that two threads give the same bits.
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402

@@ -129,21 +129,3 @@ def test_divergence_is_reported_and_partial_results_kept():
     assert np.all(np.isnan(part.msd.values[0, i:]))
 
 
-def test_threads_do_not_change_a_bit():
-    """The kernels give each row to one thread and sum in slot order: 2 threads give the 1-thread bits."""
-    import os
-    import subprocess
-    import sys
-
-    code = ("import numpy as np, numba, diffswarm; from diffswarm import presets; "
-            "cfg = presets.paper().replace(**{'neighbors.rule': 'radius', 'simulation.snapshots': []}); "
-            "ds = diffswarm.simulate(cfg, algorithms=['atc', 'proposed', 'cta'], runs=6, iterations=40, keep_runs=True); "
-            "print(numba.get_num_threads(), ds.msd_run.values.tobytes().hex())")
-    out = {}
-    for n in ("1", "2"):
-        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           env={**os.environ, "NUMBA_NUM_THREADS": n}, check=True)
-        threads, digest = r.stdout.split()
-        assert threads == n
-        out[n] = digest
-    assert out["1"] == out["2"]

@@ -117,7 +117,19 @@ FIXED_CASES = [
 ]
 
 
-@pytest.mark.parametrize("alg, changes", [pytest.param(a, c, id=name) for name, a, c in CASES + WORLD_CASES] + FIXED_CASES)
+# Cases whose every path a default case already takes, on another algorithm or in another pairing:
+# run under -m slow, so the default suite keeps one case per path.
+SECOND = {"angle-noise-2d-proposed", "saturated-proposed", "xi_g-oracle-position-atc", "oracle-selective-position",
+          "no-share-proposed", "no-share-position-atc", "cta-position", "cta-no-share", "centralized-position",
+          "adaptive-position-proposed", "markov-drift-proposed", "links-proposed", "outliers-oracle-selective-position",
+          "median-decoy", "atc-adaptive-noise"}
+
+
+def _case(name, alg, changes):
+    return pytest.param(alg, changes, id=name, marks=[pytest.mark.slow] if name in SECOND else [])
+
+
+@pytest.mark.parametrize("alg, changes", [_case(*c) for c in CASES + WORLD_CASES] + FIXED_CASES)
 def test_engine_matches_naive_reference_on_path(alg, changes):
     cfg = presets.paper().replace(**{"simulation.iterations": ITERATIONS, "simulation.snapshots": [], **changes})
     ref = naive_run(cfg, alg, run_generators(cfg.simulation.seed, [RUN])[0])

@@ -62,8 +62,9 @@ def test_recipe_3_q_form_atc():
     assert np.all(np.abs(err - expected) <= 3 * se + 1e-15)
 
 
-@pytest.mark.parametrize("rule", ["uniform", "metropolis"])
-@pytest.mark.parametrize("sharing", ["none", "uniform"])
+@pytest.mark.parametrize("rule, sharing", [("uniform", "none"), ("metropolis", "uniform"),
+                                           pytest.param("metropolis", "none", marks=pytest.mark.slow),
+                                           pytest.param("uniform", "uniform", marks=pytest.mark.slow)])
 def test_recipe_4_atc_gaussian(rule, sharing):
     """N = 10 geometric graph, mu = 0.05: Monte Carlo against tier 3 and tier 2 within 10 % (20 runs x 2000 samples)."""
     cfg = _cfg(**{"strategy.names": ["atc", "cta"], "strategy.combination": rule, "strategy.data_sharing": sharing,

@@ -173,7 +173,7 @@ seen = {}
 def probe(tag):
     return engine.stage(lambda i, faults: seen.setdefault(tag, set()).add(numba.get_num_threads()) or {}, label="probe")
 cfg = presets.paper().replace(**{"neighbors.rule": "radius", "simulation.snapshots": []})
-out = {t: diffswarm.simulate(cfg, algorithms=["atc", "proposed"], runs=4, iterations=30, keep_runs=True, threads=t,
+out = {t: diffswarm.simulate(cfg, algorithms=["atc", "proposed", "cta"], runs=6, iterations=40, keep_runs=True, threads=t,
                              inputs=[probe(t)]).msd_run.values for t in (1, 2)}
 print(seen[1] == {1}, seen[2] == {2}, np.array_equal(out[1], out[2]))
 """
