@@ -304,3 +304,15 @@ def test_browser_renders_reruns_animates_offline(server, tmp_path):
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=10) == 0
     assert "serving http://127.0.0.1:" in proc.stderr.read()
+
+
+def test_only_this_machines_names_may_open_the_websocket():
+    """A page served from another origin cannot drive the server: no wildcard origin."""
+    import socket
+
+    from diffswarm.explore import _names
+
+    assert _names("127.0.0.1") == ["127.0.0.1", "localhost"]
+    assert "10.1.2.3" in _names("10.1.2.3") and "*" not in _names("10.1.2.3")
+    wide = _names("0.0.0.0")
+    assert socket.gethostname() in wide and "*" not in wide

@@ -142,6 +142,9 @@ def test_cli_refusals(results, tmp_path, capsys):
     paths, _ = results
     src = str(paths["mobile"])
     _refused(["export", src, "--to", "xlsx", "--out", str(tmp_path / "a.x")], capsys, "--to: must be one of mat, csv, got 'xlsx'")
+    _refused(["export", src, "--to", "mat", "--out", str(tmp_path / "nowhere" / "z.mat")], capsys, "--out: the folder")
+    _refused(["export", src, "--to", "mat", "--out", str(tmp_path / "z.csv")], capsys, "--out: a mat export is written to a .mat file")
+    assert not (tmp_path / "z.csv").exists()
     existing = tmp_path / "taken.mat"
     existing.write_text("keep me")
     _refused(["export", src, "--to", "mat", "--out", str(existing)], capsys, "exists; pass --force")

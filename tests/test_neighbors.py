@@ -175,3 +175,17 @@ def test_graph_tables_are_symmetric():
         adj[k, l] = adj[l, k] = True
     t = table_of(adj, 2)
     assert t.symmetric and [sorted(s) for s in _sets(t, 1)] == [[1], [0, 2], [1], [4], [3]]
+
+
+def test_identity_weights_combine_to_the_values_themselves(rng):
+    """A = I (the zero view of identity_weights): every combine kernel skips the neighbour sums."""
+    from diffswarm.stages.diffusion import combine_both
+    from diffswarm.stages.weights import identity_weights
+
+    x = rng.random((2, 60, 2)) * 8
+    t = nb.geometric(x, "radius", 2.0, 4).table
+    psi, psi_v = rng.standard_normal((2, 60, 2)), rng.standard_normal((2, 60, 2))
+    a = identity_weights(t)
+    assert t.n_slots > 0 and np.array_equal(combine(psi, t, *a), psi)
+    w, v = combine_both(psi, psi_v, t, *a)
+    assert np.array_equal(w, psi) and np.array_equal(v, psi_v)

@@ -181,3 +181,33 @@ print(seen[1] == {1}, seen[2] == {2}, np.array_equal(out[1], out[2]))
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**env, "NUMBA_NUM_THREADS": "2"})
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["True", "True", "True"]
+
+
+@pytest.mark.parametrize("value", ["²", "٣", "1e2"])
+def test_only_ascii_digits_count(value):
+    with pytest.raises(ConfigError, match="must be an integer >= 1 or 'auto'"):
+        threads.parse(value)
+
+
+def test_numpy_integers_are_counts():
+    import numpy as np
+
+    assert threads.parse(np.int64(2)) == 2 and type(threads.parse(np.int32(3))) is int
+    with pytest.raises(ConfigError):
+        threads.parse(np.bool_(True))
+
+
+def test_other_tasks_are_scaled_to_our_share_of_the_cores():
+    """A process pinned to 2 of 64 cores must not give way to tasks that run on the other 62."""
+    assert threads.on_our_cores(40, 2, 64) == 1
+    assert threads.on_our_cores(3, 2, 2) == 3 and threads.on_our_cores(3, None, 64) == 3
+
+
+def test_a_sweep_refuses_a_bad_environment_before_making_its_folder(monkeypatch, tmp_path):
+    from diffswarm.study import from_toml
+
+    study = from_toml('[study]\nbase = "paper"\nruns = 1\n[sweep]\n"diffusion.mu" = [0.1]\n')
+    monkeypatch.setenv(threads.ENV, "lots")
+    with pytest.raises(ConfigError, match="DIFFSWARM_THREADS"):
+        diffswarm.sweep(study, out=tmp_path / "s")
+    assert not (tmp_path / "s").exists()

@@ -75,6 +75,10 @@ def _export(source, path, to, force, fields) -> Path:
         raise ConfigError(out_field, f"{out} is the results file itself; choose another output file")
     if out.is_dir():
         raise OutputExistsError(f"{out} is a folder, not a file")
+    if not out.parent.is_dir():
+        raise ConfigError(out_field, f"the folder {out.parent} does not exist")
+    if path is not None and out.suffix.lower() != "." + to:
+        raise ConfigError(out_field, f"a {to} export is written to a .{to} file, got {out.name!r}")
     check_writable([out], force)
     write = to_mat if to == "mat" else to_csv
     tmp = out.with_name(f".{out.name}.{os.getpid()}.part")

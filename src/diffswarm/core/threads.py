@@ -19,11 +19,14 @@ The numbers never depend on the thread count: each node's row is computed by one
 
 from __future__ import annotations
 
+import numbers
 import os
 import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
+
+import numpy as np
 
 from ..errors import ConfigError
 
@@ -41,10 +44,10 @@ def parse(value, field: str = "threads") -> int | str:
         v = value.strip().lower()
         if v == "auto":
             return "auto"
-        if v.isdigit() and int(v) >= 1:
+        if v.isascii() and v.isdigit() and int(v) >= 1:  # isdigit alone takes '²' and other scripts' digits
             return int(v)
-    elif isinstance(value, int) and not isinstance(value, bool) and value >= 1:
-        return value
+    elif isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)) and value >= 1:
+        return int(value)
     raise ConfigError(field, f"must be an integer >= 1 or 'auto', got {value!r}")
 
 
@@ -98,7 +101,10 @@ def use(threads=None):
 
 
 def others_running() -> int | None:
-    """Tasks running on the machine now, besides this process's own threads (None: unknown)."""
+    """Tasks running now on the cores this process may use, besides its own threads (None: unknown).
+
+    /proc/loadavg counts the whole machine: with an affinity to some of the cores (a cgroup
+    cpuset, taskset), the count is scaled to the share of the cores this process may use."""
     try:
         runnable = int(Path("/proc/loadavg").read_text().split()[3].split("/")[0])
         own = 0
@@ -111,7 +117,19 @@ def others_running() -> int | None:
                 own += 1
     except (OSError, ValueError, IndexError):
         return None
-    return max(0, runnable - own)
+    try:
+        allowed = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        allowed = None
+    return on_our_cores(max(0, runnable - own), allowed, os.cpu_count())
+
+
+def on_our_cores(others: int, allowed: int | None, online: int | None) -> int:
+    """The machine-wide count of other running tasks, scaled to this process's share of the cores
+    (all of them, or an unknown share: unscaled)."""
+    if not allowed or not online or allowed >= online:
+        return others
+    return int(others * allowed / online)
 
 
 class Governor:

@@ -64,9 +64,9 @@ def serve(port: int = 5006, host: str = "127.0.0.1", show: bool = True, warm: bo
     configure_offline()
     if warm:
         print(f"diffswarm explore: compiling the kernels ({warm_up():.1f} s)", file=sys.stderr, flush=True)
-    # Bokeh refuses a websocket from a page whose origin it does not know; a non-loopback host is
-    # reached under names we cannot list.
-    origins = [f"{h}:{port}" for h in ("127.0.0.1", "localhost", host)] if host in LOOPBACK else ["*"]
+    # Bokeh refuses a websocket from a page whose origin it does not know: only this machine's own
+    # names are allowed, so a page from elsewhere cannot drive the server
+    origins = [f"{h}:{port}" for h in _names(host)]
     url_host = "127.0.0.1" if host in ("0.0.0.0", "::") else host
     try:
         server = pn.serve({"/": build_app}, port=port, address=host, show=False, start=False,
@@ -94,3 +94,19 @@ def cli_explore(args) -> int:
 
 
 __all__ = ["build_app", "cli_explore", "serve", "warm_up", "EXTRA_MISSING"]
+
+
+def _names(host: str) -> list[str]:
+    """The names a browser may reach this server under: loopback, the host asked for, and for a
+    wildcard address this machine's name and addresses."""
+    import socket
+
+    names = ["127.0.0.1", "localhost", host]
+    if host in ("0.0.0.0", "::"):
+        try:
+            hostname = socket.gethostname()
+            names += [hostname, socket.getfqdn(), *socket.gethostbyname_ex(hostname)[2]]
+        except OSError:
+            pass
+    return list(dict.fromkeys(n for n in names if n))
+

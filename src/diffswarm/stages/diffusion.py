@@ -135,10 +135,11 @@ def combine_rows(psi, sent, start, nbr, valid, a_self, a_nbr):
     Every sum here starts with node b's own term, then its neighbours in slot order."""
     B, M = psi.shape
     out = np.empty((B, M))
+    skip = a_nbr.size == 0  # A = I: no neighbour terms
     for b in prange(B):
         for m in range(M):
             acc = a_self[b] * psi[b, m]
-            for s in range(start[b], start[b + 1]):
+            for s in range(start[b], start[b] if skip else start[b + 1]):
                 if valid[s]:
                     acc += a_nbr[s] * sent[nbr[s], m]
             out[b, m] = acc
@@ -151,11 +152,12 @@ def combine2_rows(psi, sent, psi_v, start, nbr, valid, a_self, a_nbr):
     B, M = psi.shape
     out = np.empty((B, M))
     out_v = np.empty((B, M))
+    skip = a_nbr.size == 0  # A = I: no neighbour terms
     for b in prange(B):
         for m in range(M):
             acc = a_self[b] * psi[b, m]
             acc_v = a_self[b] * psi_v[b, m]
-            for s in range(start[b], start[b + 1]):
+            for s in range(start[b], start[b] if skip else start[b + 1]):
                 if valid[s]:
                     l = nbr[s]
                     acc += a_nbr[s] * sent[l, m]

@@ -25,6 +25,7 @@ from ..errors import ConfigError, DiffswarmError
 from . import plan as planning
 from . import store
 from .spec import Study, load_study
+from ..core import threads as threads_setting
 from .task import init_worker, run_task
 
 EXECUTORS = ("inline", "processes", "dask")
@@ -128,6 +129,7 @@ def run(study: Study, out: Path, executor=None, *, resume=False, force=False, wo
     if not own and not callable(getattr(executor, "submit", None)):
         raise ConfigError("executor", f"must be one of {', '.join(EXECUTORS)} or a concurrent.futures.Executor, "
                           f"got {type(executor).__name__}")
+    threads_setting.setting(threads)  # a bad threads or DIFFSWARM_THREADS is refused before the folder exists
     if runs_per_task is None:
         runs_per_task = study.settings.runs_per_task
     guess_workers = 1 if kind == "inline" else (_workers(workers) if own else (workers or os.cpu_count() or 1))
