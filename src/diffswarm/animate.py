@@ -312,18 +312,14 @@ def animate(ds_or_path, out="swarm.gif", run: int = 0, fps: float = 10, force: b
                   f"instead of {out}", file=sys.stderr)
             out = gif
     scene = _Scene(ds, dpi, density_nodes)
-    tmp = out.with_name(f".{out.stem}.{os.getpid()}.part{out.suffix}")
     from .core import progress as progress_bar
+    from .core.dataset import write_whole
 
     bar = progress_bar.bar(ds.sizes["frame"], "animate", progress)
     try:
-        _write(scene, tmp, fps, dpi, exe, bar)
-        tmp.replace(out)
+        return write_whole(out, lambda tmp: _write(scene, tmp, fps, dpi, exe, bar))
     finally:
         bar.close()
-        if tmp.exists():
-            tmp.unlink()
-    return out
 
 
 def _write(scene: _Scene, path: Path, fps: float, dpi: int, exe: str | None, bar):

@@ -17,14 +17,13 @@ dimension (capture, steady states, positions, A, ...) are rows too, with an empt
 
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
-from .core.dataset import check_writable, load
+from .core.dataset import check_writable, load, write_whole
 from .core.units import lookup
 from .errors import ConfigError, OutputExistsError
 
@@ -81,14 +80,7 @@ def _export(source, path, to, force, fields) -> Path:
         raise ConfigError(out_field, f"a {to} export is written to a .{to} file, got {out.name!r}")
     check_writable([out], force)
     write = to_mat if to == "mat" else to_csv
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.part")
-    try:  # whole or not at all
-        write(ds, tmp)
-        tmp.replace(out)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return out
+    return write_whole(out, lambda tmp: write(ds, tmp))
 
 
 def read_results(path: Path, field: str = "results") -> xr.Dataset:

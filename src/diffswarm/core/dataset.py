@@ -88,9 +88,17 @@ def save(ds: xr.Dataset, path, force: bool = False) -> Path:
         if name in out.coords and out[name].size and np.abs(out[name].values).max() >= 2**31:
             out = out.assign_coords({name: out[name].values.astype(str)})
             out[name].attrs["diffswarm_int64"] = 1
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
+    return write_whole(path, lambda tmp: out.to_netcdf(tmp, engine="scipy"))
+
+
+def write_whole(path: Path, write) -> Path:
+    """``write(tmp)`` into a temporary file beside ``path`` (same suffix, so writers that go by
+    it choose the same format), then rename it into place: a reader sees the old file or the
+    whole new one, and a failed write leaves nothing behind."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.part{path.suffix}")
     try:
-        out.to_netcdf(tmp, engine="scipy")
+        write(tmp)
         tmp.replace(path)
     finally:
         if tmp.exists():
