@@ -91,10 +91,18 @@ def dense_nearest(x, K, R2, hint):
 
 
 @njit(parallel=True, **_OPTS)
-def dense_radius_count(x, R2):
-    """The number of others within sqrt(R2[r]) of each node, (R, N)."""
+def dense_radius(x, R2, start):
+    """All others within sqrt(R2[r]) of each node, in index order (O(N^2) per run).
+
+    With an empty ``start``, only counts: returns the count per node (R, N). Else fills the slots
+    start[b]:start[b+1] of flat row b = r N + k (a prefix sum of those counts): nbr (L,) flat rows
+    r N + l and d2 (L,). Returns (count, nbr, d2)."""
     R, N, M = x.shape
+    fill = start.size > 0
+    L = start[-1] if fill else 0
     count = np.zeros((R, N), np.int64)
+    nbr = np.empty(L, np.int64)
+    d2o = np.empty(L)
     for t in prange(R * N):
         r = t // N
         k = t - r * N
@@ -106,33 +114,12 @@ def dense_radius_count(x, R2):
                     dx = x[r, l, m] - x[r, k, m]
                     s += dx * dx
                 if s <= R2[r]:
+                    if fill:
+                        nbr[start[t] + c] = r * N + l
+                        d2o[start[t] + c] = s
                     c += 1
         count[r, k] = c
-    return count
-
-
-@njit(parallel=True, **_OPTS)
-def dense_radius_fill(x, R2, start):
-    """All others within sqrt(R2[r]), in index order, into the slots start[b]:start[b+1] of flat
-    row b = r N + k (from :func:`dense_radius_count`): nbr (L,) flat rows r N + l, d2 (L,)."""
-    R, N, M = x.shape
-    nbr = np.empty(start[-1], np.int64)
-    d2o = np.empty(start[-1])
-    for t in prange(R * N):
-        r = t // N
-        k = t - r * N
-        c = start[t]
-        for l in range(N):
-            if l != k:
-                s = 0.0
-                for m in range(M):
-                    dx = x[r, l, m] - x[r, k, m]
-                    s += dx * dx
-                if s <= R2[r]:
-                    nbr[c] = r * N + l
-                    d2o[c] = s
-                    c += 1
-    return nbr, d2o
+    return count, nbr, d2o
 
 
 @njit(**_OPTS)

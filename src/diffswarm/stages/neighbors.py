@@ -240,8 +240,8 @@ def geometric(x: np.ndarray, rule: str, radius, n_nn: int, backend: str = "auto"
             d2 = d2.reshape(-1)
         else:
             start = np.zeros(B * N + 1, np.int64)
-            np.cumsum(kernels.dense_radius_count(x, R2).reshape(-1), out=start[1:])
-            nbr, d2 = kernels.dense_radius_fill(x, R2, start)
+            np.cumsum(kernels.dense_radius(x, R2, np.zeros(0, np.int64))[0].reshape(-1), out=start[1:])  # count only
+            _, nbr, d2 = kernels.dense_radius(x, R2, start)
             table = Table(start, nbr, np.ones(nbr.size, bool), B, N, symmetric=True)
     else:
         if backend == "cells":
