@@ -112,7 +112,9 @@ def test_governor_keeps_a_fixed_count(monkeypatch):
     assert calls == [1, 2]
 
 
-def test_the_engine_uses_the_setting(monkeypatch):
+@pytest.fixture
+def settings_seen(monkeypatch):
+    """The setting of every governor the engine makes (DIFFSWARM_THREADS unset)."""
     made = []
 
     class Recording(threads.Governor):
@@ -122,6 +124,11 @@ def test_the_engine_uses_the_setting(monkeypatch):
 
     monkeypatch.setattr(engine, "Governor", Recording)
     monkeypatch.delenv(threads.ENV, raising=False)
+    return made
+
+
+def test_the_engine_uses_the_setting(monkeypatch, settings_seen):
+    made = settings_seen
     diffswarm.simulate(CFG, runs=1, iterations=2, threads=1)
     diffswarm.simulate_static(presets.static(), runs=1, iterations=2, threads="2")
     monkeypatch.setenv(threads.ENV, "3")
@@ -131,16 +138,8 @@ def test_the_engine_uses_the_setting(monkeypatch):
     assert made == [1, 2, 3, "auto"]
 
 
-def test_the_cli_option_reaches_the_engine(monkeypatch, tmp_path):
-    made = []
-
-    class Recording(threads.Governor):
-        def __init__(self, *a, **kw):
-            super().__init__(*a, **kw)
-            made.append(self.setting)
-
-    monkeypatch.setattr(engine, "Governor", Recording)
-    monkeypatch.delenv(threads.ENV, raising=False)
+def test_the_cli_option_reaches_the_engine(settings_seen, tmp_path):
+    made = settings_seen
     assert cli.main(["reproduce", "--runs", "1", "--iterations", "2", "--threads", "1", "--quiet", "--out", str(tmp_path / "r")]) == 0
     assert made and set(made) == {1}
     assert threads.setting() == "auto"  # the option does not outlive the command
