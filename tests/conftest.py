@@ -4,6 +4,8 @@ import os
 # OpenMP threads on two cores slow each other down many times over; one thread keeps the suite
 # steady on a busy machine. tests/test_threads.py checks that two threads give the same bits.
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+# likewise OpenBLAS: the theory's small eigenvalue problems run about 40x slower on two threads here
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

@@ -88,7 +88,9 @@ def test_divergence_writes_partial_results(tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1 and "passed simulation.divergence_factor x its first value at iteration" in err
     ds = diffswarm.load_results(tmp_path / "o" / "results.nc")
     early = ds.attrs["diverged_at_iteration"]
-    assert np.nanmax(ds.msd.values) < 1e8 * np.nanmax(ds.msd.values[..., 0]) * 1.0001
+    assert early == ds.diverged_at.values.min() >= 0
+    finite = ds.msd.values[np.isfinite(ds.msd.values)]
+    assert finite.max() < 1e8 * ds.msd.values[..., 0].max() * 1.0001 and np.isposinf(ds.msd.values[..., early:]).all()
     # divergence_factor = 0: only floating-point overflow counts, which comes later
     p.write_text(p.read_text() + "divergence_factor = 0.0\n")
     assert main(["run", str(p), "--out", str(tmp_path / "o2"), "--quiet"]) == 3

@@ -1,6 +1,7 @@
 """Config: model.md 2.1 defaults, validation messages, TOML round trips."""
 
 import dataclasses
+import re
 
 import pytest
 
@@ -57,8 +58,30 @@ def test_validation_messages(text, message):
 def test_every_field_rejects_a_wrong_type():
     for sec in SECTIONS:
         for f in dataclasses.fields(sec):
-            with pytest.raises(ConfigError, match=rf"^{sec.name}\.{f.name}"):
+            where = rf"^{sec.name}\.not" if f.metadata.get("tables") else rf"^{sec.name}\.{f.name}"  # a rule table names the rule
+            with pytest.raises(ConfigError, match=where):
                 sec(**{f.name: {"not": "valid"}})
+
+
+def test_a_step_rules_own_parameters_are_config_fields():
+    cfg = Config().replace(**{"stepsize.nlms.eps": 0.25})
+    assert cfg.stepsize.rules.get("nlms", "eps") == 0.25 and Config().stepsize.rules.get("nlms", "eps") == 1e-6
+    text = cfg.to_toml()
+    assert "[stepsize.nlms]\neps = 0.25" in text and Config.from_toml(text) == cfg
+    assert Config.from_toml("[stepsize.nlms]\neps = 0.5\n").stepsize.rules.get("nlms", "eps") == 0.5
+    assert cfg.replace(**{"stepsize.nlms": {"eps": 0.5}}).stepsize.rules.get("nlms", "eps") == 0.5
+    for change, message in [({"stepsize.nlms.eps": -1.0}, "stepsize.nlms.eps: must be > 0, got -1"),
+                            ({"stepsize.nlms.epz": 1.0}, "stepsize.nlms.epz: unknown parameter of step rule 'nlms'"),
+                            ({"stepsize.nlmz.eps": 1.0}, "stepsize.nlmz: unknown step rule with parameters; did you mean 'stepsize.nlms'")]:
+        with pytest.raises(ConfigError, match=re.escape(message)):
+            Config().replace(**change)
+    with pytest.raises(ConfigError, match="stepsize.rules: unknown key"):
+        Config.from_toml("[stepsize]\nrules = 1\n")
+    from diffswarm.scenario.schema import batch_key, row_fields
+
+    assert row_fields(cfg)["stepsize.nlms.eps"] == 0.25  # per row: points that differ in eps share a batch
+    assert batch_key(cfg) == batch_key(Config())
+    assert "# eps = 1e-06" in Config().to_toml(comments=True)
 
 
 def test_replace_validates_and_names_field():

@@ -124,8 +124,8 @@ def test_divergence_is_reported_and_partial_results_kept():
     i = exc.value.iteration
     assert 0 < i < 400 and f"iteration {i}" in str(exc.value)
     part = exc.value.partial
-    assert part.attrs["diverged_at_iteration"] == i
+    assert part.attrs["diverged_at_iteration"] == i == part.diverged_at.values.min()
     assert np.all(np.isfinite(part.msd.values[0, :i]))
-    assert np.all(np.isnan(part.msd.values[0, i:]))
+    assert np.all(np.isposinf(part.msd.values[0, i:]))  # a diverged run is +inf from its divergence on
 
 

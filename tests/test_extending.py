@@ -8,7 +8,7 @@ import pytest
 
 import diffswarm
 from diffswarm import algorithms, presets
-from diffswarm.stages import faults, stepsize, target, weights
+from diffswarm.stages import faults, orders, stepsize, target, weights
 
 DESIGN = Path(__file__).resolve().parents[1] / "docs" / "design.md"
 
@@ -18,12 +18,14 @@ def added():
     text = DESIGN.read_text(encoding="utf-8")
     section = text[text.index("## Adding to it"):text.index("## Neighbour tables")]
     blocks = re.findall(r"```python\n(.*?)```", section, re.S)
-    assert len(blocks) == 4
+    assert len(blocks) == 6
     for code in blocks:  # each block brings its own imports
         exec(compile(code, str(DESIGN), "exec"), {})
     yield
     target.TRAJECTORIES.pop("figure_eight"), faults.FAULT_MODELS.pop("blackout"), weights.COMBINATION_RULES.pop("lazy_uniform")
     stepsize.STEP_SIZE_POLICIES.pop("halving"), algorithms.ALGORITHMS.pop("halving-atc")
+    orders.ORDERS.pop("my-consensus"), algorithms.ALGORITHMS.pop("my-consensus")
+    stepsize.STEP_SIZE_POLICIES.pop("my-nlms"), algorithms.ALGORITHMS.pop("my-nlms")
 
 
 CFG = presets.paper().replace(**{"simulation.algorithms": ["atc"], "simulation.snapshots": [0, 20, 40]})
@@ -69,3 +71,17 @@ def test_a_combination_rule(added):
 def test_a_step_size_policy(added):
     ds = _run(CFG.replace(**{"simulation.algorithms": ["halving-atc"]}))
     np.testing.assert_allclose(ds.step_size.values[0, :4], [0.25, 0.125, 0.0625, 0.05], rtol=1e-14)  # mean of 50 nodes
+
+
+@pytest.mark.parametrize("mine, builtin", [("my-consensus", "consensus"), ("my-nlms", "atc-nlms")])
+def test_an_order_and_a_step_rule_written_again_are_the_built_ins(added, mine, builtin):
+    mobile = _run(CFG.replace(**{"simulation.algorithms": [mine, builtin]}))
+    assert np.array_equal(mobile.msd_run.values[0], mobile.msd_run.values[1])
+    cfg = presets.static().replace(**{"strategy.names": [mine, builtin], "simulation.iterations": 200})
+    static = diffswarm.simulate_static(cfg, runs=3)
+    assert np.array_equal(static.msd.values[0], static.msd.values[1])
+    if builtin == "consensus":  # the declared recursion gives the theory
+        assert np.isfinite(static.msd_steady_theory.values).all()
+        assert static.msd_steady_theory.values[0] == static.msd_steady_theory.values[1]
+    else:  # neither NLMS has LMS theory
+        assert "msd_steady_theory" not in static

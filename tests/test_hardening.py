@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import diffswarm
+from diffswarm.stages.stepsize import STEP_SIZE_POLICIES
 from diffswarm import Config, StaticConfig
 from diffswarm.cli import main
 from diffswarm.core import budget
@@ -76,6 +77,11 @@ def _corpus(kind):
     for sec_field in dataclasses.fields(kind):
         sec = sec_field.default_factory()
         for f in dataclasses.fields(sec):
+            if f.metadata.get("tables"):  # a section's step-rule tables: [stepsize.RULE], each parameter its own constraint
+                cases += [(sec.name, f.name, "1", "a key, not a table"),
+                          (sec.name, "nlmz", "{eps = 1.0}", "an unknown rule"), (sec.name, "nlms.epz", "1.0", "an unknown parameter")]
+                cases += [(sec.name, "nlms.eps", value, what) for value, what in _bad_values(STEP_SIZE_POLICIES["nlms"].declared["eps"].metadata["check"])]
+                continue
             for value, what in _bad_values(f.metadata["check"]):
                 cases.append((sec.name, f.name, value, what))
     return cases
@@ -85,7 +91,7 @@ CORPUS = [("run", Config, c) for c in _corpus(Config)] + [("static", StaticConfi
 
 
 def test_the_corpus_covers_every_field():
-    fields = {(k.__name__, s, f) for _, k, (s, f, _, _) in CORPUS}
+    fields = {(k.__name__, s, f) for _, k, (s, f, _, _) in CORPUS} | {(k.__name__, s, "rules") for _, k, (s, f, _, _) in CORPUS if f == "nlms.eps"}
     for kind in (Config, StaticConfig):
         for sec_field in dataclasses.fields(kind):
             sec = sec_field.default_factory()
@@ -315,7 +321,7 @@ def test_mean_square_radius_is_right_with_a_small_spectral_gap():
     (lambda t: t.check_stability(np.eye(3), np.eye(3), 0.1, sigma_u2=1.0, sigma_v2=-0.1, M=2), ValueError, "sigma_v2 must be >= 0"),
     (lambda t: t.lyapunov_msd(np.eye(3), np.eye(3), 0.1, np.ones((3, 2)), sigma_v2=0.1), ValueError, "R must be"),
     (lambda t: t.single_node(0.1, M=2, sigma_u2=float("nan"), sigma_v2=0.1), ValueError, "sigma_u2 must be finite"),
-    (lambda t: t.exact_msd(np.eye(3), np.eye(3), 0.1, sigma_u2=1.0, sigma_v2=0.1, M=2, strategy="xtc"), ValueError, "strategy"),
+    (lambda t: t.exact_msd(np.eye(3), np.eye(3), 0.1, sigma_u2=1.0, sigma_v2=0.1, M=2, order="xtc"), ValueError, "order"),
 ])
 def test_theory_arguments_are_checked_by_name(call, exc, needle):
     from diffswarm import theory

@@ -9,6 +9,7 @@ from diffswarm import engine, mobile
 from diffswarm.core.progress import bar
 from diffswarm.core.record import Curves
 from diffswarm.core.rng import NoiseStream, run_generators
+from diffswarm.stages.sensing import Observation
 from diffswarm.stages.stepsize import StepContext, distance
 
 
@@ -46,7 +47,8 @@ def test_vss_rule_branches():
     w = np.zeros((1, 5, 2))
     x = np.array([[[30.0, 0.0], [30.0, 0.0], [1.0, 1.0], [1.0, 1.0], [1.0, 1.0]]])  # first two far (900 > 400)
     e2 = np.array([[0.0, 0.0, 100.0, 1e6, 0.0]])
-    mu = distance(mu_prev, StepContext(e2=e2, w=w, x=x, dn=np.zeros((1, 5))), alpha=p.alpha, beta=p.beta, gamma=p.gamma,
+    obs = Observation(sig2_true=np.zeros((1, 5)), dn=np.zeros((1, 5)))
+    mu = distance(mu_prev, StepContext(obs, w, x, e2=e2), alpha=p.alpha, beta=p.beta, gamma=p.gamma,
                   mu_min=p.mu_min, mu_max=p.mu_max, s=p.s, far_test=p.far_test)
     np.testing.assert_allclose(mu[0], [0.525, 1.0, 0.85 * 0.5 + 0.1, 1.0, 0.05])
 

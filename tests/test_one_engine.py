@@ -368,7 +368,8 @@ def test_static_divergence_keeps_what_it_computed():
                                      "strategy.mu": [40.0], "simulation.runs": 2, "simulation.iterations": 400})
     ds = diffswarm.simulate_static(cfg, raise_on_divergence=False)
     i = ds.attrs["diverged_at_iteration"]
-    assert 0 < i < 400 and np.all(np.isfinite(ds.msd.values[0, :i])) and np.all(np.isnan(ds.msd.values[0, i:]))
+    assert 0 < i < 400 and np.all(np.isfinite(ds.msd.values[0, :i])) and np.all(np.isposinf(ds.msd.values[0, i:]))
+    assert i == ds.diverged_at.values.min()
     with pytest.raises(diffswarm.SimulationDiverged):
         diffswarm.simulate_static(cfg)
 

@@ -102,6 +102,7 @@ MOBILE = {  # field: (base changes, the change)
     "simulation.seed": ({}, {"simulation.seed": 1}),
     "simulation.snapshots": ({}, {"simulation.snapshots": [0, 10]}),
     "simulation.record_every": ({}, {"simulation.record_every": 10}),
+    "stepsize.rules": ({"simulation.algorithms": ["atc-nlms"]}, {"stepsize.nlms.eps": 0.5}),
 }
 #: fields whose effect only shows on a diverging run, tested where that run is
 ELSEWHERE = {"simulation.divergence_factor": "test_cli.py::test_divergence_writes_partial_results (mobile), "
@@ -136,6 +137,7 @@ STATIC = {
     "simulation.seed": ({}, {"simulation.seed": 2}),
     "simulation.steady_fraction": ({}, {"simulation.steady_fraction": 0.8}),
     "simulation.theory": ({"simulation.theory": True}, {"simulation.theory": False}),
+    "stepsize.rules": ({"strategy.names": ["atc-nlms"]}, {"stepsize.nlms.eps": 0.5}),
 }
 
 

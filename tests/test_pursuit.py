@@ -261,7 +261,7 @@ def test_static_faults_and_adversaries_run_and_count_live_honest_nodes():
                                       "adversaries.nodes": [1], "adversaries.attack": "noise", "adversaries.sigma": 1.0})
     ds = diffswarm.simulate_static(cfg)
     assert np.all(ds.live_fraction.values[0, :50] == 1) and np.all(ds.live_fraction.values[0, 50:] == 0.9)
-    assert np.all(np.isnan(ds.msd_steady_theory.values)) and "theory" in ds.attrs
+    assert "msd_steady_theory" not in ds and "no faults or adversaries" in ds.attrs["theory_not_computed"]
     assert np.all(np.isfinite(ds.msd.values))
 
 

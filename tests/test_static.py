@@ -126,7 +126,7 @@ def test_adaptive_rule_runs_without_theory():
     ds = simulate_static(_cfg(**{"strategy.combination": "adaptive_relative_variance", "strategy.names": ["atc"],
                                  "strategy.mu": [0.05], "data.sigma_v2": np.linspace(0.01, 1.0, 10).tolist(),
                                  "simulation.runs": 10, "simulation.iterations": 800}))
-    assert np.isnan(ds.msd_steady_theory.values[0])
+    assert "msd_steady_theory" not in ds and "atc: its combine step (adaptive) has no fixed weights" in ds.attrs["theory_not_computed"]
     assert ds.msd.values[0, -1] < 0.01 * ds.msd.values[0, 0]
 
 

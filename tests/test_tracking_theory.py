@@ -46,23 +46,23 @@ def _same(a, b):
 # (a) no walk: the old results, bit for bit
 
 
-@pytest.mark.parametrize("strategy", ["atc", "cta"])
+@pytest.mark.parametrize("order", ["atc", "cta"])
 @pytest.mark.parametrize("regressor", ["gaussian", "sphere"])
-def test_no_walk_is_unchanged(strategy, regressor):
+def test_no_walk_is_unchanged(order, regressor):
     A, C = _network()
     kw = dict(iterations=40, w_o=W_O, change=(15, W_O + 1))
-    base = theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, regressor=regressor, strategy=strategy, **kw)
+    base = theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, regressor=regressor, order=order, **kw)
     for Q in (None, 0, 0.0, np.zeros((M, M))):
-        _same(base, theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, regressor=regressor, strategy=strategy, **kw, Q=Q))
-        _same(theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, regressor=regressor, strategy=strategy),
-              theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, regressor=regressor, strategy=strategy, Q=Q))
+        _same(base, theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, regressor=regressor, order=order, **kw, Q=Q))
+        _same(theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, regressor=regressor, order=order),
+              theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, regressor=regressor, order=order, Q=Q))
     R = theory.isotropic(SU, M)
-    ly = theory.lyapunov_msd(A, C, MU, R, sigma_v2=SV, strategy=strategy, **kw)
+    ly = theory.lyapunov_msd(A, C, MU, R, sigma_v2=SV, order=order, **kw)
     for Q in (None, 0, np.zeros((M, M))):
-        _same(ly, theory.lyapunov_msd(A, C, MU, R, sigma_v2=SV, strategy=strategy, **kw, Q=Q))
+        _same(ly, theory.lyapunov_msd(A, C, MU, R, sigma_v2=SV, order=order, **kw, Q=Q))
     # the homogeneous part (so the radius) does not see the walk; the walk only shifts T(0)
-    plain = theory.ExactRecursion(A, C, MU, SV, SU, M, regressor, strategy)
-    walk = theory.ExactRecursion(A, C, MU, SV, SU, M, regressor, strategy, Q=Q_WALK)
+    plain = theory.ExactRecursion(A, C, MU, SV, SU, M, regressor, order)
+    walk = theory.ExactRecursion(A, C, MU, SV, SU, M, regressor, order, Q=Q_WALK)
     assert np.array_equal(plain.dense_operator(), walk.dense_operator()) and plain.radius() == walk.radius()
     W = plain.initial(W_O)
     np.testing.assert_allclose(walk(W), plain(W + Q_WALK), rtol=1e-15, atol=0)
@@ -73,7 +73,7 @@ def test_no_walk_matches_the_pre_tracking_values():
     """Values printed by theory.py before Q existed (same inputs), and the 3.1 closed forms."""
     A, C = _network()
     assert theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M).network == pytest.approx(0.0014662801462497041, rel=1e-12)
-    assert theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, strategy="cta", Q=0).network == pytest.approx(0.0015202532896674873, rel=1e-12)
+    assert theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, order="cta", Q=0).network == pytest.approx(0.0015202532896674873, rel=1e-12)
     for reg in ("gaussian", "sphere", "identity"):
         assert _fields(theory.single_node(0.1, M=3, sigma_v2=0.1, regressor=reg, sigma_u2=1.3, Q=None)) == _fields(theory.single_node(0.1, M=3, sigma_v2=0.1, regressor=reg, sigma_u2=1.3))
         assert _fields(theory.single_node(0.1, M=3, sigma_v2=0.1, regressor=reg, sigma_u2=1.3, Q=0)) == _fields(theory.single_node(0.1, M=3, sigma_v2=0.1, regressor=reg, sigma_u2=1.3))
@@ -108,21 +108,21 @@ def test_single_node_tracking_q_form_equals_tier_2():
     np.testing.assert_allclose(ly.transient, one.transient(float(W_O @ W_O), 30), rtol=1e-10)
 
 
-@pytest.mark.parametrize("strategy", ["atc", "cta"])
-def test_tiers_2_and_3_agree_at_small_mu(strategy):
+@pytest.mark.parametrize("order", ["atc", "cta"])
+def test_tiers_2_and_3_agree_at_small_mu(order):
     A, C = _network()
     mu, Q = 0.005, Q_WALK * 1e-3
-    t2 = theory.lyapunov_msd(A, C, mu, theory.isotropic(SU, M), sigma_v2=SV, strategy=strategy, Q=Q).network
-    t3 = theory.exact_msd(A, C, mu, sigma_v2=SV, sigma_u2=SU, M=M, strategy=strategy, Q=Q).network
-    assert t2 == pytest.approx(t3, rel=0.01) and t3 > theory.exact_msd(A, C, mu, sigma_v2=SV, sigma_u2=SU, M=M, strategy=strategy).network * 1.5
+    t2 = theory.lyapunov_msd(A, C, mu, theory.isotropic(SU, M), sigma_v2=SV, order=order, Q=Q).network
+    t3 = theory.exact_msd(A, C, mu, sigma_v2=SV, sigma_u2=SU, M=M, order=order, Q=Q).network
+    assert t2 == pytest.approx(t3, rel=0.01) and t3 > theory.exact_msd(A, C, mu, sigma_v2=SV, sigma_u2=SU, M=M, order=order).network * 1.5
 
 
-@pytest.mark.parametrize("strategy", ["atc", "cta"])
-def test_iterated_steady_state_equals_the_dense_solve(strategy):
+@pytest.mark.parametrize("order", ["atc", "cta"])
+def test_iterated_steady_state_equals_the_dense_solve(order):
     """Large N M iterate W = T(W + J kron Q) instead of solving: both give the same fixed point."""
     A, C = _network()
-    dense = theory.ExactRecursion(A, C, MU, SV, SU, M, strategy=strategy, Q=Q_WALK)
-    it = theory.ExactRecursion(A, C, MU, SV, SU, M, strategy=strategy, Q=Q_WALK)
+    dense = theory.ExactRecursion(A, C, MU, SV, SU, M, order=order, Q=Q_WALK)
+    it = theory.ExactRecursion(A, C, MU, SV, SU, M, order=order, Q=Q_WALK)
     it._DENSE = 0
     Wd, Wi = dense.steady(), it.steady()
     np.testing.assert_allclose(Wi, Wd, rtol=1e-10, atol=1e-14)
@@ -133,7 +133,7 @@ def test_iterated_steady_state_equals_the_dense_solve(strategy):
 # (c) Monte Carlo of the algorithm itself (plain numpy) against tier 3
 
 
-def _monte_carlo(A, C, mu, sv, su, Q, w_o, strategy, runs, iterations, rng):
+def _monte_carlo(A, C, mu, sv, su, Q, w_o, order, runs, iterations, rng):
     """Per-run network squared error (iterations, runs): w°(i) = w°(i-1) + q_i, d_l = u_l w°(i) + v_l,
     adapt psi_k = w_k + mu_k sum_l c_lk u_l^T (d_l - u_l w_k), combine w_k = sum_l a_lk psi_l."""
     N = A.shape[0]
@@ -150,7 +150,7 @@ def _monte_carlo(A, C, mu, sv, su, Q, w_o, strategy, runs, iterations, rng):
         wo = wo + rng.standard_normal((runs, M)) @ L.T
         u = np.sqrt(su)[None, :, None] * rng.standard_normal((runs, N, M))
         d = np.einsum("rla,ra->rl", u, wo) + np.sqrt(sv) * rng.standard_normal((runs, N))
-        if strategy == "atc":
+        if order == "atc":
             w = np.einsum("lk,rla->rka", A, adapt(w, u, d))
         else:
             w = adapt(np.einsum("lk,rla->rka", A, w), u, d)
@@ -158,13 +158,13 @@ def _monte_carlo(A, C, mu, sv, su, Q, w_o, strategy, runs, iterations, rng):
     return out
 
 
-@pytest.mark.parametrize("strategy", ["atc", "cta"])
-def test_monte_carlo_agrees_with_exact_tracking(strategy):
+@pytest.mark.parametrize("order", ["atc", "cta"])
+def test_monte_carlo_agrees_with_exact_tracking(order):
     A, C = _network()
     runs, iterations, tail = 6000, 220, 120
-    rng = np.random.default_rng(np.random.SeedSequence([20240611, strategy == "cta"]))
-    sim = _monte_carlo(A, C, MU, SV, SU, Q_WALK, W_O, strategy, runs, iterations, rng)
-    th = theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, strategy=strategy, iterations=iterations, w_o=W_O, Q=Q_WALK)
+    rng = np.random.default_rng(np.random.SeedSequence([20240611, order == "cta"]))
+    sim = _monte_carlo(A, C, MU, SV, SU, Q_WALK, W_O, order, runs, iterations, rng)
+    th = theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, order=order, iterations=iterations, w_o=W_O, Q=Q_WALK)
     # transient at a few iterations
     for i in (0, 3, 10, 25, 60):
         mean, se = sim[i].mean(), sim[i].std(ddof=1) / np.sqrt(runs)
@@ -175,7 +175,7 @@ def test_monte_carlo_agrees_with_exact_tracking(strategy):
     assert th.transient[-tail:] == pytest.approx(th.network, rel=1e-6)
     assert abs(mean - th.network) < 4 * se + 1e-9 * th.network, (mean, th.network, se)
     # and it can tell: without the walk, or with the walk added after T (W = T(W) + J kron Q), it fails
-    off = theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, strategy=strategy).network
+    off = theory.exact_msd(A, C, MU, sigma_v2=SV, sigma_u2=SU, M=M, order=order).network
     assert abs(mean - off) > 20 * se and abs(mean - (th.network + np.trace(Q_WALK))) > 20 * se
 
 
@@ -183,26 +183,26 @@ def test_monte_carlo_agrees_with_exact_tracking(strategy):
 # (d) the optimal common step
 
 
-@pytest.mark.parametrize("strategy", ["atc", "cta"])
-def test_tracking_msd_is_u_shaped_around_the_optimal_step(strategy):
+@pytest.mark.parametrize("order", ["atc", "cta"])
+def test_tracking_msd_is_u_shaped_around_the_optimal_step(order):
     A, _ = _network()
     C = np.eye(4)
-    opt = theory.optimal_tracking_step(A, C, sigma_v2=SV, sigma_u2=SU, M=M, strategy=strategy, Q=Q_WALK)
-    msd = lambda mu, Q=Q_WALK: theory.exact_msd(A, C, mu, sigma_v2=SV, sigma_u2=SU, M=M, strategy=strategy, Q=Q).network  # noqa: E731
+    opt = theory.optimal_tracking_step(A, C, sigma_v2=SV, sigma_u2=SU, M=M, order=order, Q=Q_WALK)
+    msd = lambda mu, Q=Q_WALK: theory.exact_msd(A, C, mu, sigma_v2=SV, sigma_u2=SU, M=M, order=order, Q=Q).network  # noqa: E731
     assert 0 < opt.mu < opt.mu_edge and opt.msd == pytest.approx(msd(opt.mu), rel=1e-12)
     assert msd(0.5 * opt.mu) > opt.msd and msd(0.9 * opt.mu) > opt.msd and msd(1.1 * opt.mu) > opt.msd
     if 2 * opt.mu < opt.mu_edge:
         assert msd(2 * opt.mu) > opt.msd
     # the edge is the mean-square edge of the common step
-    theory.check_stability(A, C, opt.mu_edge * (1 - 1e-6), sigma_v2=SV, sigma_u2=SU, M=M, strategy=strategy)
+    theory.check_stability(A, C, opt.mu_edge * (1 - 1e-6), sigma_v2=SV, sigma_u2=SU, M=M, order=order)
     with pytest.raises(theory.UnstableError):
-        theory.check_stability(A, C, opt.mu_edge * (1 + 1e-6), sigma_v2=SV, sigma_u2=SU, M=M, strategy=strategy)
+        theory.check_stability(A, C, opt.mu_edge * (1 + 1e-6), sigma_v2=SV, sigma_u2=SU, M=M, order=order)
     # slower walks: smaller optimal steps, at small mu sqrt(100) times smaller per factor 100 in Q
     # (tier 1: mu* ~ sqrt(Tr Q)), with the tier-1 optimum closing in on the exact one
-    slow, slower = (theory.optimal_tracking_step(A, C, sigma_v2=SV, sigma_u2=SU, M=M, strategy=strategy, Q=Q_WALK * f) for f in (1e-2, 1e-4))
+    slow, slower = (theory.optimal_tracking_step(A, C, sigma_v2=SV, sigma_u2=SU, M=M, order=order, Q=Q_WALK * f) for f in (1e-2, 1e-4))
     assert slower.mu < slow.mu < opt.mu and slow.msd < opt.msd and slow.mu_edge == opt.mu_edge
     assert slower.mu / slow.mu == pytest.approx(0.1, rel=0.15)
-    first = [theory.optimal_tracking_step(A, C, sigma_v2=SV, sigma_u2=SU, M=M, strategy=strategy, Q=Q_WALK * f, tier="first_order")
+    first = [theory.optimal_tracking_step(A, C, sigma_v2=SV, sigma_u2=SU, M=M, order=order, Q=Q_WALK * f, tier="first_order")
              for f in (1e-2, 1e-4)]
     err = [abs(f.mu / e.mu - 1) for f, e in zip(first, (slow, slower))]
     assert err[1] < 0.25 * err[0] and err[1] < 0.03 and first[1].msd == pytest.approx(slower.msd, rel=0.01)

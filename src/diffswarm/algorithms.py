@@ -1,14 +1,19 @@
 """The algorithms, by name: each is a composition of the shared stages.
 
-An algorithm = a step-size policy (:mod:`~diffswarm.stages.stepsize`) + a neighbour filter
-(:mod:`~diffswarm.stages.neighbors`) + an order of adapt and combine (ATC, CTA or centralised,
-:mod:`~diffswarm.stages.diffusion`) + optionally its own combination rule and adapt mode (own or
-shared data) and its combiner (A's weights, or a robust median / trimmed mean); what it leaves
-as None comes from the scenario. Everything else (sensing, spacing
-neighbourhood, motion law) is shared, so a comparison differs only in the named modifications
-(model.md E11, E15). Register a new one with :func:`register`:
+An algorithm = a step rule (:mod:`~diffswarm.stages.stepsize`) + a neighbour filter
+(:mod:`~diffswarm.stages.neighbors`) + an update order (:mod:`~diffswarm.stages.orders`: ATC, CTA,
+consensus, centralised, or a registered one) + optionally its own combination rule and adapt mode
+(own or shared data) and its combiner (A's weights, or a robust median / trimmed mean); what it
+leaves as None comes from the scenario. Everything else (sensing, spacing neighbourhood, motion
+law) is shared, so a comparison differs only in the named modifications (model.md E11, E15).
+Register a new one with :func:`register`:
 
     register(Algorithm("atc-metropolis", "ATC, Metropolis weights", combination="metropolis"))
+
+Whether the LMS theory (model.md 3, :mod:`diffswarm.theory`) describes an algorithm follows from
+what it declares (:meth:`Algorithm.theory_gap`): its order has an error recursion, its step rule is
+the fixed LMS step, its weights are fixed (not learned, not robust) and its neighbourhoods are not
+filtered per iteration.
 """
 
 from __future__ import annotations
@@ -16,21 +21,47 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .errors import ConfigError
+from .stages.orders import ORDERS
+from .stages.stepsize import STEP_SIZE_POLICIES
 from .stages.weights import ADAPTIVE_RULE
 
 
 @dataclass(frozen=True)
 class Algorithm:
+    """One algorithm: what it changes against the scenario's shared stages.
+
+    Parameters
+    ----------
+    name, label : str
+        Its name (the config's) and a label for figures.
+    step_size : str
+        A registered step rule.
+    selective : bool
+        Combine only with neighbours of lower or equal sigma^2-hat (model.md E12).
+    cooperative : bool
+        False: A = C = I for both w and v^g.
+    order : str
+        A registered update order.
+    combination : str or None
+        Its combination rule; None: the scenario's.
+    share_data : bool or None
+        Mobile networks: share raw data (C = A's rule) or not (C = I); None: the scenario's.
+    combiner : str
+        How the combine step merges w: "weights" (A), "median" or "trimmed_mean".
+    networks : tuple
+        The kinds it runs on: "mobile", "static".
+    """
+
     name: str
     label: str
-    step_size: str = "fixed"  # key of STEP_SIZE_POLICIES
-    selective: bool = False  # combine only with neighbours of lower or equal sigma^2-hat (model.md E12)
-    cooperative: bool = True  # False: A = C = I for both w and v^g
-    order: str = "atc"  # "atc", "cta" or "centralized"
-    combination: str | None = None  # None: the scenario's combination rule
-    share_data: bool | None = None  # None: the scenario's choice (C = A's rule, or C = I)
-    combiner: str = "weights"  # how the combine step merges w: "weights" (A), "median" or "trimmed_mean"
-    networks: tuple = ("mobile",)  # where it runs: "static" too for fixed steps without a per-iteration filter
+    step_size: str = "fixed"
+    selective: bool = False
+    cooperative: bool = True
+    order: str = "atc"
+    combination: str | None = None
+    share_data: bool | None = None
+    combiner: str = "weights"
+    networks: tuple = ("mobile",)
 
     def rule(self, scenario_rule: str) -> str:
         """A's rule on this algorithm's rows."""
@@ -39,6 +70,29 @@ class Algorithm:
     def combine_mode(self, scenario_rule: str) -> str:
         """What its combine step does: 'adaptive' (A learned from psi), or its combiner."""
         return "adaptive" if self.rule(scenario_rule) == ADAPTIVE_RULE else self.combiner
+
+    @property
+    def fusion_centre(self) -> bool:
+        """Does it send data to a fusion centre (its order's declaration)?"""
+        return ORDERS[self.order].fusion_centre
+
+    def theory_gap(self, scenario_rule: str) -> str | None:
+        """Why the LMS theory does not describe this algorithm, or None when it does.
+
+        The theory needs an order that declares its error recursion, the fixed step, fixed
+        combination weights (a non-cooperative or fusion-centre algorithm has them whatever the
+        scenario's rule) and neighbourhoods that do not change per iteration.
+        """
+        o = ORDERS[self.order]
+        if o.recursion is None:
+            return f"its update order {self.order!r} declares no error recursion"
+        if not STEP_SIZE_POLICIES[self.step_size].lms_theory:
+            return f"its step rule {self.step_size!r} is not the fixed LMS step"
+        if self.selective:
+            return "its selective neighbourhoods change every iteration"
+        if self.cooperative and not o.fusion_centre and self.combine_mode(scenario_rule) != "weights":
+            return f"its combine step ({self.combine_mode(scenario_rule)}) has no fixed weights"
+        return None
 
 
 def any_adaptive(algorithms, scenario_rule: str) -> bool:
@@ -51,6 +105,12 @@ BOTH = ("mobile", "static")
 
 
 def register(alg: Algorithm) -> Algorithm:
+    """Make ``alg`` selectable by name (its step rule and order must be registered)."""
+    if alg.order not in ORDERS:
+        raise ValueError(f"algorithm {alg.name!r}: order {alg.order!r} is not registered (registered: {', '.join(ORDERS)})")
+    if alg.step_size not in STEP_SIZE_POLICIES:
+        raise ValueError(f"algorithm {alg.name!r}: step rule {alg.step_size!r} is not registered "
+                         f"(registered: {', '.join(STEP_SIZE_POLICIES)})")
     ALGORITHMS[alg.name] = alg
     return alg
 
@@ -67,17 +127,19 @@ for _a in (
     Algorithm("atc-adaptive", "ATC, adaptive relative-variance weights", combination=ADAPTIVE_RULE, networks=BOTH),
     Algorithm("atc-median", "ATC, coordinate-wise median combiner", combiner="median", networks=BOTH),
     Algorithm("atc-trimmed", "ATC, trimmed-mean combiner", combiner="trimmed_mean", networks=BOTH),
+    Algorithm("consensus", "consensus LMS (Tu & Sayed 2012)", order="consensus", networks=BOTH),
+    Algorithm("atc-nlms", "ATC diffusion NLMS", step_size="nlms", networks=BOTH),
 ):
     register(_a)
 
 
 def check_combinations(algorithms, rule: str, field: str) -> None:
-    """Combinations the stages cannot run: the adaptive rule learns from psi of adapt-then-combine,
-    so it is not defined for combine-then-adapt (``rule``: the scenario's rule)."""
+    """Combinations the stages cannot run: the adaptive rule learns from the psi of an order whose
+    combine step acts on psi (ATC), so it is not defined for the others (``rule``: the scenario's rule)."""
     for a in algorithms:
-        if a.rule(rule) == ADAPTIVE_RULE and a.order == "cta":
+        if a.rule(rule) == ADAPTIVE_RULE and not ORDERS[a.order].combines_psi:
             raise ConfigError(field, f"'{ADAPTIVE_RULE}' learns from psi of adapt-then-combine; it is not defined "
-                              f"for {a.name!r} (combine then adapt)")
+                              f"for {a.name!r} (order {a.order!r})")
 
 
 def names_for(network: str) -> tuple:

@@ -104,8 +104,8 @@ def _parser() -> argparse.ArgumentParser:
 
 def _execute(out: Path, command: str, force: bool, quiet: bool, compute, write, config_text) -> int:
     """Check the target, compute, and write the whole set (results, figures, summary) into a
-    temporary folder that replaces ``out`` only when every file was written. A diverged run writes
-    what it computed (marked as diverged) and returns 3. An error while writing is one line, and
+    temporary folder that replaces ``out`` only when every file was written. A run in which rows
+    diverged writes what it computed (every other row ran to the end; marked as diverged) and returns 3. An error while writing is one line, and
     the earlier outputs are untouched."""
     from .core import dataset as results
     from .core.outputs import OutputError, OutputSet
@@ -116,7 +116,7 @@ def _execute(out: Path, command: str, force: bool, quiet: bool, compute, write, 
     try:
         ds = compute()
     except SimulationDiverged as exc:
-        print(f"diffswarm: error: {exc}; writing the results up to iteration {exc.iteration - 1} to {out}", file=sys.stderr)
+        print(f"diffswarm: error: {exc}; writing the results (diverged rows +inf from their divergence) to {out}", file=sys.stderr)
         ds, status, code = exc.partial, f"diverged at iteration {exc.iteration}", 3
     tmp = outputs.begin()
     try:

@@ -20,9 +20,16 @@ class OutputExistsError(DiffswarmError, FileExistsError):
 
 
 class SimulationDiverged(DiffswarmError, FloatingPointError):
-    """The state turned non-finite. ``partial`` holds the results up to the last finite iteration."""
+    """Rows of a simulation diverged (their state turned non-finite or passed the divergence
+    limit). ``partial`` holds the results: every other row ran to the end, the diverged rows are
+    +inf (guard curves) and NaN from their divergence on; ``iteration`` is the first divergence."""
 
     def __init__(self, message: str, iteration: int, partial=None):
         self.iteration = iteration
         self.partial = partial
         super().__init__(message)
+
+
+class CompositionError(DiffswarmError, ValueError):
+    """A composition of stages cannot run: a stage reads a name that nothing provides, or a
+    caller's stage is placed next to a stage that does not exist."""

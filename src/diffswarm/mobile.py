@@ -94,11 +94,9 @@ def composition(cfg: Config, batch: Batch, snapshot, inputs=()) -> engine.Compos
     nb, mo, sel = cfg.neighbors, cfg.motion, cfg.selective
     rule = cfg.diffusion.combination
     check_combinations(batch.algorithms, rule, "diffusion.combination")
-    step_groups = []
-    for name, rows in batch.groups(lambda a: a.step_size):
-        fn = stepsize.STEP_SIZE_POLICIES[name]
-        kw = {k: (column(P[k][rows]) if k in P else getattr(cfg.stepsize, k)) for k in stepsize.parameters(fn)}
-        step_groups.append((fn, rows, kw))
+    step_groups = [(stepsize.STEP_SIZE_POLICIES[name].fn, rows,
+                    stepsize.rule_arguments(name, rows, P, cfg.stepsize, cfg.stepsize.rules, "simulation.algorithms"))
+                   for name, rows in batch.groups(lambda a: a.step_size)]
     weight_groups = batch.groups(lambda a: (a.rule(rule), cfg.diffusion.share_data if a.share_data is None else a.share_data))
     # the scenario's faults, then its target, then the caller's inputs; with none of them the
     # target stands still and nothing fails (w° and faults = NOTHING_FAILS sit in the initial state)
@@ -136,7 +134,7 @@ def _metrics(cfg: Config, batch: Batch, model):
     share = np.array([cfg.diffusion.share_data if a.share_data is None else a.share_data for a in batch.algorithms])
     per_link = (2 * M + share * (model.data_scalars(M) + M))[batch.algorithm_of_rows()]
     sel_rows = batch.flag("selective") & batch.flag("cooperative")
-    central = batch.flag("order") == "centralized"
+    central = batch.flag("fusion_centre")
     central_per_node = (model.data_scalars(M) + M) + 2 * M
 
     everyone = np.ones((batch.size, N), bool)
@@ -214,8 +212,9 @@ def frame_iterations(cfg: Config) -> np.ndarray:
 
 
 def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None, progress=None,
-               base_dir: Path | None = None, inputs=()) -> Outcome:
-    """Simulate every point x algorithm x run; chunks of runs share one batch each."""
+               base_dir: Path | None = None, inputs=(), stages=None) -> Outcome:
+    """Simulate every point x algorithm x run; chunks of runs share one batch each (``stages``:
+    the caller's stages, :func:`diffswarm.engine.insert`)."""
     cfg = points[0]
     P, A, R, T = len(points), len(cfg.simulation.algorithms), len(run_ids), cfg.simulation.iterations
     N, M = cfg.network.nodes, cfg.network.dim
@@ -238,14 +237,16 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
             if start != 0:
                 return
             first = slice(None, None, len(ids))
+            gone = ns["diverged"][first][:, None, None]  # a diverged row's positions are undefined
+            x, v = np.where(gone, np.nan, ns["x"][first]), np.where(gone, np.nan, ns["v"][first])
             if i in snaps:
-                pos[:, snaps[i]] = ns["x"][first]
-                vel[:, snaps[i]] = ns["v"][first]
+                pos[:, snaps[i]] = x
+                vel[:, snaps[i]] = v
             if every and i % every == 0:
-                frames[0][:, i // every] = ns["x"][first]
-                frames[1][:, i // every] = ns["v"][first]
-            paths["target_path"][:, i] = ns["w_o"][first]
-            x, counted = ns["x"][first], ns["faults"].counted()
+                frames[0][:, i // every] = x
+                frames[1][:, i // every] = v
+            paths["target_path"][:, i] = np.where(gone[:, 0], np.nan, ns["w_o"][first])
+            counted = ns["faults"].counted()
             live = np.ones(x.shape[:2], bool) if counted is None else counted[first]
             with np.errstate(invalid="ignore", divide="ignore"):  # NaN when nobody is left
                 paths["centroid_path"][:, i] = (x * live[..., None]).sum(axis=1) / live.sum(axis=1)[:, None]
@@ -255,7 +256,7 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
 
     chunk = chunk_runs or default_chunk(cfg, R, P * A)
     bar = progress if progress is not None else progress_bar.bar(0, "", False)
-    diverged = engine.run_chunks(run_ids, chunk, build, T, curves, P, A, bar)
+    diverged = engine.run_chunks(run_ids, chunk, build, T, curves, P, A, bar, stages)
     return Outcome(curves, pos.reshape(P, A, *pos.shape[1:]), vel.reshape(P, A, *vel.shape[1:]),
                    {k: v.reshape(P, A, T, M) for k, v in paths.items()}, diverged,
                    None if frames is None else tuple(f.reshape(P, A, n_frames, N, M) for f in frames))
@@ -306,7 +307,7 @@ def default_chunk(cfg: Config, R: int, rows_per_run: int = 1) -> int:
 def simulate(config: Config | None = None, algorithms: Sequence[str] | None = None, runs: int | Sequence[int] | None = None,
              iterations: int | None = None, seed: int | None = None, keep_runs: bool = False,
              progress: bool = False, chunk_runs: int | None = None, raise_on_divergence: bool = True,
-             base_dir: str | Path | None = None, inputs=(), threads: int | str | None = None) -> xr.Dataset:
+             base_dir: str | Path | None = None, inputs=(), threads: int | str | None = None, stages=None) -> xr.Dataset:
     """Simulate a mobile adaptive network and return the run-averaged curves as an xarray Dataset.
 
     config: a :class:`Config` (default: the paper's setup). algorithms, runs, iterations, seed
@@ -317,20 +318,24 @@ def simulate(config: Config | None = None, algorithms: Sequence[str] | None = No
     where relative file names in the config (initial.file) are resolved. ``inputs``: stages of the
     time-varying inputs, run first each iteration (``target.stage("name", ...)`` moves w°(i),
     ``faults.stage("name", ...)`` sets the availability; :mod:`diffswarm.stages.target`,
-    :mod:`diffswarm.stages.faults`). A non-finite state raises
-    :class:`SimulationDiverged`, whose ``partial`` holds the Dataset computed until then (or, with
-    raise_on_divergence=False, that Dataset is returned with attribute ``diverged_at_iteration``).
+    :mod:`diffswarm.stages.faults`). ``stages``: the caller's own stages placed before or after
+    named ones, ``{"after": {"sense": fn}}`` (:func:`diffswarm.engine.insert`; a plain function
+    reads the state by its argument names), checked before the first iteration. A row (algorithm,
+    run) whose state turns non-finite stops alone: its MSD is +inf from then on
+    (``diverged_at(point, algorithm, run)``, -1: never), every other row runs to the end, and
+    :class:`SimulationDiverged` is raised with the whole Dataset as ``partial`` (or, with
+    raise_on_divergence=False, the Dataset is returned with attribute ``diverged_at_iteration``).
     ``threads``: numba threads, a number or 'auto' (default: DIFFSWARM_THREADS, else 'auto', which
     gives way to other running work; :mod:`diffswarm.core.threads`); the numbers do not depend on it.
     """
     cfg = _config(config)
     return one_point(lambda: simulate_batch([cfg], algorithms, runs, iterations, seed, keep_runs, progress, chunk_runs,
-                                            True, base_dir, inputs, threads), raise_on_divergence)
+                                            True, base_dir, inputs, threads, stages), raise_on_divergence)
 
 
 def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterations=None, seed=None, keep_runs: bool = False,
                    progress: bool = False, chunk_runs: int | None = None, raise_on_divergence: bool = True,
-                   base_dir: str | Path | None = None, inputs=(), threads: int | str | None = None) -> xr.Dataset:
+                   base_dir: str | Path | None = None, inputs=(), threads: int | str | None = None, stages=None) -> xr.Dataset:
     """Simulate several scenarios (points) that differ only in per-row parameters (mu, delta, xi,
     R, kappa, ...) and in their initial state and target, on one batch; the Dataset gains a
     ``point`` dimension. Row (p, a, r) equals point p simulated alone, bit for bit."""
@@ -347,7 +352,7 @@ def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterati
                            "diffswarm", progress)
     try:
         with threads_setting.use(threads):
-            out = run_points(resolved, run_ids, chunk_runs, bar, None if base_dir is None else Path(base_dir), tuple(inputs))
+            out = run_points(resolved, run_ids, chunk_runs, bar, None if base_dir is None else Path(base_dir), tuple(inputs), stages)
     finally:
         bar.close()
     ds = dataset(out, resolved, run_ids, keep_runs)
@@ -381,6 +386,8 @@ def dataset(out: Outcome, points: Sequence[Config], run_ids, keep_runs: bool) ->
     dims = ("point", "algorithm", "run", "iteration")
     data = curve_variables(out.curves.values, CURVE_DOCS, dims, keep_runs)
     data.update(tracking_variables(out.curves.values["centroid_distance"], out.curves.values["lag"], cfg.target.capture_radius))
+    data["diverged_at"] = (("point", "algorithm", "run"), out.curves.diverged_at,
+                           {"long_name": "iteration at which the run diverged (-1: it did not)"})
     snap_dims = ("point", "algorithm", "snapshot", "node", "dim")
     data["positions"] = (snap_dims, out.positions, {"long_name": "x_{k,i} of the first run"})
     data["velocities"] = (snap_dims, out.velocities, {"long_name": "v_{k,i} of the first run"})

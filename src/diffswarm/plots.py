@@ -302,7 +302,7 @@ def static_figure(ds) -> Figure:
     for j, s in enumerate(names):
         st = styles[s]
         _line(ax, it, ds.msd_db.sel(strategy=s).values, s, st, j, len(names), lw=1.0, alpha=0.6, label=f"{s} (simulated)")
-        th = ds.msd_theory.sel(strategy=s).values
+        th = ds.msd_theory.sel(strategy=s).values if "msd_theory" in ds else np.full(len(it), np.nan)
         if np.isfinite(th).any():
             ax.plot(it, 10 * np.log10(th), color="k", ls="--", lw=2.4, zorder=3)
             _line(ax, it, 10 * np.log10(th), s, st, j + 1, len(names) + 1, ls="--", zorder=4, label=f"{s} (theory)")

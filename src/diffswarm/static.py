@@ -111,13 +111,9 @@ def composition(cfg: StaticConfig, nets, batch: Batch, data: sensing.Regression,
     if (batch.params["q2"] > 0).any():
         world.append(target.stage("random_walk", q2=column(batch.params["q2"])))
     rule = cfg.strategy.combination
-    step_groups = []
-    for name, rows in batch.groups(lambda a: a.step_size):
-        fn = stepsize.STEP_SIZE_POLICIES[name]
-        missing = [k for k in stepsize.parameters(fn) if k not in batch.params]
-        if missing:
-            raise ConfigError("strategy.names", f"step-size policy {name!r} needs {missing} that a static network does not have")
-        step_groups.append((fn, rows, {k: column(batch.params[k][rows]) for k in stepsize.parameters(fn)}))
+    step_groups = [(stepsize.STEP_SIZE_POLICIES[name].fn, rows,
+                    stepsize.rule_arguments(name, rows, batch.params, None, cfg.stepsize.rules, "strategy.names"))
+                   for name, rows in batch.groups(lambda a: a.step_size)]
     a, c = fixed_matrices(nets, batch)
     stages = faults.with_reset(world + list(inputs)) + (  # without inputs nothing fails (faults = NOTHING_FAILS)
         engine.stage(sensing.measure, data=data),
@@ -172,7 +168,7 @@ def initial_state(cfg: StaticConfig, nets, batch: Batch, rows) -> dict:
     B, N, M = batch.size, nets[0].N, cfg.data.taps
     memory = adaptive_memory(B, N, "strategy.combination") if any_adaptive(batch.algorithms, cfg.strategy.combination) else None
     w_o = np.ascontiguousarray(_per_point(batch, [n.w_o for n in nets]))
-    return {"w": np.zeros((B, N, M)), "mu": batch.params["mu"].copy(), "sig2": np.zeros((B, N)), "x": None, "v": None,
+    return {"w": np.zeros((B, N, M)), "mu": batch.params["mu"].copy(), "sig2": None, "x": None, "v": None,
             "vg": None, "links": table_of(nets[0].adjacency, B), "memory": memory, "w_o": w_o, "v_o": np.zeros_like(w_o),
             "rank_var": None, "e2": None, "faults": faults.NOTHING_FAILS, "rows": rows}
 
@@ -195,7 +191,7 @@ STATIC_PER_POINT = ("strategy.mu", "strategy.combination", "strategy.data_sharin
 
 def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
                     keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None,
-                    raise_on_divergence: bool = True, inputs=(), A=None, C=None, threads=None) -> xr.Dataset:
+                    raise_on_divergence: bool = True, inputs=(), A=None, C=None, threads=None, stages=None) -> xr.Dataset:
     """Simulate a static network for each strategy; return MSD curves with theory where it applies.
 
     Variables: ``msd``, ``msd_db``, ``msd_se`` over (strategy, iteration); ``msd_theory`` (tier 3,
@@ -211,12 +207,12 @@ def simulate_static(cfg=None, strategies=None, runs=None, iterations=None, seed=
     """
     cfg = overrides.scenario(cfg, StaticConfig, EXAMPLE)
     return one_point(lambda: simulate_static_batch([cfg], strategies, runs, iterations, seed, base_dir, keep_runs, progress,
-                                                   chunk_runs, True, inputs, A, C, threads), raise_on_divergence)
+                                                   chunk_runs, True, inputs, A, C, threads, stages), raise_on_divergence)
 
 
 def simulate_static_batch(points, strategies=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
                           keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None,
-                          raise_on_divergence: bool = True, inputs=(), A=None, C=None, threads=None) -> xr.Dataset:
+                          raise_on_divergence: bool = True, inputs=(), A=None, C=None, threads=None, stages=None) -> xr.Dataset:
     """Several static scenarios (points) on one batch: the same graph, data model, strategies and
     simulation, each with its own steps, noise and regressor variances, weights and w°
     (:data:`STATIC_PER_POINT`). The Dataset gains a ``point`` dimension; row (p, a, r) equals point
@@ -246,14 +242,16 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
     check_combinations(algs, cfg.strategy.combination, "strategy.combination")
     P, S, R, T, N, M = len(cfgs), len(algs), len(run_ids), cfg.simulation.iterations, nets[0].N, cfg.data.taps
     reg = cfg.data.regressors
-    for c, net in zip(cfgs, nets):
-        for alg in algs:  # refuse an unstable configuration before simulating (where theory describes it)
-            if _theory_describes(c, alg):
-                A_s, C_s, mu_s, strat = _matrices(net, alg)
-                if reg == "identity":
-                    theory.error_recursion_radius(A_s, C_s, mu_s, theory.isotropic(np.ones(N), M), strategy=strat)
-                else:
-                    theory.check_stability(A_s, C_s, mu_s, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg, strategy=strat)
+    if cfg.simulation.theory:  # refuse an unstable configuration before simulating, where the theory describes it
+        for c, net in zip(cfgs, nets):
+            for alg in algs:
+                if alg.theory_gap(c.strategy.combination) is None:
+                    A_s, C_s, mu_s = _matrices(net, alg)
+                    if reg == "identity":
+                        theory.error_recursion_radius(A_s, C_s, mu_s, theory.isotropic(np.ones(N), M), order=alg.order)
+                    else:
+                        theory.check_stability(A_s, C_s, mu_s, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg,
+                                               order=alg.order)
     curves = Curves(STATIC_METRICS, P, S, R, T)
     err_sum, err_sq, counted = np.zeros((P * S, T, N, M)), np.zeros((P * S, T, N, M)), np.zeros(T)
     K = max(1, int(nets[0].adjacency.sum(axis=1).max()))  # slots per node, at most
@@ -269,7 +267,7 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
         groups = [slice(g * Rc, (g + 1) * Rc) for g in range(P * S)]  # the rows of each (point, strategy)
 
         def errors(ns, i):  # run sums of w~ and w~^2 per point and strategy, for the mean recursion (order-fixed)
-            err = ns["w_o"][:, None, :] - ns["w"]
+            err = np.where(ns["diverged"][:, None, None], np.nan, ns["w_o"][:, None, :] - ns["w"])
             for g, rows in enumerate(groups):
                 accumulate_rows(err_sum[g, i], err[rows], False)
                 accumulate_rows(err_sq[g, i], err[rows], True)
@@ -282,22 +280,20 @@ def simulate_static_batch(points, strategies=None, runs=None, iterations=None, s
     bar = progress_bar.bar(T * -(-R // chunk), "diffswarm static", progress)
     try:
         with threads_setting.use(threads):
-            diverged = engine.run_chunks(run_ids, chunk, build, T, curves, P, S, bar)
+            diverged = engine.run_chunks(run_ids, chunk, build, T, curves, P, S, bar, stages)
     finally:
         bar.close()
     with np.errstate(invalid="ignore", divide="ignore"):
         n = counted[None, :, None, None]
         err_mean, err_sq_mean = (err_sum / n).reshape(P, S, T, N, M), (err_sq / n).reshape(P, S, T, N, M)
     parts = [_dataset(c, net, names, {k: v[p] for k, v in curves.values.items()}, keep_runs, err_mean[p], err_sq_mean[p],
-                      run_ids, theory_applies=not inputs and not _faulty(c)) for p, (c, net) in enumerate(zip(cfgs, nets))]
+                      run_ids, curves.diverged_at[p], theory_applies=not inputs and not _faulty(c)) for p, (c, net) in enumerate(zip(cfgs, nets))]
     ds = xr.concat(parts, dim="point", combine_attrs="override") if P > 1 else parts[0].expand_dims("point")
     ds = describe(ds.assign_coords(point=np.arange(P)), "static")
     if P > 1:
         ds.attrs["points"] = "\n# ---- next point ----\n".join(c.to_toml() for c in cfgs)
     if inputs:
         ds.attrs["inputs"] = "; ".join(st.name for st in inputs)
-    if inputs or _faulty(cfg):
-        ds.attrs["theory"] = "not computed: the theory assumes the scenario's w° and no faults or adversaries"
     if A is not None or C is not None:
         ds.attrs["weights"] = "A and C given by the caller (the variables A and C), not by strategy.combination / data_sharing"
     if diverged is not None:
@@ -362,70 +358,82 @@ def _faulty(cfg) -> bool:
     return cfg.faults.active or cfg.adversaries.active
 
 
-def _theory_describes(cfg, alg) -> bool:
-    """The theory (model.md 3) covers fixed combination weights, not learned or robust combining."""
-    return alg.combine_mode(cfg.strategy.combination) == "weights" or not alg.cooperative or alg.order == "centralized"
-
-
 def _matrices(net, alg):
-    """(A, C, mu, order) under which the theory describes algorithm ``alg``."""
-    N = net.N
+    """(A, C, mu) under which the theory describes algorithm ``alg`` with its order (A = C = I
+    for a non-cooperative one; the order's declaration maps them further, e.g. to the fusion centre)."""
     if not alg.cooperative:
-        return np.eye(N), np.eye(N), net.mu, "atc"
-    if alg.order == "centralized":
-        return np.eye(N), np.full((N, N), 1.0 / N), np.full(N, net.mu.mean()), "atc"
-    return net.A, net.C, net.mu, alg.order
+        return np.eye(net.N), np.eye(net.N), net.mu
+    return net.A, net.C, net.mu
+
+
+def theory_gaps(cfg, names, theory_applies=True) -> dict:
+    """{algorithm: why the theory is not computed for it} (an empty dict: computed for every one)."""
+    if not cfg.simulation.theory:
+        return {n: "simulation.theory is false" for n in names}
+    if not theory_applies:
+        return {n: "the theory assumes the scenario's w° and no faults or adversaries" for n in names}
+    gaps = {n: ALGORITHMS[n].theory_gap(cfg.strategy.combination) for n in names}
+    return {n: g for n, g in gaps.items() if g is not None}
 
 
 def _theory(cfg, net, s):
-    """(transient, steady exact, steady first order, steady Lyapunov) for strategy s, NaN where none applies."""
+    """(transient, steady exact, steady first order, steady Lyapunov) for algorithm s."""
     M, T, reg = cfg.data.taps, cfg.simulation.iterations, cfg.data.regressors
-    nan = (np.full(T, np.nan), np.nan, np.nan, np.nan)
     alg = ALGORITHMS[s]
-    if not _theory_describes(cfg, alg):
-        return nan
-    A, C, mu, strat = _matrices(net, alg)
+    A, C, mu = _matrices(net, alg)
+    order = alg.order
     change = (cfg.data.change_at, net.w_o_after) if cfg.data.change_at >= 0 else None
     q2 = cfg.data.q2
     Q = q2 if q2 > 0 else None  # the random walk's covariance q2 I
-    first = theory.first_order_tracking_msd(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, Q=q2) if Q else \
-        theory.first_order_msd(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M)
-    R = theory.isotropic(net.sigma_u2, M)
+    try:
+        first = theory.first_order_tracking_msd(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, Q=q2, order=order) if Q \
+            else theory.first_order_msd(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, order=order)
+    except ValueError:  # tier 1 does not describe this order's recursion
+        first = np.nan
+    R_u = theory.isotropic(net.sigma_u2, M)
     if reg == "identity":  # the q-form: tier 2 is exact
-        ly = theory.lyapunov_msd(A, C, mu, R, sigma_v2=net.sigma_v2, strategy=strat, iterations=T, w_o=net.w_o, change=change, Q=Q)
+        ly = theory.lyapunov_msd(A, C, mu, R_u, sigma_v2=net.sigma_v2, order=order, iterations=T, w_o=net.w_o, change=change, Q=Q)
         return ly.transient, ly.network, first, ly.network
-    ex = theory.exact_msd(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg, strategy=strat, iterations=T, w_o=net.w_o, change=change, Q=Q)
-    ly = theory.lyapunov_msd(A, C, mu, R, sigma_v2=net.sigma_v2, strategy=strat, Q=Q)
+    ex = theory.exact_msd(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg, order=order, iterations=T,
+                          w_o=net.w_o, change=change, Q=Q)
+    ly = theory.lyapunov_msd(A, C, mu, R_u, sigma_v2=net.sigma_v2, order=order, Q=Q)
     return ex.transient, ex.network, first, ly.network
 
 
-def _dataset(cfg, net, names, values, keep_runs, err_mean, err_sq_mean, run_ids, theory_applies=True):
+def _dataset(cfg, net, names, values, keep_runs, err_mean, err_sq_mean, run_ids, diverged_at, theory_applies=True):
     msd = values["msd"]
     R, T = msd.shape[1:]
     tail = slice(int(T * (1 - cfg.simulation.steady_fraction)), T)
     per_run_tail = run_mean(msd[:, :, tail], axis=2)  # NaN (quietly) for a run that diverged before the tail
     steady_se = run_se(per_run_tail, axis=1)
-    th = [_theory(cfg, net, s) if cfg.simulation.theory and theory_applies else (np.full(T, np.nan), np.nan, np.nan, np.nan)
-          for s in names]
+    gaps = theory_gaps(cfg, names, theory_applies)
+    none = (np.full(T, np.nan), np.nan, np.nan, np.nan)
+    th = [none if s in gaps else _theory(cfg, net, s) for s in names]
     N = net.N
     data = curve_variables(values, STATIC_DOCS, ("strategy", "run", "iteration"), keep_runs)
     data.update({
-        "msd_theory": (("strategy", "iteration"), np.array([t[0] for t in th]), {"long_name": "exact theory (tier 3; tier 2 in the q-form)"}),
         "msd_steady": (("strategy",), per_run_tail.mean(axis=1), {"long_name": f"simulated steady state: mean of the last {cfg.simulation.steady_fraction:g} of the iterations"}),
         "msd_steady_se": (("strategy",), steady_se, {"long_name": "standard error over runs (per-run time averages)"}),
-        "msd_steady_theory": (("strategy",), np.array([t[1] for t in th]), {"long_name": "exact steady state"}),
-        "msd_steady_first_order": (("strategy",), np.array([t[2] for t in th]), {"long_name": "tier 1 (small mu)"}),
-        "msd_steady_lyapunov": (("strategy",), np.array([t[3] for t in th]), {"long_name": "tier 2 (mean-regressor Lyapunov)"}),
         "w_error": (("strategy", "iteration", "node", "tap"), err_mean, {"long_name": "run mean of w° - w_{k,i}"}),
         "w_error_se": (("strategy", "iteration", "node", "tap"),
                        np.sqrt(np.maximum(err_sq_mean - err_mean**2, 0) / max(R - 1, 1)), {"long_name": "its standard error"}),
         "A": (("node_l", "node_k"), net.A), "C": (("node_l", "node_k"), net.C),
         "adjacency": (("node_l", "node_k"), net.adjacency.astype(np.int8)),
+        "diverged_at": (("strategy", "run"), diverged_at, {"long_name": "iteration at which the run diverged (-1: it did not)"}),
     })
+    if len(gaps) < len(names):  # theory variables only where the theory describes some algorithm (NaN for the others)
+        data.update({
+            "msd_theory": (("strategy", "iteration"), np.array([t[0] for t in th]), {"long_name": "exact theory (tier 3; tier 2 in the q-form)"}),
+            "msd_steady_theory": (("strategy",), np.array([t[1] for t in th]), {"long_name": "exact steady state"}),
+            "msd_steady_first_order": (("strategy",), np.array([t[2] for t in th]), {"long_name": "tier 1 (small mu)"}),
+            "msd_steady_lyapunov": (("strategy",), np.array([t[3] for t in th]), {"long_name": "tier 2 (mean-regressor Lyapunov)"}),
+        })
+    attrs = attributes("diffswarm static network", cfg, cfg.simulation.seed, R)
+    if gaps:
+        attrs["theory_not_computed"] = "; ".join(f"{n}: {why}" for n, why in gaps.items())
     return xr.Dataset(data, coords={"strategy": names, "iteration": np.arange(T), "run": np.asarray(run_ids, np.int64),
                                     "node": np.arange(N), "tap": np.arange(cfg.data.taps),
-                                    "node_l": np.arange(N), "node_k": np.arange(N)},
-                      attrs=attributes("diffswarm static network", cfg, cfg.simulation.seed, R))
+                                    "node_l": np.arange(N), "node_k": np.arange(N)}, attrs=attrs)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -445,14 +453,15 @@ def tracking_sweep(cfg: StaticConfig, factors=(0.25, 0.5, 1.0, 2.0, 4.0), grid: 
         raise ConfigError("data.q2", f"a tracking sweep needs a random walk of w° (data.q2 > 0), got {q2:g}")
     net = resolve(cfg, base_dir)
     M, reg = cfg.data.taps, cfg.data.regressors
-    names = [s for s in cfg.strategy.names if _theory_describes(cfg, ALGORITHMS[s]) and ALGORITHMS[s].order != "centralized"]
+    names = [s for s in cfg.strategy.names if s not in theory_gaps(cfg, [s]) and not ALGORITHMS[s].fusion_centre]
     if not names:
-        raise ConfigError("strategy.names", "a tracking sweep needs a non-cooperative, ATC or CTA strategy with fixed weights")
+        raise ConfigError("strategy.names", "a tracking sweep needs an algorithm that the theory describes (fixed step and "
+                          "weights, an order with an error recursion) and no fusion centre")
     opts = {}
     for s in names:
-        A, C, _, strat = _matrices(net, ALGORITHMS[s])
+        A, C, _ = _matrices(net, ALGORITHMS[s])
         opts[s] = theory.optimal_tracking_step(A, C, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg if reg != "identity" else "gaussian",
-                                               strategy=strat, Q=q2, tier="exact" if reg != "identity" else "lyapunov")
+                                               order=ALGORITHMS[s].order, Q=q2, tier="exact" if reg != "identity" else "lyapunov")
     ref = opts["atc"] if "atc" in opts else opts[names[0]]
     edge = min(o.mu_edge for o in opts.values())
     mus = [f * ref.mu for f in factors if f * ref.mu < 0.9 * edge]
@@ -462,13 +471,15 @@ def tracking_sweep(cfg: StaticConfig, factors=(0.25, 0.5, 1.0, 2.0, 4.0), grid: 
     mu_grid = np.geomspace(lo, hi, grid)
     curve = np.full((len(names), grid), np.nan)
     for j, s in enumerate(names):
-        A, C, _, strat = _matrices(net, ALGORITHMS[s])
+        A, C, _ = _matrices(net, ALGORITHMS[s])
+        order = ALGORITHMS[s].order
         for g, mu in enumerate(mu_grid):
             if reg == "identity":
                 curve[j, g] = theory.lyapunov_msd(A, C, np.full(net.N, mu), theory.isotropic(net.sigma_u2, M), sigma_v2=net.sigma_v2,
-                                                  strategy=strat, Q=q2).network
+                                                  order=order, Q=q2).network
             else:
-                curve[j, g] = theory.exact_msd(A, C, np.full(net.N, mu), sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg, strategy=strat, Q=q2).network
+                curve[j, g] = theory.exact_msd(A, C, np.full(net.N, mu), sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M,
+                                               regressor=reg, order=order, Q=q2).network
     out = xr.Dataset(
         {"msd_steady": (("strategy", "mu"), ds.msd_steady.values.T, {"long_name": "simulated steady-state tracking MSD"}),
          "msd_steady_se": (("strategy", "mu"), ds.msd_steady_se.values.T, {"long_name": "its standard error over runs"}),

@@ -160,10 +160,13 @@ def render(ds: xr.Dataset, cfg) -> str:
              "MSD is averaged over runs in linear scale, then converted to dB.", "",
              algorithm_table(ds), ""]
     if "diverged" in ds.attrs:
-        lines += [f"**The simulation stopped early:** {ds.attrs['diverged']}.", ""]
+        lines += [f"**Diverged** (those rows are +inf from their divergence on; no claim is judged on them): "
+                  f"{ds.attrs['diverged']}.", ""]
     from .pursuit import changes
 
-    claims = check_claims(ds, cfg) if not changes(cfg) else []
+    completed = "diverged" not in ds.attrs or bool((ds["diverged_at"].sel(algorithm=["atc", "proposed"]) < 0).all()) \
+        if {"atc", "proposed"} <= set(ds.algorithm.values) else "diverged" not in ds.attrs
+    claims = check_claims(ds, cfg) if not changes(cfg) and completed else []
     if changes(cfg):
         lines += ["The paper's claims concern a target that stands still while nothing fails and nobody lies; this "
                   f"scenario changes that ({', '.join(changes(cfg))}), so they are not checked here: see the comparison "
@@ -187,15 +190,21 @@ def static_summary(ds) -> str:
              f"diffswarm {ds.attrs['diffswarm_version']}.", "",
              "| strategy | simulated steady MSD (dB) | ± 2 s.e. (dB) | exact theory (dB) | first order (dB) | Lyapunov, tier 2 (dB) | sim / theory |",
              "|---|---|---|---|---|---|---|"]
+    value = lambda d, name: float(d[name]) if name in d else np.nan  # noqa: E731  (no theory variable: none computed)
     for s in ds.strategy.values:
         d = ds.sel(strategy=s)
-        m, se, th = float(d.msd_steady), float(d.msd_steady_se), float(d.msd_steady_theory)
+        m, se, th = float(d.msd_steady), float(d.msd_steady_se), value(d, "msd_steady_theory")
         ratio = f"{m / th:.3f}" if np.isfinite(th) and th > 0 else ("n/a (noise-free: 0)" if th == 0 else "n/a")
-        band = f"{10 * np.log10((m + 2 * se) / m):.2f}" if np.isfinite(se) else "n/a"
-        lines.append(f"| {s} | {db(m)} | {band} | {db(th)} | {db(float(d.msd_steady_first_order))} | "
-                     f"{db(float(d.msd_steady_lyapunov))} | {ratio} |")
+        band = f"{10 * np.log10((m + 2 * se) / m):.2f}" if np.isfinite(se) and m > 0 else "n/a"
+        lines.append(f"| {s} | {db(m)} | {band} | {db(th)} | {db(value(d, 'msd_steady_first_order'))} | "
+                     f"{db(value(d, 'msd_steady_lyapunov'))} | {ratio} |")
     lines += ["", "The exact theory is tier 3 of docs/model.md 3.3 (the q-form uses tier 2, exact there). "
               "The first-order formula holds for mu << 1 - |lambda_2(A)|.", ""]
+    if "theory_not_computed" in ds.attrs:
+        lines += ["**No theory** (n/a above) where it does not describe the algorithm: "
+                  + ds.attrs["theory_not_computed"] + ".", ""]
+    if "diverged" in ds.attrs:
+        lines += [f"**Diverged:** {ds.attrs['diverged']}.", ""]
     return "\n".join(lines)
 
 

@@ -8,7 +8,7 @@ w~ = w° - w, stacked as col{w~_k}; network MSD = (1/N) sum_k E||w~_k||^2.
 - :func:`first_order_msd` — tier 1, the small-mu closed form of 3.3.
 - :func:`lyapunov_msd` — tier 2, W = B W B^T + Q (exact for deterministic regressors and the q-form).
 - :func:`exact_msd` — tier 3, the exact second-moment recursion for iid Gaussian (or sphere)
-  regressors R_l = sigma_{u,l}^2 I, with its transient and steady state.
+  regressors R_l = sigma_{u,l}^2 I, with its transient and steady state (:class:`ExactRecursion`).
 - :func:`mean_error` — the exact mean recursion (3.4); :func:`check_stability` — spectral radii.
 - :func:`velocity_fixed_point` — the centre-of-gravity velocity diffusion's limit (3.5).
 - Tracking: ``Q=`` on :func:`single_node`, :func:`lyapunov_msd`, :func:`exact_msd` and
@@ -16,14 +16,30 @@ w~ = w° - w, stacked as col{w~_k}; network MSD = (1/N) sum_k E||w~_k||^2.
   of data and noise, w°(-1) = w°; :func:`first_order_tracking_msd` is its tier 1 and
   :func:`optimal_tracking_step` the common step that minimises the steady-state tracking MSD.
 
-Tracking recursion: the data at iteration i measure w°(i), so node k adapts on w°(i) - w_{k,i-1} =
-w~_{k,i-1} + q_i, and for CTA calA^T (w~_{i-1} + 1 kron q_i) = calA^T w~_{i-1} + 1 kron q_i (A^T 1 = 1).
-q_i is zero-mean and independent of w~_{i-1} and of the data at i, so for both strategies
-W_i = T(W_{i-1} + (1 1^T) kron Q) with T the Q = 0 affine map, and the mean recursion is unchanged.
+Update orders. Every network function takes ``order=`` (default ``"atc"``): the name of an order in
+:data:`diffswarm.stages.orders.ORDERS` that declares a :class:`~diffswarm.stages.orders.Recursion`
+``Recursion(X, Y, Z, network)``, the error recursion
 
-Strategies: "atc" (adapt then combine), "cta" (combine then adapt); non-cooperative LMS is
-A = C = I, and centralised LMS is A = I, C = 11^T/N (every node runs the same average-gradient
-update, so every node holds the centralised estimate).
+    w~_i = B_i w~_{i-1} - calY calM s_i,      B_i = calX - calY calM calR_i calZ,
+
+with calX = X kron I_M (likewise Y, Z) for N x N node matrices X, Y, Z ("I", "A^T" or a function of
+A), calM = diag(mu) kron I_M, calR_i = blockdiag_k(sum_l c_lk u_{l,i}^T u_{l,i}) and
+s_i = col_k(sum_l c_lk u_{l,i}^T v_l(i)). The built-in orders::
+
+    atc          X = A^T  Y = A^T  Z = I      B_i = A^T (I - M R_i)     adapt then combine
+    cta          X = A^T  Y = I    Z = A^T    B_i = (I - M R_i) A^T     combine then adapt
+    consensus    X = A^T  Y = I    Z = I      B_i = A^T - M R_i         Tu & Sayed 2012
+    centralized  ATC, with network (A, C, mu) -> (I, 11^T/N, mu-bar)    a fusion centre
+
+The declaration's ``network``, if any, is applied to (A, C, mu) first. The registry is read at
+call time, so orders registered after import are found; an order without a recursion is refused.
+Non-cooperative LMS is A = C = I.
+
+Tracking recursion: the data at iteration i measure w°(i), so node k adapts on w°(i) - w_{k,i-1} =
+w~_{k,i-1} + q_i, and the combination keeps 1 kron q_i (A^T 1 = 1). The recursion therefore acts
+on w~_{i-1} + 1 kron q_i (for a user's recursion this assumes X and Z keep 1 kron w fixed).
+q_i is zero-mean and independent of w~_{i-1} and of the data at i, so for every order
+W_i = T(W_{i-1} + (1 1^T) kron Q) with T the Q = 0 affine map, and the mean recursion is unchanged.
 """
 
 from __future__ import annotations
@@ -37,6 +53,7 @@ import numpy as np
 import scipy.linalg
 
 from .errors import DiffswarmError
+from .stages.orders import ORDERS, Recursion
 
 
 class UnstableError(DiffswarmError):
@@ -49,13 +66,36 @@ class UnstableError(DiffswarmError):
 
 @dataclass(frozen=True)
 class SingleNode:
-    rho: float  # MSD_i = rho MSD_{i-1} + b
+    """Single-node LMS in closed form (:func:`single_node`): MSD_i = rho MSD_{i-1} + b.
+
+    Attributes
+    ----------
+    rho, b : float
+        The MSD recursion MSD_i = rho MSD_{i-1} + b.
+    msd : float
+        The steady state b / (1 - rho).
+    mean_factor : float
+        E w~_i = mean_factor E w~_{i-1}.
+    """
+
+    rho: float
     b: float
-    msd: float  # steady state
-    mean_factor: float  # E w~_i = mean_factor E w~_{i-1}
+    msd: float
+    mean_factor: float
 
     def transient(self, msd_initial: float, iterations: int) -> np.ndarray:
-        """MSD_i = rho^{i+1}(||w~_{-1}||^2 - MSD_inf) + MSD_inf, i = 0..iterations-1."""
+        """MSD_i = rho^{i+1}(||w~_{-1}||^2 - MSD_inf) + MSD_inf, i = 0..iterations-1.
+
+        Parameters
+        ----------
+        msd_initial : float
+            ||w~_{-1}||^2.
+        iterations : int
+
+        Returns
+        -------
+        (iterations,) ndarray
+        """
         i = np.arange(iterations)
         return self.rho ** (i + 1) * (msd_initial - self.msd) + self.msd
 
@@ -88,8 +128,8 @@ def _check_arguments(fn, args: dict) -> None:
     for name, lo, strict in (("mu", 0.0, False), ("sigma_u2", 0.0, True), ("sigma_v2", 0.0, False)):
         if name in args and args[name] is not None:
             x = _numeric(fn, name, args[name])
-            if x.ndim > 1 or (x.ndim == 1 and N is not None and x.size != N):
-                raise ValueError(f"{fn}: {name} must be a scalar or one value per node ({N}), got shape {x.shape}")
+            if x.ndim > 1 or (x.ndim == 1 and N is not None and x.size not in (1, N)):
+                raise ValueError(f"{fn}: {name} must be a scalar, one value, or one value per node ({N}), got shape {x.shape}")
             if (x <= lo).any() if strict else (x < lo).any():
                 raise ValueError(f"{fn}: {name} must be {'>' if strict else '>='} {lo:g}, got {x.min():g}")
             if name == "mu" and not (x > 0).any():
@@ -104,14 +144,39 @@ def _check_arguments(fn, args: dict) -> None:
         R = _numeric(fn, "R", args["R"])
         if R.ndim != 3 or R.shape[1] != R.shape[2] or (N is not None and R.shape[0] != N):
             raise ValueError(f"{fn}: R must be (N, M, M) regressor covariances, got shape {R.shape}")
-    if "strategy" in args and args["strategy"] not in ("atc", "cta"):
-        raise ValueError(f"{fn}: strategy must be 'atc' or 'cta', got {args['strategy']!r}")
+    if "order" in args:
+        _order_recursion(fn, args["order"])
     if "regressor" in args and args["regressor"] not in ("gaussian", "sphere", "identity"):
         raise ValueError(f"{fn}: regressor must be 'gaussian', 'sphere' or 'identity', got {args['regressor']!r}")
 
 
+def _order_recursion(fn: str, order) -> Recursion:
+    """The :class:`Recursion` that the update order named ``order`` declares, read from the
+    registry now (orders registered after import count); ValueError naming ``fn`` otherwise."""
+    if not isinstance(order, str):
+        raise TypeError(f"{fn}: order must be the name of a registered update order, got {order!r}")
+    entry = ORDERS.get(order)
+    if entry is None:
+        names = ", ".join(n for n, o in ORDERS.items() if o.recursion is not None)
+        raise ValueError(f"{fn}: order {order!r} is not a registered update order (registered with a recursion: {names})")
+    if entry.recursion is None:
+        raise ValueError(f"{fn}: order {order!r} declares no error recursion: the LMS theory does not describe it")
+    return entry.recursion
+
+
 def checked(fn):
-    """Check the arguments of a theory function by name before it runs (see _check_arguments)."""
+    """Decorator: check the arguments of a theory function by name before it runs (see _check_arguments).
+
+    Parameters
+    ----------
+    fn : callable
+        A theory function whose arguments carry the names _check_arguments knows (A, C, mu, ..., order).
+
+    Returns
+    -------
+    callable
+        ``fn`` raising TypeError/ValueError, naming itself and the argument, on a bad argument.
+    """
     sig = inspect.signature(fn)
 
     @functools.wraps(fn)
@@ -137,6 +202,26 @@ def single_node(mu: float, *, M: int, sigma_u2: float, sigma_v2: float, regresso
     b + rho Tr Q and MSD_inf = (b + rho Tr Q) / (1 - rho). Exact for any Q: E[(u^T u)^2] =
     (M + 2) sigma_u^4 I (Gaussian), I/M (sphere), I (identity), so E||(I - mu u^T u) x||^2 =
     rho E||x||^2 whatever the covariance of x = w~_{i-1} + q_i.
+
+    Gaussian: rho = 1 - 2 mu sigma_u^2 + mu^2 (M + 2) sigma_u^4, b = mu^2 M sigma_u^2 sigma_v^2;
+    sphere: rho = 1 - mu (2 - mu)/M, b = mu^2 sigma_v^2; identity: rho = (1 - mu)^2, b = mu^2 M sigma_v^2.
+
+    Parameters
+    ----------
+    mu : float
+        Step size.
+    M : int
+        Number of taps.
+    sigma_u2, sigma_v2 : float
+        Regressor variance (Gaussian) and noise variance.
+    regressor : {"gaussian", "sphere", "identity"}
+    Q : None, float or (M, M) array_like
+        Random-walk covariance (a scalar q means q I_M).
+
+    Returns
+    -------
+    SingleNode
+        UnstableError if rho >= 1.
     """
     Qw = _walk_covariance(Q, M)
     if regressor == "gaussian":
@@ -161,18 +246,56 @@ def single_node(mu: float, *, M: int, sigma_u2: float, sigma_v2: float, regresso
 
 
 def perron_vector(A: np.ndarray) -> np.ndarray:
-    """p with A p = p, 1^T p = 1 (A left-stochastic and primitive)."""
+    """The Perron vector p: A p = p, 1^T p = 1 (A left-stochastic and primitive).
+
+    Parameters
+    ----------
+    A : (N, N) array_like
+
+    Returns
+    -------
+    (N,) ndarray
+        The eigenvector for the eigenvalue nearest 1, normalised to sum 1.
+    """
     vals, vecs = np.linalg.eig(np.asarray(A, float))
     p = np.real(vecs[:, np.argmin(np.abs(vals - 1))])
     return p / p.sum()
 
 
 def _vec(x, N, name):
+    """One value per node: a scalar or a one-element list/array is broadcast to N."""
     x = np.asarray(x, float)
-    x = np.full(N, float(x)) if x.ndim == 0 else x
+    x = np.full(N, float(x.reshape(-1)[0])) if x.ndim == 0 or x.shape == (1,) else x
     if x.shape != (N,):
-        raise ValueError(f"{name} must be a scalar or have one value per node ({N}), got shape {x.shape}")
+        raise ValueError(f"{name} must be a scalar, one value, or one value per node ({N}), got shape {x.shape}")
     return x
+
+
+def _network(rec: Recursion, A, C, mu):
+    """(A, C, mu) as float arrays, mu one value per node, after the recursion's ``network`` map."""
+    A, C = np.asarray(A, float), np.asarray(C, float)
+    N = A.shape[0]
+    mu = _vec(mu, N, "mu")
+    if rec.network is not None:
+        A, C, mu = rec.network(A, C, mu)
+        A, C = np.asarray(A, float), np.asarray(C, float)
+        if A.shape != (N, N) or C.shape != (N, N):
+            raise ValueError(f"a recursion's network must return N x N matrices A and C (N = {N}), got {A.shape} and {C.shape}")
+        mu = _vec(mu, N, "mu")
+    return A, C, mu
+
+
+def _form(rec: Recursion) -> str:
+    """'outer' (Y is X, Z = I: B_i = X (I - M R_i)), 'inner' (Y = I, Z is X: B_i = (I - M R_i) X)
+    or 'general', read from the declaration strings (functions are never called for this)."""
+    decl = (rec.X, rec.Y, rec.Z)
+    if all(isinstance(m, str) for m in decl):
+        X, Y, Z = decl
+        if Y == X and Z == "I":
+            return "outer"
+        if Y == "I" and Z == X:
+            return "inner"
+    return "general"
 
 
 def _walk_covariance(Q, M: int) -> np.ndarray | None:
@@ -206,7 +329,18 @@ def _walk_covariance(Q, M: int) -> np.ndarray | None:
 
 
 def regressor_variances(sigma_u2, M: int, regressor: str) -> np.ndarray:
-    """Per-node sigma_{u,l}^2 with R_l = sigma_{u,l}^2 I: as given (Gaussian), 1/M (unit sphere), 1 (identity)."""
+    """Per-node sigma_{u,l}^2 with R_l = sigma_{u,l}^2 I: as given (Gaussian), 1/M (unit sphere), 1 (identity).
+
+    Parameters
+    ----------
+    sigma_u2 : (N,) ndarray
+    M : int
+    regressor : {"gaussian", "sphere", "identity"}
+
+    Returns
+    -------
+    (N,) ndarray
+    """
     if regressor == "sphere":
         return np.full_like(sigma_u2, 1.0 / M)
     if regressor == "identity":
@@ -218,23 +352,65 @@ def regressor_variances(sigma_u2, M: int, regressor: str) -> np.ndarray:
 # 3.3 tier 1
 
 
-@checked
-def first_order_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int) -> float:
-    """Tier 1 (small mu): MSD ~ 1/2 Tr[(sum_l q_l R_l)^{-1} (sum_l q_l^2 sigma_l^2 R_l)], q = C diag(mu) p.
+def _check_tier1_form(fn, order, rec, A):
+    """ValueError unless X = A^T and Y, Z are each I or A^T (checked on the matrices, after the network map)."""
+    X, Y, Z = rec.matrices(A)
+    I = np.eye(A.shape[0])
 
-    With R_l = sigma_{u,l}^2 I: MSD ~ (M/2) sum_l q_l^2 sigma_{v,l}^2 sigma_{u,l}^2 / sum_l q_l sigma_{u,l}^2.
-    """
-    A = np.asarray(A, float)
+    def near(P, Q):
+        return np.allclose(P, Q, rtol=0.0, atol=1e-12)
+
+    if not (near(X, A.T) and all(near(P, I) or near(P, A.T) for P in (Y, Z))):
+        raise ValueError(f"{fn}: tier 1 does not describe order {order!r} ({rec.describe()}): the small-mu closed form "
+                         "needs X = A^T and Y, Z each I or A^T; use lyapunov_msd or exact_msd")
+
+
+def _tier1(fn, A, C, mu, sigma_v2, sigma_u2, M, order):
+    """(base MSD, q, sigma_u2 per node) of tier 1 for ``order`` after its network map; ValueError if its recursion is
+    not of the form tier 1 describes (X = A^T, Y and Z each I or A^T)."""
+    rec = _order_recursion(fn, order)
+    A, C, mu = _network(rec, A, C, mu)
     N = A.shape[0]
-    mu, sv, su = _vec(mu, N, "mu"), _vec(sigma_v2, N, "sigma_v2"), _vec(sigma_u2, N, "sigma_u2")
-    q = np.asarray(C, float) @ (mu * perron_vector(A))
-    return 0.5 * M * np.sum(q**2 * sv * su) / np.sum(q * su)
+    _check_tier1_form(fn, order, rec, A)
+    sv, su = _vec(sigma_v2, N, "sigma_v2"), _vec(sigma_u2, N, "sigma_u2")
+    q = C @ (mu * perron_vector(A))
+    return 0.5 * M * np.sum(q**2 * sv * su) / np.sum(q * su), q, su
 
 
 @checked
-def first_order_tracking_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, Q) -> float:
-    """Tier 1 with a random walk Q (small mu, small Q; A primitive): q = C diag(mu) p as in
-    :func:`first_order_msd`, and
+def first_order_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, order: str = "atc") -> float:
+    """Tier 1 (small mu, A primitive): the network MSD to first order in mu (model.md 3.3).
+
+    MSD ~ 1/2 Tr[(sum_l q_l R_l)^{-1} (sum_l q_l^2 sigma_{v,l}^2 R_l)],  q = C diag(mu) p,  A p = p, 1^T p = 1;
+    with R_l = sigma_{u,l}^2 I: MSD ~ (M/2) sum_l q_l^2 sigma_{v,l}^2 sigma_{u,l}^2 / sum_l q_l sigma_{u,l}^2.
+
+    It follows the Perron centroid sum_k p_k w~_k, so it holds for recursions with X = A^T and Y, Z
+    each I or A^T (p^T Y = p^T, Z (1 kron w) = 1 kron w): ATC, CTA, consensus and, through its
+    network map, the centralised order. Other forms are refused.
+
+    Parameters
+    ----------
+    A, C : (N, N) array_like
+        Combination and data-sharing matrices (column k: node k's weights).
+    mu, sigma_u2, sigma_v2 : float or array_like
+        Step sizes, regressor and noise variances: a scalar, one value, or one value per node.
+    M : int
+        Number of taps.
+    order : str
+        A registered update order with a recursion (default ``"atc"``).
+
+    Returns
+    -------
+    float
+        The first-order network MSD.
+    """
+    return float(_tier1("first_order_msd", A, C, mu, sigma_v2, sigma_u2, M, order)[0])
+
+
+@checked
+def first_order_tracking_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, Q, order: str = "atc") -> float:
+    """Tier 1 with a random walk Q (small mu, small Q; A primitive), q = C diag(mu) p as in
+    :func:`first_order_msd`:
 
         MSD ~ 1/2 Tr[H^{-1} (sum_l q_l^2 sigma_{v,l}^2 R_l + Q)],  H = sum_l q_l R_l
             = (M/2) sum_l q_l^2 sigma_{v,l}^2 sigma_{u,l}^2 / sum_l q_l sigma_{u,l}^2 + Tr Q / (2 sum_l q_l sigma_{u,l}^2).
@@ -245,77 +421,167 @@ def first_order_tracking_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, Q) -> floa
     Non-cooperative LMS (A = C = I, identical nodes), R = sigma_u^2 I: MSD ~ mu M sigma_v^2/2 + Tr Q/(2 mu sigma_u^2).
     For a common step (q = mu C p) MSD ~ a mu + c/mu, minimal at mu* = sqrt(Tr Q / (M sum_l (C p)_l^2
     sigma_{v,l}^2 sigma_{u,l}^2)) with MSD* = 2 sqrt(a c). (A = I is not primitive: perron_vector then
-    reads node 1, as in first_order_msd.)
+    reads node 1, as in first_order_msd.) The same forms of recursion as :func:`first_order_msd`.
+
+    Parameters
+    ----------
+    A, C, mu, sigma_u2, sigma_v2, M, order
+        As in :func:`first_order_msd`.
+    Q : None, float or (M, M) array_like
+        The random-walk covariance (a scalar q means q I_M; None or 0: no walk).
+
+    Returns
+    -------
+    float
+        The first-order tracking network MSD.
     """
-    base = first_order_msd(A, C, mu, sigma_v2=sigma_v2, sigma_u2=sigma_u2, M=M)
+    base, q, su = _tier1("first_order_tracking_msd", A, C, mu, sigma_v2, sigma_u2, M, order)
     Qw = _walk_covariance(Q, M)
     if Qw is None:
-        return base
-    A = np.asarray(A, float)
-    N = A.shape[0]
-    q = np.asarray(C, float) @ (_vec(mu, N, "mu") * perron_vector(A))
-    return base + 0.5 * float(np.trace(Qw)) / float(np.sum(q * _vec(sigma_u2, N, "sigma_u2")))
+        return float(base)
+    return float(base + 0.5 * float(np.trace(Qw)) / float(np.sum(q * su)))
 
 
 # ----------------------------------------------------------------------------------------------
 # tier 2 and the mean recursion: block matrices
 
 
-def _blocks(A, C, mu, R, sigma_v2):
-    """(calA, calM, calR, calG) of model.md 3.3 tier 2 for R (N, M, M) regressor covariances."""
-    A, C = np.asarray(A, float), np.asarray(C, float)
-    N, M = A.shape[0], R.shape[1]
+def _blocks(C, mu, R, sigma_v2):
+    """(calM, calR, calG) of model.md 3.3 tier 2 for R (N, M, M) regressor covariances."""
+    C = np.asarray(C, float)
+    N, M = R.shape[:2]
     I = np.eye(M)
-    calA = np.kron(A, I)
     calM = np.kron(np.diag(mu), I)
     Rbar = np.einsum("lk,lab->kab", C, R)  # sum_l c_lk R_l
     calR = scipy.linalg.block_diag(*Rbar)
     G = np.einsum("lk,lm,l,lab->kmab", C, C, sigma_v2, R)  # sum_l c_lk c_lm sigma_l^2 R_l
     calG = G.transpose(0, 2, 1, 3).reshape(N * M, N * M)
-    return calA, calM, calR, calG
+    return calM, calR, calG
+
+
+def _tier2(rec, A, C, mu, R, sigma_v2):
+    """(B, Q) of tier 2 for a Recursion: B = calX - calY calM calR calZ, Q = calY calM calG calM calY^T."""
+    R = np.asarray(R, float)
+    N, M = R.shape[:2]
+    A, C, mu = _network(rec, A, C, mu)
+    calM, calR, calG = _blocks(C, mu, R, _vec(sigma_v2, N, "sigma_v2"))
+    # calP = P kron I_M, or None for a declared "I"; built as (P^T kron I)^T (the layout the ATC/CTA code always had)
+    cal = [None if isinstance(d, str) and d == "I" else np.kron(np.ascontiguousarray(P.T), np.eye(M)).T
+           for d, P in zip((rec.X, rec.Y, rec.Z), rec.matrices(A))]
+    calX, calY, calZ = cal
+    I = np.eye(N * M)
+    form = _form(rec)
+    if form == "outer":  # X (I - M R)
+        B = I - calM @ calR if calX is None else calX @ (I - calM @ calR)
+    elif form == "inner":  # (I - M R) X
+        B = I - calM @ calR if calX is None else (I - calM @ calR) @ calX
+    else:
+        YMRZ = calM @ calR
+        YMRZ = YMRZ if calY is None else calY @ YMRZ
+        YMRZ = YMRZ if calZ is None else YMRZ @ calZ
+        B = (I if calX is None else calX) - YMRZ
+    Qv = calM @ calG @ calM if calY is None else calY @ calM @ calG @ calM @ calY.T
+    return B, Qv
 
 
 @checked
-def error_recursion(A, C, mu, R, *, sigma_v2, strategy: str = "atc"):
+def error_recursion(A, C, mu, R, *, sigma_v2, order: str = "atc"):
     """(B, Q) of the mean-regressor recursion W_i = B W_{i-1} B^T + Q (tier 2).
 
-    ATC: B = calA^T (I - calM calR), Q = calA^T calM calG calM calA;  CTA: B = (I - calM calR) calA^T, Q = calM calG calM.
+    B = calX - calY calM calR calZ,   Q = calY calM calG calM calY^T,
+
+    with X, Y, Z of the order's :class:`~diffswarm.stages.orders.Recursion` (its ``network``
+    applied to (A, C, mu) first), calR = blockdiag_k(sum_l c_lk R_l) and calG the blocks
+    sum_l c_lk c_lm sigma_{v,l}^2 R_l. ATC: B = calA^T (I - calM calR), Q = calA^T calM calG calM calA;
+    CTA: B = (I - calM calR) calA^T, Q = calM calG calM; consensus: B = calA^T - calM calR, Q = calM calG calM.
+
+    Parameters
+    ----------
+    A, C : (N, N) array_like
+        Combination and data-sharing matrices.
+    mu, sigma_v2 : float or array_like
+        Step sizes and noise variances (a scalar, one value, or one per node).
+    R : (N, M, M) array_like
+        Regressor covariances R_l.
+    order : str
+        A registered update order with a recursion (default ``"atc"``).
+
+    Returns
+    -------
+    B, Q : (N M, N M) ndarray
     """
     R = np.asarray(R, float)
-    N = R.shape[0]
-    calA, calM, calR, calG = _blocks(A, C, _vec(mu, N, "mu"), R, _vec(sigma_v2, N, "sigma_v2"))
-    I = np.eye(calA.shape[0])
-    if strategy == "atc":
-        return calA.T @ (I - calM @ calR), calA.T @ calM @ calG @ calM @ calA
-    if strategy == "cta":
-        return (I - calM @ calR) @ calA.T, calM @ calG @ calM
-    raise ValueError(f"unknown strategy {strategy!r}")
+    return _tier2(_order_recursion("error_recursion", order), A, C, mu, R, sigma_v2)
 
 
 def isotropic(sigma_u2, M: int) -> np.ndarray:
-    """R_l = sigma_{u,l}^2 I_M as an (N, M, M) array."""
+    """R_l = sigma_{u,l}^2 I_M as an (N, M, M) array.
+
+    Parameters
+    ----------
+    sigma_u2 : (N,) array_like
+        Per-node regressor variances.
+    M : int
+        Number of taps.
+
+    Returns
+    -------
+    (N, M, M) ndarray
+    """
     return np.asarray(sigma_u2, float)[:, None, None] * np.eye(M)
 
 
 @dataclass(frozen=True)
 class MSDResult:
-    network: float  # steady-state network MSD
-    per_node: np.ndarray  # steady-state MSD_k
-    transient: np.ndarray | None = None  # network MSD_i, i = 0..iterations-1 (when asked)
+    """A steady-state MSD and, when asked, the transient.
+
+    Attributes
+    ----------
+    network : float
+        Steady-state network MSD (1/N) sum_k Tr W_kk.
+    per_node : (N,) ndarray
+        Steady-state MSD_k = Tr W_kk.
+    transient : (iterations,) ndarray or None
+        Network MSD_i, i = 0..iterations-1.
+    """
+
+    network: float
+    per_node: np.ndarray
+    transient: np.ndarray | None = None
 
 
 @checked
-def lyapunov_msd(A, C, mu, R, *, sigma_v2, strategy: str = "atc", iterations: int | None = None, w_o=None, change=None,
+def lyapunov_msd(A, C, mu, R, *, sigma_v2, order: str = "atc", iterations: int | None = None, w_o=None, change=None,
                  Q=None) -> MSDResult:
-    """Tier 2: steady state W = B W B^T + Q_v (Q_v: the Q of error_recursion; scipy's discrete
-    Lyapunov solver) and, if asked, the transient from W_{-1} = (1 1^T) kron w° w°^T (w_{k,-1} = 0), with an optional jump
-    ``change = (i, w_new)`` of w° (the mean recursion runs alongside). Exact when the regressors
-    are deterministic (R_l = u_l^T u_l) and in the q-form; close to exact for Gaussian data at small mu.
+    """Tier 2: the steady state of W = B W B^T + Q_v and, if asked, its transient.
 
-    ``Q`` (keyword; None, a scalar q for q I_M, or M x M PSD) adds the random walk of w°:
-    W_i = B (W_{i-1} + (1 1^T) kron Q) B^T + Q_v, i.e. the Lyapunov equation with the forcing
-    B ((1 1^T) kron Q) B^T + Q_v in place of the noise term Q_v."""
-    B, Qv = error_recursion(A, C, mu, R, sigma_v2=sigma_v2, strategy=strategy)
+    B, Q_v are those of :func:`error_recursion` for ``order``; the steady state comes from scipy's
+    discrete Lyapunov solver, the transient W_i = B W_{i-1} B^T + Q_v from W_{-1} = (1 1^T) kron w° w°^T
+    (w_{k,-1} = 0), with an optional jump ``change = (i, w_new)`` of w° (the mean m_i = B m_{i-1}
+    runs alongside, for the cross terms the jump adds). Exact when the regressors are
+    deterministic (R_l = u_l^T u_l) and in the q-form; close to exact for Gaussian data at small mu.
+
+    ``Q`` adds the random walk of w°: W_i = B (W_{i-1} + (1 1^T) kron Q) B^T + Q_v, i.e. the
+    Lyapunov equation with the forcing B ((1 1^T) kron Q) B^T + Q_v in place of Q_v.
+
+    Parameters
+    ----------
+    A, C, mu, R, sigma_v2, order
+        As in :func:`error_recursion`.
+    iterations : int, optional
+        Length of the transient (needs ``w_o``).
+    w_o : (M,) array_like, optional
+        The true w° (the transient starts at w_{k,-1} = 0).
+    change : (int, (M,) array_like), optional
+        w° jumps to w_new at that iteration.
+    Q : None, float or (M, M) array_like
+        Random-walk covariance (keyword; a scalar q means q I_M).
+
+    Returns
+    -------
+    MSDResult
+    """
+    B, Qv = error_recursion(A, C, mu, R, sigma_v2=sigma_v2, order=order)
     _check_radius(B, "mean")
     N, M = np.asarray(R).shape[:2]
     Qw = _walk_covariance(Q, M)
@@ -341,20 +607,45 @@ def lyapunov_msd(A, C, mu, R, *, sigma_v2, strategy: str = "atc", iterations: in
 
 
 @checked
-def error_recursion_radius(A, C, mu, R, *, strategy: str = "atc") -> float:
-    """Spectral radius of the tier-2 error recursion B; UnstableError if >= 1."""
-    B, _ = error_recursion(A, C, mu, R, sigma_v2=np.zeros(np.asarray(R).shape[0]), strategy=strategy)
+def error_recursion_radius(A, C, mu, R, *, order: str = "atc") -> float:
+    """Spectral radius rho(B) of the tier-2 (and mean) error recursion B = calX - calY calM calR calZ.
+
+    Parameters
+    ----------
+    A, C, mu, R, order
+        As in :func:`error_recursion`.
+
+    Returns
+    -------
+    float
+        rho(B); UnstableError if it is >= 1.
+    """
+    B, _ = error_recursion(A, C, mu, R, sigma_v2=np.zeros(np.asarray(R).shape[0]), order=order)
     return _check_radius(B, "mean")
 
 
 @checked
-def mean_error(A, C, mu, R, *, w_o, iterations: int, strategy: str = "atc") -> np.ndarray:
-    """E w~_{k,i} (exact, model.md 3.4), shape (iterations, N, M), for w_{k,-1} = 0."""
+def mean_error(A, C, mu, R, *, w_o, iterations: int, order: str = "atc") -> np.ndarray:
+    """The exact mean error (model.md 3.4): E w~_i = B E w~_{i-1}, E w~_{-1} = 1 kron w° (w_{k,-1} = 0),
+    B = calX - calY calM calR calZ of :func:`error_recursion`.
+
+    Parameters
+    ----------
+    A, C, mu, R, order
+        As in :func:`error_recursion`.
+    w_o : (M,) array_like
+        The true w°.
+    iterations : int
+        Number of iterations.
+
+    Returns
+    -------
+    (iterations, N, M) ndarray
+        E w~_{k,i}.
+    """
     R = np.asarray(R, float)
     N, M = R.shape[:2]
-    calA, calM, calR, _ = _blocks(A, C, _vec(mu, N, "mu"), R, np.zeros(N))
-    I = np.eye(N * M)
-    B = calA.T @ (I - calM @ calR) if strategy == "atc" else (I - calM @ calR) @ calA.T
+    B, _ = _tier2(_order_recursion("mean_error", order), A, C, mu, R, np.zeros(N))
     m = np.tile(np.asarray(w_o, float), N)
     out = np.empty((iterations, N, M))
     for i in range(iterations):
@@ -375,30 +666,64 @@ def _check_radius(B, what):
 
 
 class ExactRecursion:
-    """W_i = T(W_{i-1}) for W = E[w~ w~^T] stored as blocks (N, N, M, M) (model.md 3.3 tier 3).
+    """The exact second-moment recursion W_i = T(W_{i-1}) of tier 3 (model.md 3.3), W = E[w~ w~^T]
+    stored as blocks (N, N, M, M), for iid Gaussian (R_l = sigma_{u,l}^2 I) or unit-sphere regressors.
 
-    ATC: W_i = calA^T [ X - calM calR X - X calR calM + calM E(calR_i X calR_i) calM + calM calG calM ] calA, X = W_{i-1}
-    CTA: the bracket evaluated at X = calA^T W_{i-1} calA, without the outer calA^T . calA.
-    E(calR_i X calR_i)_km = r_k r_m X_km + sum_l c_lk c_lm beta_l(X_km), r_k = sum_l c_lk sigma_{u,l}^2,
-    beta_l(X) = sigma_{u,l}^4 (X^T + Tr(X) I) (Gaussian) or (X + X^T + Tr(X) I)/(M(M+2)) - X/M^2 (sphere).
+    For B_i = calX - calY calM calR_i calZ (the order's :class:`~diffswarm.stages.orders.Recursion`),
+    with W = W_{i-1}:
 
-    With a random walk ``Q`` (keyword: a scalar q for q I_M, or M x M PSD) the call is
-    T(W_{i-1} + (1 1^T) kron Q), for ATC and CTA alike (calA^T (J kron Q) calA = J kron Q);
-    :meth:`linear` stays the homogeneous part, so :meth:`radius` does not depend on Q.
+        T(W) = X W X^T - Y M Rbar Z W X^T - X W Z^T Rbar M Y^T + Y M E[R_i (Z W Z^T) R_i] M Y^T + Y M G M Y^T,
+
+    on blocks (P W Q^T)_km = sum_{l,n} P_kl Q_mn W_ln, Rbar = diag(r_k), r_k = sum_l c_lk sigma_{u,l}^2,
+    G_km = sum_l c_lk c_lm sigma_{v,l}^2 sigma_{u,l}^2 I and E[R_i V R_i] from :meth:`expected_RXR`.
+    Factorised when the declaration says so: Y is X and Z = I (ATC) gives T(W) = X bracket(W) X^T,
+    Y = I and Z is X (CTA) gives T(W) = bracket(X W X^T), with
+
+        bracket(V) = V - M Rbar V - V Rbar M + M E[R_i V R_i] M + M G M.
+
+    With a random walk ``Q`` the call is T(W_{i-1} + (1 1^T) kron Q); :meth:`linear` stays the
+    homogeneous part, so :meth:`radius` does not depend on Q.
+
+    Parameters
+    ----------
+    A, C : (N, N) array_like
+        Combination and data-sharing matrices.
+    mu, sigma_v2, sigma_u2 : float or array_like
+        Steps, noise and regressor variances (a scalar, one value, or one per node); sigma_u2 is
+        ignored for sphere regressors (R = I/M).
+    M : int
+        Number of taps.
+    regressor : {"gaussian", "sphere"}
+    order : str
+        A registered update order with a recursion (default ``"atc"``); ignored if ``recursion`` is given.
+    Q : None, float or (M, M) array_like
+        Random-walk covariance (keyword).
+    recursion : Recursion, optional
+        A user's own error recursion B_i = calX - calY calM calR_i calZ instead of a registered order.
     """
 
-    def __init__(self, A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", strategy: str = "atc",
-                 *, Q=None):
-        A, C = np.asarray(A, float), np.asarray(C, float)
-        N = A.shape[0]
-        self.A, self.C, self.N, self.M = A, C, N, M
-        self.mu = _vec(mu, N, "mu")
-        self.sv = _vec(sigma_v2, N, "sigma_v2")
+    def __init__(self, A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", order: str = "atc",
+                 *, Q=None, recursion: Recursion | None = None):
+        args = dict(A=A, C=C, mu=mu, sigma_v2=sigma_v2, sigma_u2=sigma_u2, M=M, regressor=regressor)
+        if recursion is None:
+            args["order"] = order
+        elif not isinstance(recursion, Recursion):
+            raise TypeError(f"ExactRecursion: recursion must be a diffswarm.stages.orders.Recursion, got {type(recursion).__name__}")
+        _check_arguments("ExactRecursion", args)
         if regressor not in ("gaussian", "sphere"):
             raise ValueError(f"exact recursion: regressor must be 'gaussian' or 'sphere', got {regressor!r}")
+        rec = recursion if recursion is not None else _order_recursion("ExactRecursion", order)
+        N = np.asarray(A).shape[0]
+        A, C, self.mu = _network(rec, A, C, mu)
+        self.A, self.C, self.N, self.M = A, C, N, M
+        self.sv = _vec(sigma_v2, N, "sigma_v2")
         self.su = regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
-        self.regressor, self.strategy = regressor, strategy
-        # the contraction path of _combine, found once (optimize=True each call spent most of the time finding it)
+        self.regressor, self.order, self.recursion = regressor, (order if recursion is None else None), rec
+        self.form = _form(rec)
+        # node matrices, transposed as the contraction reads them (P^T; None for a declared "I")
+        self._t = [None if isinstance(d, str) and d == "I" else np.ascontiguousarray(P.T)
+                   for d, P in zip((rec.X, rec.Y, rec.Z), rec.matrices(A))]
+        # the contraction path of _sandwich, found once (optimize=True each call spent most of the time finding it)
         self._path = np.einsum_path("lk,nm,lnab->kmab", A, A, np.empty((N, N, M, M)), optimize=True)[0]
         self.r = C.T @ self.su  # r_k
         cc = C[:, :, None] * C[:, None, :]  # (l, k, m): c_lk c_lm
@@ -411,30 +736,77 @@ class ExactRecursion:
         self.Q = _walk_covariance(Q, M)
         self._walk = None if self.Q is None else np.broadcast_to(self.Q, (N, N, M, M))  # (1 1^T) kron Q on blocks
 
-    def _combine(self, X):
-        """calA^T X calA on blocks: (calA^T X calA)_km = sum_{l,n} a_lk a_nm X_ln."""
-        return np.einsum("lk,nm,lnab->kmab", self.A, self.A, X, optimize=self._path)
+    def _sandwich(self, Pt, Qt, W):
+        """P W Q^T on blocks, (P W Q^T)_km = sum_{l,n} P_kl Q_mn W_ln, from Pt = P^T, Qt = Q^T (None: I)."""
+        if Pt is None and Qt is None:
+            return W
+        N = self.N
+        return np.einsum("lk,nm,lnab->kmab", np.eye(N) if Pt is None else Pt, np.eye(N) if Qt is None else Qt, W,
+                         optimize=self._path)
 
-    def _bracket(self, X):
-        mu, r, M = self.mu, self.r, self.M
+    def expected_RXR(self, X):
+        """E[calR_i X calR_i] on blocks, for calR_i = blockdiag_k(sum_l c_lk u_{l,i}^T u_{l,i}).
+
+        E[calR_i X calR_i]_km = r_k r_m X_km + sum_l c_lk c_lm beta_l(X_km), r_k = sum_l c_lk sigma_{u,l}^2,
+        beta_l(X) = sigma_{u,l}^4 (X^T + Tr(X) I) (Gaussian: E[x x^T X x x^T] = R X R + R X^T R + Tr(X R) R)
+        or (X + X^T + Tr(X) I)/(M(M+2)) - X/M^2 (unit sphere, R = I/M).
+
+        Parameters
+        ----------
+        X : (N, N, M, M) array_like
+            Any N M x N M matrix as blocks X[k, m].
+
+        Returns
+        -------
+        (N, N, M, M) ndarray
+        """
+        X = np.asarray(X, float)
+        M, r = self.M, self.r
         Xt = X.swapaxes(2, 3)
         tr = np.trace(X, axis1=2, axis2=3)[:, :, None, None] * np.eye(M)
         if self.regressor == "gaussian":
             beta = self.S[:, :, None, None] * (Xt + tr)
         else:
             beta = self.S[:, :, None, None] * ((X + Xt + tr) / (M * (M + 2)) - X / M**2)
+        return (r[:, None] * r[None, :])[:, :, None, None] * X + beta
+
+    def _bracket(self, X):
+        mu, r = self.mu, self.r
         mr = mu * r
-        ERXR = (r[:, None] * r[None, :])[:, :, None, None] * X + beta
         return (X - (mr[:, None] + mr[None, :])[:, :, None, None] * X
-                + (mu[:, None] * mu[None, :])[:, :, None, None] * ERXR + self.noise)
+                + (mu[:, None] * mu[None, :])[:, :, None, None] * self.expected_RXR(X) + self.noise)
 
     def _affine(self, W):
         """T without the random walk."""
-        if self.strategy == "atc":
-            return self._combine(self._bracket(W))
-        if self.strategy == "cta":
-            return self._bracket(self._combine(W))
-        raise ValueError(f"unknown strategy {self.strategy!r}")
+        Xt, Yt, Zt = self._t
+        if self.form == "outer":  # X bracket(W) X^T
+            return self._sandwich(Xt, Xt, self._bracket(W))
+        if self.form == "inner":  # bracket(X W X^T)
+            return self._bracket(self._sandwich(Xt, Xt, W))
+        mu, mr = self.mu, self.mu * self.r
+        # Y M Rbar Z as one node matrix (transposed): (Y diag(mu r) Z)^T
+        YDZ = mr[:, None] * (np.eye(self.N) if Zt is None else Zt.T)
+        YDZ = YDZ if Yt is None else Yt.T @ YDZ
+        YDZt = np.ascontiguousarray(YDZ.T)
+        # Y M Rbar Z W X^T and X W Z^T Rbar M Y^T: transposes of each other only for symmetric W, and
+        # dense_operator applies T to unit (non-symmetric) blocks
+        cross = self._sandwich(YDZt, Xt, W) + self._sandwich(Xt, YDZt, W)
+        inner = (mu[:, None] * mu[None, :])[:, :, None, None] * self.expected_RXR(self._sandwich(Zt, Zt, W)) + self.noise
+        return self._sandwich(Xt, Xt, W) - cross + self._sandwich(Yt, Yt, inner)
+
+    def mean_step(self, m):
+        """E w~_i from E w~_{i-1} (rows = nodes, (N, M)): m <- X m - Y diag(mu r) Z m (R isotropic)."""
+        Xt, Yt, Zt = self._t
+        f = 1 - self.mu * self.r
+        X = None if Xt is None else Xt.T
+        if self.form == "outer":
+            return f[:, None] * m if X is None else X @ (f[:, None] * m)
+        if self.form == "inner":
+            return f[:, None] * m if X is None else f[:, None] * (X @ m)
+        Zm = m if Zt is None else Zt.T @ m
+        YDZm = (self.mu * self.r)[:, None] * Zm
+        YDZm = YDZm if Yt is None else Yt.T @ YDZm
+        return (m if X is None else X @ m) - YDZm
 
     def __call__(self, W):
         """W_i from W_{i-1}: T(W_{i-1}), or T(W_{i-1} + (1 1^T) kron Q) with a random walk."""
@@ -522,26 +894,50 @@ def _blocks_of(x, N, M):
 
 
 @checked
-def exact_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, regressor: str = "gaussian", strategy: str = "atc",
+def exact_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, regressor: str = "gaussian", order: str = "atc",
               iterations: int | None = None, w_o=None, change=None, Q=None) -> MSDResult:
-    """Tier 3: exact network MSD for iid Gaussian (R = sigma_u^2 I) or unit-sphere regressors.
+    """Tier 3: the exact network MSD for iid Gaussian (R = sigma_u^2 I) or unit-sphere regressors.
 
-    ``iterations`` with ``w_o`` adds the transient from w_{k,-1} = 0. ``change = (i, w_new)``
-    models a jump of w° at iteration i (tracking); the steady state is then that of the new w°
-    (the same: it does not depend on w°). The mean recursion runs alongside, since the jump adds
-    1 kron delta to E w~ and the matching cross terms to W.
+    Steady state W = T(W) and transient W_i = T(W_{i-1}) of :class:`ExactRecursion` for ``order``
+    (its ``network`` applied first), from W_{-1} = (1 1^T) kron w° w°^T (w_{k,-1} = 0), with the mean
+    E w~_i = (calX - calY calM calRbar calZ) E w~_{i-1} alongside. ``change = (i, w_new)`` models a
+    jump of w° at iteration i (tracking): it adds 1 kron delta to E w~ and the matching cross terms
+    to W; the steady state is that of the new w° (the same: it does not depend on w°).
 
-    ``Q`` (keyword; None, a scalar q for q I_M, or M x M PSD) adds the random walk
-    w°(i) = w°(i-1) + q_i: steady state W = T(W + (1 1^T) kron Q) and transient
-    W_i = T(W_{i-1} + (1 1^T) kron Q) from W_{-1} = (1 1^T) kron w° w°^T; the mean is unchanged.
+    ``Q`` adds the random walk w°(i) = w°(i-1) + q_i: steady state W = T(W + (1 1^T) kron Q) and
+    transient W_i = T(W_{i-1} + (1 1^T) kron Q); the mean is unchanged.
+
+    Parameters
+    ----------
+    A, C : (N, N) array_like
+        Combination and data-sharing matrices.
+    mu, sigma_u2, sigma_v2 : float or array_like
+        Steps, regressor and noise variances (a scalar, one value, or one per node).
+    M : int
+        Number of taps.
+    regressor : {"gaussian", "sphere"}
+    order : str
+        A registered update order with a recursion (default ``"atc"``).
+    iterations : int, optional
+        Length of the transient (needs ``w_o``).
+    w_o : (M,) array_like, optional
+        The true w°.
+    change : (int, (M,) array_like), optional
+        w° jumps to w_new at that iteration.
+    Q : None, float or (M, M) array_like
+        Random-walk covariance (a scalar q means q I_M).
+
+    Returns
+    -------
+    MSDResult
+        UnstableError if the mean-square recursion is not stable.
     """
-    rec = ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy, Q=Q)
+    rec = ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, order, Q=Q)
     Wss = rec.steady()
     per_node = np.trace(Wss[np.arange(rec.N), np.arange(rec.N)], axis1=1, axis2=2)
     trans = None
     if iterations is not None:
         w_o = np.asarray(w_o, float)
-        mean_B = (1 - rec.mu * rec.r)  # mean recursion factors per node (R isotropic)
         W = rec.initial(w_o)
         m = np.tile(w_o, (rec.N, 1))
         trans = np.empty(iterations)
@@ -554,22 +950,33 @@ def exact_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, regressor: str = "gaussia
                     np.broadcast_to(np.outer(delta, delta), W.shape)
                 m = m_new
             W = rec(W)
-            if strategy == "atc":
-                m = rec.A.T @ (mean_B[:, None] * m)
-            else:
-                m = mean_B[:, None] * (rec.A.T @ m)
+            m = rec.mean_step(m)
             trans[i] = np.trace(W[np.arange(rec.N), np.arange(rec.N)], axis1=1, axis2=2).mean()
     return MSDResult(network=float(per_node.mean()), per_node=per_node, transient=trans)
 
 
 @checked
-def check_stability(A, C, mu, *, sigma_u2, sigma_v2, M: int, regressor: str = "gaussian", strategy: str = "atc") -> dict:
-    """Spectral radii of the mean and mean-square error recursions; UnstableError if either is >= 1."""
+def check_stability(A, C, mu, *, sigma_u2, sigma_v2, M: int, regressor: str = "gaussian", order: str = "atc") -> dict:
+    """Spectral radii of the mean and mean-square error recursions of ``order``.
+
+    mean: rho(calX - calY calM calR calZ) (tier 2's B, R_l = sigma_{u,l}^2 I, or I/M for the sphere);
+    mean-square: the spectral radius of the homogeneous part of :class:`ExactRecursion`'s T.
+
+    Parameters
+    ----------
+    A, C, mu, sigma_u2, sigma_v2, M, regressor, order
+        As in :func:`exact_msd`.
+
+    Returns
+    -------
+    dict
+        ``{"mean": float, "mean_square": float}``; UnstableError if either is >= 1.
+    """
     N = np.asarray(A).shape[0]
     su = regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
-    B, _ = error_recursion(A, C, mu, isotropic(su, M), sigma_v2=sigma_v2, strategy=strategy)
+    B, _ = error_recursion(A, C, mu, isotropic(su, M), sigma_v2=sigma_v2, order=order)
     mean = _check_radius(B, "mean")
-    ms = ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy).radius()
+    ms = ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, order).radius()
     if ms >= 1:
         raise UnstableError(f"the mean-square error recursion is unstable: spectral radius {ms:.6g} >= 1; reduce the step sizes")
     return {"mean": mean, "mean_square": ms}
@@ -581,30 +988,42 @@ def check_stability(A, C, mu, *, sigma_u2, sigma_v2, M: int, regressor: str = "g
 
 @dataclass(frozen=True)
 class TrackingStep:
-    mu: float  # the common step minimising the steady-state tracking network MSD
-    msd: float  # that MSD (of the tier asked)
-    mu_edge: float  # the mean-square stability edge of the common step
+    """The result of :func:`optimal_tracking_step`.
+
+    Attributes
+    ----------
+    mu : float
+        The common step minimising the steady-state tracking network MSD.
+    msd : float
+        That MSD (of the tier asked).
+    mu_edge : float
+        The mean-square stability edge of the common step.
+    """
+
+    mu: float
+    msd: float
+    mu_edge: float
 
 
-def _tracking_model(A, C, sigma_v2, sigma_u2, M, regressor, strategy, Q, tier):
+def _tracking_model(A, C, sigma_v2, sigma_u2, M, regressor, order, Q, tier):
     """(msd(mu), radius(mu)) for a common step: the tier's steady-state tracking network MSD and the
     spectral radius of its mean-square operator (tier 2 and the q-form: rho(B), as W -> B W B^T has rho(B)^2)."""
     N = np.asarray(A).shape[0]
     R = isotropic(regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor), M)
     if tier == "lyapunov" or regressor == "identity":  # tier 2 is exact in the q-form
         def msd(mu):
-            return lyapunov_msd(A, C, mu, R, sigma_v2=sigma_v2, strategy=strategy, Q=Q).network
+            return lyapunov_msd(A, C, mu, R, sigma_v2=sigma_v2, order=order, Q=Q).network
 
         def radius(mu):
-            B, _ = error_recursion(A, C, mu, R, sigma_v2=np.zeros(N), strategy=strategy)
+            B, _ = error_recursion(A, C, mu, R, sigma_v2=np.zeros(N), order=order)
             return float(np.max(np.abs(np.linalg.eigvals(B))))
         return msd, radius
 
     def msd(mu):
-        return exact_msd(A, C, mu, sigma_v2=sigma_v2, sigma_u2=sigma_u2, M=M, regressor=regressor, strategy=strategy, Q=Q).network
+        return exact_msd(A, C, mu, sigma_v2=sigma_v2, sigma_u2=sigma_u2, M=M, regressor=regressor, order=order, Q=Q).network
 
     def radius(mu):
-        return ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, strategy).radius()
+        return ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, order).radius()
     return msd, radius
 
 
@@ -638,9 +1057,9 @@ def _stability_edge(radius, mu0: float, rtol: float = 1e-8) -> tuple[float, floa
 
 
 @checked
-def optimal_tracking_step(A, C, *, sigma_u2, sigma_v2, M: int, regressor: str = "gaussian", strategy: str = "atc",
+def optimal_tracking_step(A, C, *, sigma_u2, sigma_v2, M: int, regressor: str = "gaussian", order: str = "atc",
                           Q, tier: str = "exact") -> TrackingStep:
-    """The common step mu (every node) minimising the steady-state tracking network MSD.
+    """The common step mu (every node) minimising the steady-state tracking network MSD of ``order``.
 
     The MSD against mu is U-shaped: ~ a mu (noise) + c/mu (lag behind the walk, Tr Q/(2 mu sum q_l sigma_{u,l}^2)),
     rising to infinity at the mean-square stability edge mu_edge (bisection on the spectral radius of the
@@ -649,6 +1068,27 @@ def optimal_tracking_step(A, C, *, sigma_u2, sigma_v2, M: int, regressor: str = 
     lower end far below the tier-1 optimum; 'first_order': the closed form mu* = sqrt(c/a) of
     :func:`first_order_tracking_msd` (UnstableError if it is not below mu_edge).
     ``Q`` (keyword, required) must be a nonzero walk: without one the MSD falls to 0 with mu.
+    The tier-1 terms a, c (from the order's network map) also place the lower end of the search;
+    tier 'first_order' needs a recursion of the form tier 1 describes (see :func:`first_order_msd`).
+
+    Parameters
+    ----------
+    A, C : (N, N) array_like
+        Combination and data-sharing matrices.
+    sigma_u2, sigma_v2 : float or array_like
+        Regressor and noise variances (a scalar, one value, or one per node).
+    M : int
+        Number of taps.
+    regressor : {"gaussian", "sphere", "identity"}
+    order : str
+        A registered update order with a recursion (default ``"atc"``).
+    Q : float or (M, M) array_like
+        The random-walk covariance, nonzero.
+    tier : {"exact", "lyapunov", "first_order"}
+
+    Returns
+    -------
+    TrackingStep
     """
     import scipy.optimize  # here, not at the top: the package imports theory, and scipy.optimize is slow to import
 
@@ -659,13 +1099,17 @@ def optimal_tracking_step(A, C, *, sigma_u2, sigma_v2, M: int, regressor: str = 
     Qw = _walk_covariance(Q, M)
     if Qw is None:
         raise ValueError("optimal_tracking_step needs a nonzero random walk Q: with Q = 0 the MSD falls to 0 with mu")
+    rec = _order_recursion("optimal_tracking_step", order)
+    An, Cn, _ = _network(rec, A, C, np.ones(N))  # the matrices the recursion is written for
+    if tier == "first_order":
+        _check_tier1_form("optimal_tracking_step", order, rec, An)
     su = regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
     sv = _vec(sigma_v2, N, "sigma_v2")
-    msd, radius = _tracking_model(A, C, sv, sigma_u2, M, regressor, strategy, Qw, "exact" if tier == "first_order" else tier)
-    lo, hi = _stability_edge(radius, 2.0 / float(np.max(C.T @ su)))  # start at 2 / max r_k, the single-node mean edge
+    msd, radius = _tracking_model(A, C, sv, sigma_u2, M, regressor, order, Qw, "exact" if tier == "first_order" else tier)
+    lo, hi = _stability_edge(radius, 2.0 / float(np.max(Cn.T @ su)))  # start at 2 / max r_k, the single-node mean edge
     edge = 0.5 * (lo + hi)
     # tier 1 for q = mu C p: MSD ~ a mu + c / mu
-    qb = C @ perron_vector(A)
+    qb = Cn @ perron_vector(An)
     a = 0.5 * M * np.sum(qb**2 * sv * su) / np.sum(qb * su)
     c = 0.5 * float(np.trace(Qw)) / np.sum(qb * su)
     mu1 = float(np.sqrt(c / a)) if a > 0 else np.inf  # no noise: tier 1 has no interior optimum
@@ -688,7 +1132,18 @@ def optimal_tracking_step(A, C, *, sigma_u2, sigma_v2, M: int, regressor: str = 
 def velocity_fixed_point(A, C, delta: float, V) -> np.ndarray:
     """v^g_inf = delta (I - (1 - delta) A^T)^{-1} A^T C^T V for frozen velocities V (N x M), 0 < delta < 2.
 
-    The limit of s = (1 - delta) v^g + delta C^T V, v^g <- A^T s (left-stochastic C)."""
+    The limit of s = (1 - delta) v^g + delta C^T V, v^g <- A^T s (left-stochastic C).
+
+    Parameters
+    ----------
+    A, C : (N, N) array_like
+    delta : float
+    V : (N, M) array_like
+
+    Returns
+    -------
+    (N, M) ndarray
+    """
     A, C, V = np.asarray(A, float), np.asarray(C, float), np.asarray(V, float)
     N = A.shape[0]
     return delta * np.linalg.solve(np.eye(N) - (1 - delta) * A.T, A.T @ C.T @ V)

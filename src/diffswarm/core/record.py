@@ -2,8 +2,9 @@
 
 A composition names its metrics function ``(ns) -> {name: (B,) values}``; the engine stores them in
 :class:`Curves` (point, algorithm, run, iteration), NaN where nothing was computed, and checks the
-guard metrics first: a NaN or inf there stops the simulation at that iteration
-(:class:`~diffswarm.errors.SimulationDiverged`), keeping every iteration recorded before it.
+guard metrics first (:func:`guard`): a NaN or inf there marks the row as diverged at that
+iteration. A diverged row stops alone: its curves are +inf from then on, and every other row
+runs to the end.
 """
 
 from __future__ import annotations
@@ -11,20 +12,25 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ..errors import SimulationDiverged
 from .vec import sq_norm
 
 
 class Curves:
-    """Per-run scalar curves: ``values[name]`` of shape (P, A, R, T)."""
+    """Per-run scalar curves: ``values[name]`` of shape (P, A, R, T), and ``diverged_at`` (P, A, R),
+    the iteration at which each row diverged (-1: it did not)."""
 
     def __init__(self, names, P: int, A: int, R: int, T: int):
         self.values = {n: np.full((P, A, R, T), np.nan) for n in names}
+        self.diverged_at = np.full((P, A, R), -1, np.int64)
 
     def store(self, metrics: dict, i: int, runs: slice, P: int, A: int):
         for name, v in metrics.items():
             if not name.startswith("_"):
                 self.values[name][:, :, runs, i] = v.reshape(P, A, -1)
+
+    def store_divergence(self, at: np.ndarray, runs: slice, P: int, A: int):
+        """Record the rows' divergence iterations (B,) (-1: none) of a chunk of runs."""
+        self.diverged_at[:, :, runs] = at.reshape(P, A, -1)
 
 
 #: a metrics entry (B,) bool: the rows whose guard metrics are defined (a row with no live honest
@@ -32,26 +38,35 @@ class Curves:
 DEFINED = "_defined"
 
 
-def guard(metrics: dict, names, i: int, describe, limit=None) -> None:
-    """Raise SimulationDiverged if a guard metric of any row is not finite, or the first one passes
-    ``limit`` (B,) (``describe(b)`` names row b); rows that ``metrics[DEFINED]`` marks False
-    (nobody left to measure) are not checked."""
+def guard(metrics: dict, names, limit=None) -> tuple:
+    """The rows whose guard metrics say they diverged at this iteration.
+
+    Parameters
+    ----------
+    metrics : dict
+        This iteration's per-row metrics (B,); ``metrics[DEFINED]`` marks the rows whose guard
+        metrics are defined (a row with no live honest node has NaN metrics without diverging).
+    names : tuple
+        The guard metrics: a NaN or inf in any of them is divergence.
+    limit : (B,) array, optional
+        The first guard metric passing it is divergence too (``simulation.divergence_factor``).
+
+    Returns
+    -------
+    (bad, blown) : two (B,) bool arrays
+        The diverged rows, and those of them that passed ``limit`` with finite values.
+    """
     ok = np.isfinite(metrics[names[0]])
     for n in names[1:]:
         ok &= np.isfinite(metrics[n])
-    blown = None
+    blown = np.zeros_like(ok)
     if limit is not None:
         with np.errstate(invalid="ignore"):
             blown = ok & (metrics[names[0]] > limit)
         ok &= ~blown
     if DEFINED in metrics:
         ok |= ~metrics[DEFINED]
-    if not ok.all():
-        bad = np.flatnonzero(~ok)
-        where = ", ".join(describe(int(b)) for b in bad[:5])
-        what = (f"{names[0]} passed simulation.divergence_factor x its first value" if blown is not None and blown[bad].all()
-                else "state became non-finite")
-        raise SimulationDiverged(f"{what} at iteration {i} ({where}{' ...' if len(bad) > 5 else ''})", iteration=i)
+    return ~ok, blown
 
 
 def estimate_msd(w, w_o, counted=None) -> np.ndarray:

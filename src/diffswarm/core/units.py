@@ -198,25 +198,28 @@ FIELD_UNITS = {
 
 
 def config_fields(scenario_type) -> list:
-    """Every field path ('section.key') of a scenario class (:class:`diffswarm.Config`, ...)."""
+    """Every field path ('section.key') of a scenario class (:class:`diffswarm.Config`, ...); a
+    section's step-rule tables are not fields of this table (each rule declares its parameters'
+    units: :func:`diffswarm.stages.stepsize.declared_units`)."""
     out = []
     for f in dataclasses.fields(scenario_type):
-        out += [f"{f.name}.{g.name}" for g in dataclasses.fields(f.default_factory)]
+        out += [f"{f.name}.{g.name}" for g in dataclasses.fields(f.default_factory) if not g.metadata.get("tables")]
     return out
 
 
-def study_coordinates(study) -> dict:
+def study_coordinates(study, more=lambda path: None) -> dict:
     """{coordinate: (long_name, units)} of a study's swept dimensions, laid out as
     :func:`diffswarm.study.store.coordinates` lays them out: a coordinate of a field's values is
-    named after the field and takes its units; a dimension of lists or of zipped fields is an index."""
+    named after the field and takes its units; a dimension of lists or of zipped fields is an index.
+    ``more(path)`` gives the units of paths the table lacks (a step rule's own parameters), or None."""
     units = FIELD_UNITS[study.kind]
     out = {}
     for d in study.dims:
         if len(d.axes) == 1 and all(isinstance(v, (int, float, str)) and not isinstance(v, bool) for v in d.axes[0].values):
-            out[d.name] = (d.axes[0].path, units.get(d.axes[0].path))
+            out[d.name] = (d.axes[0].path, units.get(d.axes[0].path) or more(d.axes[0].path))
             continue
         out[d.name] = (f"index along {d.name}", ONE)
-        out.update({a.path: (a.path, units.get(a.path)) for a in d.axes if a.path != d.name})
+        out.update({a.path: (a.path, units.get(a.path) or more(a.path)) for a in d.axes if a.path != d.name})
     # a field the table lacks stays undescribed, so a test fails instead of a guess passing
     return {k: v for k, v in out.items() if v[1] is not None}
 

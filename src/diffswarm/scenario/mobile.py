@@ -18,7 +18,8 @@ from ..stages.placement import PLACEMENTS
 from ..stages.sensing import MEASUREMENT_MODELS
 from ..stages.target import TRAJECTORIES
 from ..stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
-from .schema import MAX_ITERATIONS, MAX_NODES, MAX_RUNS, MAX_SEED, Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
+from .schema import (MAX_ITERATIONS, MAX_NODES, MAX_RUNS, MAX_SEED, Bool, Choice, Int, ListOf, Real, RuleValues, Scenario,
+                     Section, Text, param, rule_tables)
 from .world import AdversariesSection, MobileFaultsSection
 
 
@@ -113,7 +114,7 @@ class DiffusionSection(Section):
 @dataclass(frozen=True)
 class StepSizeSection(Section):
     name: ClassVar[str] = "stepsize"
-    doc: ClassVar[str] = "The seed's distance-based variable step size (algorithms proposed, vss; model.md E2-E7)."
+    doc: ClassVar[str] = "Step rules: the seed's distance-based variable step size (proposed, vss; model.md E2-E7), Kwong-Johnston's, and each rule's own parameters in [stepsize.RULE]."
     alpha: float = param(1.05, Real(1), "alpha, far-field growth factor: mu <- min(alpha mu, mu_max)", row=True)
     beta: float = param(0.85, Real(0, 1, hi_open=True), "beta, near-field forgetting factor: mu <- clip(beta mu + gamma e^2)", row=True)
     gamma: float = param(0.001, Real(0), "gamma, near-field error gain", row=True)
@@ -122,6 +123,7 @@ class StepSizeSection(Section):
     mu_min: float = param(0.05, Real(0, lo_open=True), "mu_min, lower clip", row=True)
     s: float = param(400.0, Real(0, lo_open=True), "s, far-field threshold on the squared distance", row=True)
     far_test: str = param("estimate", Choice(("estimate", "range")), "'estimate': |w_{k,i-1} - x_{k,i}|^2 > s; 'range': (measured range)^2 > s")
+    rules: RuleValues = rule_tables()
 
     def check(self):
         if self.mu_min > self.mu_max:

@@ -90,7 +90,7 @@ def base_dir(fn: str, value):
 
 def stages(fn: str, inputs) -> tuple:
     """The caller's input stages: a sequence of engine stages (target.stage(...), faults.stage(...))."""
-    from ..engine import Stage
+    from ..core.stage import Stage
 
     if isinstance(inputs, (str, bytes)) or not hasattr(inputs, "__iter__"):
         raise TypeError(f"{fn}: inputs must be a sequence of stages (diffswarm.stages.target.stage(...)), got {inputs!r}")

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import math
 import tomllib
 from dataclasses import field, fields
 from pathlib import Path
@@ -25,57 +24,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..core.constraints import Bool, Choice, Int, ListOf, Real, Text, param  # noqa: F401  (re-exported)
 from ..errors import ConfigError
-
-# ----------------------------------------------------------------------------------------------
-# constraints (scikit-learn's _parameter_constraints, in plain code)
-
-
-class Real:
-    """A real number in an interval; ``lo_open``/``hi_open`` make an end strict."""
-
-    def __init__(self, lo=None, hi=None, lo_open=False, hi_open=False):
-        self.lo, self.hi, self.lo_open, self.hi_open = lo, hi, lo_open, hi_open
-
-    def describe(self) -> str:
-        parts = []
-        if self.lo is not None:
-            parts.append(f"{'>' if self.lo_open else '>='} {self.lo:g}")
-        if self.hi is not None:
-            parts.append(f"{'<' if self.hi_open else '<='} {self.hi:g}")
-        return "must be a number " + " and ".join(parts) if parts else "must be a number"
-
-    def __call__(self, value, path):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(path, f"{self.describe()}, got {value!r}")
-        value = float(value)
-        bad = not math.isfinite(value)
-        if self.lo is not None:
-            bad |= value <= self.lo if self.lo_open else value < self.lo
-        if self.hi is not None:
-            bad |= value >= self.hi if self.hi_open else value > self.hi
-        if bad:
-            raise ConfigError(path, f"{self.describe().replace('a number ', '')}, got {value:g}")
-        return value
-
-
-class Int(Real):
-    """An integer in an interval: a Python or numpy integer. A float is refused even when it is
-    integral (TOML ``runs = 1e3`` is a float), so that an integer field never silently rounds."""
-
-    def describe(self) -> str:
-        parts = ([f">= {self.lo}"] if self.lo is not None else []) + ([f"<= {self.hi}"] if self.hi is not None else [])
-        return "must be an integer " + " and ".join(parts) if parts else "must be an integer"
-
-    def __call__(self, value, path):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-            hint = " (a float: write an integer without a decimal point or exponent)" if isinstance(value, float) else ""
-            raise ConfigError(path, f"{self.describe()}, got {value!r}{hint}")
-        value = int(value)
-        if (self.lo is not None and value < self.lo) or (self.hi is not None and value > self.hi):
-            raise ConfigError(path, f"{self.describe()}, got {value}")
-        return value
-
 
 #: upper bounds of counts (the memory pre-flight refuses what does not fit long before most of them)
 MAX_NODES = 10**8
@@ -87,74 +37,92 @@ MAX_SEED = 2**128 - 1  # SeedSequence takes any non-negative integer; 128 bits i
 MAX_FILE_BYTES = 64 * 2**20
 
 
-class Choice:
-    """One of a set of values: a fixed collection, or a callable that gives the current set (so that
-    a name registered after import, e.g. a new combination rule, is accepted)."""
+# ----------------------------------------------------------------------------------------------
+# the step rules' own parameters: one table per rule inside a section ([stepsize.nlms] eps = 1e-6)
 
-    def __init__(self, options):
-        self._options = options if callable(options) else tuple(options)
 
-    @property
-    def options(self) -> tuple:
-        return tuple(self._options()) if callable(self._options) else self._options
+class RuleValues:
+    """The values given for the parameters that step rules declare, {rule: {name: value}}
+    (frozen and hashable); :meth:`get` falls back to the rule's declared default."""
+
+    __slots__ = ("_items",)
+
+    def __init__(self, tables: dict | None = None):
+        self._items = tuple(sorted((r, tuple(sorted(kv.items()))) for r, kv in (tables or {}).items() if kv))
+
+    def as_dict(self) -> dict:
+        return {r: dict(kv) for r, kv in self._items}
+
+    def get(self, rule: str, name: str):
+        """The value of rule ``rule``'s parameter ``name``: as given, else its declared default."""
+        from ..stages.stepsize import STEP_SIZE_POLICIES
+
+        given = self.as_dict().get(rule, {})
+        return given[name] if name in given else STEP_SIZE_POLICIES[rule].declared[name].default
+
+    def __eq__(self, other):
+        return isinstance(other, RuleValues) and self._items == other._items
+
+    def __hash__(self):
+        return hash(self._items)
+
+    def __repr__(self):
+        return f"RuleValues({self.as_dict()!r})"
+
+
+class RuleTables:
+    """The constraint of a section's rule tables: every table names a registered step rule that
+    declares parameters, and every value passes that declaration's own constraint."""
 
     def describe(self) -> str:
-        return "must be one of " + ", ".join(repr(o) for o in self.options)
+        return "must be a table per step rule of the parameters it declares"
 
     def __call__(self, value, path):
-        if value not in self.options or isinstance(value, bool) != isinstance(self.options[0], bool):
-            hint = ""
-            if isinstance(value, str):
-                close = difflib.get_close_matches(value, [str(o) for o in self.options], n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ConfigError(path, f"{self.describe()}, got {value!r}{hint}")
-        return value
+        from ..stages.stepsize import STEP_SIZE_POLICIES
 
-
-class Bool:
-    def describe(self) -> str:
-        return "must be true or false"
-
-    def __call__(self, value, path):
-        if not isinstance(value, bool):
+        if isinstance(value, RuleValues):
+            value = value.as_dict()
+        if not isinstance(value, dict):
             raise ConfigError(path, f"{self.describe()}, got {value!r}")
-        return value
+        section = path.rsplit(".", 1)[0]
+        rules = {n: r for n, r in STEP_SIZE_POLICIES.items() if r.declared}
+        out = {}
+        for name, table in value.items():
+            where = f"{section}.{name}"
+            if name not in rules:
+                raise ConfigError(where, _unknown(name, rules, "step rule with parameters", prefix=f"{section}.") if rules else
+                                  "no registered step rule declares parameters")
+            if not isinstance(table, dict):
+                raise ConfigError(where, f"must be a table [{where}] of {name!r}'s parameters, got {table!r}")
+            declared = rules[name].declared
+            for k, v in table.items():
+                if k not in declared:
+                    raise ConfigError(f"{where}.{k}", _unknown(k, declared, f"parameter of step rule {name!r}", prefix=f"{where}."))
+            out[name] = {k: declared[k].metadata["check"](v, f"{where}.{k}") for k, v in table.items()}
+        return RuleValues(out)
 
 
-class Text:
-    """A string."""
-
-    def describe(self) -> str:
-        return "must be a string"
-
-    def __call__(self, value, path):
-        if not isinstance(value, str):
-            raise ConfigError(path, f"{self.describe()}, got {value!r}")
-        return value
+def rule_tables(doc: str = "the step rules' own parameters: a table [SECTION.RULE] each"):
+    """A section field holding :class:`RuleValues` (written as nested tables, not as one key)."""
+    return field(default_factory=RuleValues, metadata={"check": RuleTables(), "doc": doc, "row": False, "tables": True})
 
 
-class ListOf:
-    """A list whose items each satisfy ``item``; ``min_len`` bounds its length."""
-
-    def __init__(self, item, min_len=0):
-        self.item, self.min_len = item, min_len
-
-    def describe(self) -> str:
-        return f"must be a list whose items each {self.item.describe().removeprefix('must ')}"
-
-    def __call__(self, value, path):
-        if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
-            raise ConfigError(path, f"{self.describe()}, got {value!r}")
-        if len(value) < self.min_len:
-            raise ConfigError(path, f"needs at least {self.min_len} item(s), got {len(value)}")
-        return tuple(self.item(v, f"{path}[{j}]") for j, v in enumerate(value))
+def _tables_field(section) -> str | None:
+    """The name of a section's rule-tables field, if it has one."""
+    return next((f.name for f in fields(section) if f.metadata.get("tables")), None)
 
 
-def param(default, check, doc: str, row: bool = False):
-    """Declare a config field: its default, its constraint, the doc line written to TOML, and
-    whether it is a per-row parameter (``row``)."""
-    kw = {"default_factory": lambda: default} if isinstance(default, (list, tuple)) else {"default": default}
-    return field(metadata={"check": check, "doc": doc, "row": row}, **kw)
+def _declared_items(section):
+    """(path, field, value) of every parameter that registered step rules declare, for a section
+    with rule tables: the given value or the declared default."""
+    from ..stages.stepsize import STEP_SIZE_POLICIES
+
+    name = _tables_field(section)
+    if name is None:
+        return []
+    values = getattr(section, name)
+    return [(f"{section.name}.{r}.{k}", f, values.get(r, k)) for r, rule in STEP_SIZE_POLICIES.items()
+            for k, f in rule.declared.items()]
 
 
 class Section:
@@ -197,10 +165,20 @@ class Scenario:
                 raise ConfigError(sec, _unknown(sec, [f.name for f in fields(self)], "section"))
             cur = getattr(self, sec)
             valid = {f.name for f in fields(cur)}
-            for k in kv:
-                if k not in valid:
+            tables_name = _tables_field(cur)
+            tables = getattr(cur, tables_name).as_dict() if tables_name else None
+            plain = {}
+            for k, v in kv.items():
+                rule, dot, param_name = k.partition(".")
+                if tables is not None and k not in valid and (dot or isinstance(v, dict)):  # a rule's own parameter
+                    tables.setdefault(rule, {}).update({param_name: v} if dot else v)
+                elif k not in valid:
                     raise ConfigError(f"{sec}.{k}", _unknown(k, valid, "key", prefix=f"{sec}."))
-            new[sec] = dataclasses.replace(cur, **kv)
+                else:
+                    plain[k] = v
+            if tables is not None and tables != getattr(cur, tables_name).as_dict():
+                plain[tables_name] = tables
+            new[sec] = dataclasses.replace(cur, **plain)
         return dataclasses.replace(self, **self._follow(new))
 
     # -- dict / TOML -------------------------------------------------------------------------
@@ -219,10 +197,19 @@ class Scenario:
                 raise ConfigError(sec_name, f"must be a table [{sec_name}], got {body!r}")
             sec = secs[sec_name]
             valid = [f.name for f in fields(sec)]
-            for key in body:
-                if key not in valid:
-                    raise ConfigError(f"{sec_name}.{key}", _unknown(key, valid, "key", prefix=f"{sec_name}."))
-            kwargs[sec_name] = sec(**body)
+            tables_name = next((f.name for f in fields(sec) if f.metadata.get("tables")), None)
+            plain, tables = {}, {}
+            for key, value in body.items():
+                if tables_name and key not in valid and isinstance(value, dict):
+                    tables[key] = value  # [section.RULE]: a step rule's own parameters
+                elif key not in valid or key == tables_name:
+                    raise ConfigError(f"{sec_name}.{key}", _unknown(key, [v for v in valid if v != tables_name], "key",
+                                                                    prefix=f"{sec_name}."))
+                else:
+                    plain[key] = value
+            if tables:
+                plain[tables_name] = tables
+            kwargs[sec_name] = sec(**plain)
         return cls(**kwargs)
 
     @classmethod
@@ -234,8 +221,15 @@ class Scenario:
         return cls.from_dict(data)
 
     def to_dict(self) -> dict:
-        return {f.name: {g.name: _plain(getattr(getattr(self, f.name), g.name)) for g in fields(getattr(self, f.name))}
-                for f in fields(self)}
+        out = {}
+        for f in fields(self):
+            sec = getattr(self, f.name)
+            body = {g.name: _plain(getattr(sec, g.name)) for g in fields(sec) if not g.metadata.get("tables")}
+            name = _tables_field(sec)
+            if name:
+                body.update(getattr(sec, name).as_dict())
+            out[f.name] = body
+        return out
 
     def to_toml(self, comments: bool = False) -> str:
         """TOML text that :meth:`from_toml` reads back to an equal config."""
@@ -251,10 +245,13 @@ class Scenario:
                 out.append(f"# {sec.doc}")
             out.append(f"[{sec.name}]")
             for g in fields(sec):
+                if g.metadata.get("tables"):
+                    continue
                 line = f"{g.name} = {_toml_value(getattr(sec, g.name))}"
                 if comments:
                     line = f"{line:<36} # {g.metadata['doc']}"
                 out.append(line)
+            out.extend(_tables_toml(sec, comments))
         return "\n".join(out) + "\n"
 
     def _follow(self, new: dict) -> dict:
@@ -262,10 +259,39 @@ class Scenario:
         return new
 
 
+def _tables_toml(sec, comments: bool) -> list:
+    """The lines of a section's rule tables: ``[section.RULE]`` and its given values; with
+    ``comments``, every other declared parameter as a commented default."""
+    name = _tables_field(sec)
+    if name is None:
+        return []
+    from ..stages.stepsize import STEP_SIZE_POLICIES
+
+    given = getattr(sec, name).as_dict()
+    out = []
+    for rule, r in STEP_SIZE_POLICIES.items():
+        if not r.declared or (rule not in given and not comments):
+            continue
+        out.append("")
+        out.append(f"[{sec.name}.{rule}]" if rule in given else f"# [{sec.name}.{rule}]   (step rule {rule!r}'s own parameters)")
+        for k, f in r.declared.items():
+            if k in given.get(rule, {}):
+                line = f"{k} = {_toml_value(given[rule][k])}"
+            else:
+                line = f"# {k} = {_toml_value(f.default)}"
+            out.append(f"{line:<36} # {f.metadata['doc']}" if comments else line)
+    return out
+
+
 def row_fields(scenario) -> dict:
-    """{'section.field': value} of the per-row parameters (declared ``row=True``)."""
-    return {f"{s.name}.{g.name}": getattr(getattr(scenario, s.name), g.name)
-            for s in fields(scenario) for g in fields(getattr(scenario, s.name)) if g.metadata["row"]}
+    """{'section.field': value} of the per-row parameters (declared ``row=True``), the step
+    rules' declared per-row parameters as 'section.RULE.NAME'."""
+    out = {}
+    for s in fields(scenario):
+        sec = getattr(scenario, s.name)
+        out.update({f"{s.name}.{g.name}": getattr(sec, g.name) for g in fields(sec) if g.metadata["row"]})
+        out.update({path: v for path, f, v in _declared_items(sec) if f.metadata["row"]})
+    return out
 
 
 def row_values(points, repeat: int) -> dict:
@@ -278,9 +304,15 @@ def row_values(points, repeat: int) -> dict:
 def batch_key(scenario, ignore=()) -> dict:
     """{'section.field': value} of every field that is *not* per-row: scenarios can share a batch
     only where these agree (``ignore``: fields the caller handles per point, e.g. the target)."""
-    return {f"{s.name}.{g.name}": getattr(getattr(scenario, s.name), g.name)
-            for s in fields(scenario) for g in fields(getattr(scenario, s.name))
-            if not g.metadata["row"] and f"{s.name}.{g.name}" not in ignore and s.name not in ignore}
+    out = {}
+    for s in fields(scenario):
+        if s.name in ignore:
+            continue
+        sec = getattr(scenario, s.name)
+        out.update({f"{s.name}.{g.name}": getattr(sec, g.name) for g in fields(sec)
+                    if not g.metadata["row"] and not g.metadata.get("tables") and f"{s.name}.{g.name}" not in ignore})
+        out.update({path: v for path, f, v in _declared_items(sec) if not f.metadata["row"] and path not in ignore})
+    return out
 
 
 def check_batchable(points, ignore=(), allowed: str = "per-row parameters") -> None:

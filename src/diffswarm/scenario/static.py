@@ -9,7 +9,8 @@ from typing import ClassVar
 from ..algorithms import ALGORITHMS, names_for
 from ..errors import ConfigError
 from ..stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
-from .schema import MAX_ITERATIONS, MAX_RUNS, MAX_SEED, Bool, Choice, Int, ListOf, Real, Scenario, Section, Text, param
+from .schema import (MAX_ITERATIONS, MAX_RUNS, MAX_SEED, Bool, Choice, Int, ListOf, Real, RuleValues, Scenario, Section, Text,
+                     param, rule_tables)
 from .world import AdversariesSection, FaultsSection
 
 STRATEGIES = names_for("static")
@@ -71,6 +72,13 @@ class StrategySection(Section):
 
 
 @dataclass(frozen=True)
+class StaticStepSizeSection(Section):
+    name: ClassVar[str] = "stepsize"
+    doc: ClassVar[str] = "Step rules' own parameters, one table [stepsize.RULE] each (e.g. [stepsize.nlms] eps = 1e-6)."
+    rules: RuleValues = rule_tables()
+
+
+@dataclass(frozen=True)
 class StaticSimulationSection(Section):
     name: ClassVar[str] = "simulation"
     doc: ClassVar[str] = "What to run."
@@ -95,6 +103,7 @@ class StaticConfig(Scenario):
     graph: GraphSection = field(default_factory=GraphSection)
     data: DataSection = field(default_factory=DataSection)
     strategy: StrategySection = field(default_factory=StrategySection)
+    stepsize: StaticStepSizeSection = field(default_factory=StaticStepSizeSection)
     faults: FaultsSection = field(default_factory=FaultsSection)
     adversaries: AdversariesSection = field(default_factory=AdversariesSection)
     simulation: StaticSimulationSection = field(default_factory=StaticSimulationSection)

@@ -1,10 +1,10 @@
 """Adapt and combine, the two halves of diffusion (model.md 1.2, 1.3, 3.3; section 2.2 steps 6-7),
-and the orders that compose them:
+and the stage that runs each algorithm's update order (:mod:`~diffswarm.stages.orders`) on its rows:
 
-- ``atc``: psi_k = w_k + mu_k sum_{l in N_k} c_lk u_l^T (d_l - u_l w_k), then w_k = sum_l a_lk psi_l;
-- ``cta``: phi_k = sum_l a_lk w_l, then w_k = phi_k + mu_k sum_l c_lk u_l^T (d_l - u_l phi_k);
-- ``centralized``: w <- w + mu-bar (1/N) sum_l u_l^T (d_l - u_l w) at a fusion centre, every node
-  holding the result (A = I, C = 11^T/N).
+- adapt: psi_k = w_k + mu_k sum_{l in N_k} c_lk g_l u_l^T (d_l - u_l w_k) (g_l: the step rule's
+  data gains, 1 unless it gives them);
+- combine: w_k = sum_{l in N_k} a_lk psi_l (A left-stochastic), or a robust / learned combiner;
+- the fusion centre: w <- w_c + mu-bar (1/N) sum_l g_l u_l^T (d_l - u_l w_c) at every node.
 
 The centre-of-gravity velocity v^g diffuses the same way with identity regressor, data v_{l,i}
 and step delta (model.md 1.3). Weights come as (self, neighbours) pairs: ``c_self`` (B, N) is
@@ -20,9 +20,9 @@ from numba import njit, prange
 
 from ..core.batch import take_rows
 from ..core.vec import rows
+from ..core.stage import writes
+from .orders import ORDERS, Estimates
 from .weights import no_neighbour_weights
-
-ORDERS = ("atc", "cta", "centralized")
 
 
 def adapt_lms(w, u, d, table, c_self, c_nbr, mu):
@@ -97,17 +97,18 @@ def _centre(w):
     return w[:, :1]
 
 
-def centralized(w, obs, form, mu, alive=None):
-    """w <- w_c + mu-bar (1/N) sum_l u_l^T (d_l - u_l w_c) for every node (w_c: the centre's
-    estimate); with ``alive`` (B, N) the centre hears, and averages over, the live nodes only."""
+def centralized(w, obs, form, mu, alive=None, gain=None):
+    """w <- w_c + mu-bar (1/N) sum_l g_l u_l^T (d_l - u_l w_c) for every node (w_c: the centre's
+    estimate; ``gain`` g (B, N), None: 1); with ``alive`` (B, N) the centre hears, and averages
+    over, the live nodes only."""
     B, N, M = w.shape
     wc = _centre(w)
     if alive is None:
         mu_bar = mu.mean(axis=1)[:, None, None]
-        return np.broadcast_to(wc + mu_bar * form.mean_gradient(obs, wc), (B, N, M)).copy()
+        return np.broadcast_to(wc + mu_bar * form.mean_gradient(obs, wc, gain=gain), (B, N, M)).copy()
     live = np.maximum(alive.sum(axis=1), 1)[:, None, None]
     mu_bar = (mu * alive).sum(axis=1)[:, None, None] / live
-    grad = form.mean_gradient(obs, wc, alive)
+    grad = form.mean_gradient(obs, wc, alive, gain=gain)
     return np.broadcast_to(wc + mu_bar * grad, (B, N, M)).copy()
 
 
@@ -238,27 +239,94 @@ def adapt_lms_rows(w, u, d, start, nbr, valid, c_self, c_nbr, mu):
 
 
 # ----------------------------------------------------------------------------------------------
-# the stage
+# what an order sees, and the stage
 
 
-def diffuse(w, vg, v, obs, table, a, c, mu, memory, faults, *, form, delta, nu, groups, trim=0.2):
-    """Steps 6-7: adapt and combine w (and v^g on mobile networks) in each row group's way.
+class Operators:
+    """The operators an update order composes (:mod:`~diffswarm.stages.orders`), for one row group.
 
-    ``groups``: [((order, combiner), rows)] with order 'atc', 'cta' or 'centralized' and combiner
-    'weights' (A), 'adaptive' (A learned from psi: adaptive relative variance, ATC only, its pair
-    memory in ``memory``), 'median' or 'trimmed_mean' (:func:`robust_combine`, for w; v^g always
-    combines with A). Adversaries (``faults.forge``) share forged psi (w in CTA); their own
-    update and their v^g stay honest. Returns the new w, v^g and memory.
+    ``adapt(x)``, ``combine(x)`` and ``centralized(x)`` take and return
+    :class:`~diffswarm.stages.orders.Estimates` (w, v^g). The learned weights of the adaptive
+    rule are learned by the first ``combine`` of an iteration, from the psi it combines and
+    w_{i-1}, and used for v^g too; ``memory`` is then the updated pair memory.
+    """
+
+    def __init__(self, w_prev, v, obs, table, a, c, mu, gain, memory, alive, forge, form, delta, nu, combiner, trim):
+        self.w_prev, self.v, self.obs, self.table, self.a, self.c = w_prev, v, obs, table, a, c
+        self.mu, self.gain, self.memory, self.alive, self.forge = mu, gain, memory, alive, forge
+        self.form, self.delta, self.nu, self.combiner, self.trim = form, delta, nu, combiner, trim
+        self._learned = False
+
+    def _c_w(self):
+        """C's weights for w's data terms, with the step rule's gains g_l on each sender's term."""
+        c_self, c_nbr = self.c
+        if self.gain is None:
+            return c_self, c_nbr
+        return c_self * self.gain, c_nbr if no_neighbour_weights(c_nbr) else c_nbr * self.table.gather(self.gain)
+
+    def adapt(self, x: Estimates) -> Estimates:
+        """psi = x + mu sum_l c_lk g_l u_l^T (d_l - u_l x); v^g: x + delta sum_l c_lk (v_l - x)."""
+        w = self.form.adapt(x.w, self.obs, self.table, *self._c_w(), self.mu)
+        vg = None if x.vg is None else adapt_identity(x.vg, self.v, self.table, *self.c, self.delta)
+        return Estimates(w, vg)
+
+    def combine(self, x: Estimates) -> Estimates:
+        """sum_l a_lk x_l (w: the algorithm's combiner; forged values from adversaries)."""
+        if self.combiner == "adaptive" and not self._learned:
+            from .weights import adaptive_relative_variance
+
+            shared = x.w if self.forge is None else self.forge(x.w)
+            a_self, a_nbr, learned = adaptive_relative_variance(self.table, x.w, self.w_prev, self.memory, self.nu, shared)
+            # a failed node senses nothing, so it learns nothing: its own row of the pair memory stays
+            self.memory = learned if self.alive is None else np.where(self.alive[:, :, None], learned, self.memory)
+            self.a, self._learned = (a_self, a_nbr), True
+        sent = None if self.forge is None else self.forge(x.w)
+        if self.combiner in ("median", "trimmed_mean"):
+            w = robust_combine(x.w, self.table, self.combiner, self.trim, sent)
+            return Estimates(w, None if x.vg is None else combine(x.vg, self.table, *self.a))
+        if x.vg is not None:  # w and v^g with the same A: one pass
+            return Estimates(*combine_both(x.w, x.vg, self.table, *self.a, sent=sent))
+        return Estimates(combine(x.w, self.table, *self.a, sent=sent))
+
+    def centralized(self, x: Estimates) -> Estimates:
+        """The fusion centre's step for w and v^g (nodes send data, so forged estimates do not reach it)."""
+        w = centralized(x.w, self.obs, self.form, self.mu, self.alive, self.gain)
+        return Estimates(w, None if x.vg is None else centralized_identity(x.vg, self.v, self.delta, self.alive))
+
+
+@writes('w', 'vg', 'memory')
+def diffuse(w, vg, v, obs, table, a, c, mu, gain, memory, faults, *, form, delta, nu, groups, trim=0.2):
+    """Steps 6-7: every algorithm's update order on its rows.
+
+    Parameters
+    ----------
+    w, vg : (B, N, M)
+        w_{k,i-1} and v^g_{k,i-1} (vg None on static networks); v: v_{k,i} (mobile).
+    obs, table, a, c, mu, gain
+        This iteration's data, combining neighbourhoods, weights (self, slots) of A and C, steps
+        mu_{k,i} and the step rule's data gains (None: 1).
+    memory, faults
+        The adaptive rule's pair memory; this iteration's availability (``faults.forge``:
+        adversaries share forged w; their own update and their v^g stay honest).
+    groups : list
+        [((order, combiner), rows)]: a registered order, and 'weights' (A), 'adaptive' (A
+        learned from psi), 'median' or 'trimmed_mean' (for w; v^g always combines with A).
+
+    Returns
+    -------
+    dict
+        The new ``w``, ``vg`` and ``memory``. A failed node's estimates stay, except under a
+        fusion centre, which sends its estimate to every node.
     """
     if len(groups) == 1:
         how, rows = groups[0]
-        out = _diffuse(how, w, vg, v, obs, table, a, c, mu, memory, faults.alive, faults.forge, form, delta, nu, trim)
+        out = _diffuse(how, w, vg, v, obs, table, a, c, mu, gain, memory, faults.alive, faults.forge, form, delta, nu, trim)
     else:
-        out = _diffuse_groups(w, vg, v, obs, table, a, c, mu, memory, faults, form, delta, nu, groups, trim)
+        out = _diffuse_groups(w, vg, v, obs, table, a, c, mu, gain, memory, faults, form, delta, nu, groups, trim)
     if faults.alive is not None:  # a failed node neither senses nor hears: its estimates stay
         keep = faults.alive.copy()
-        for (order, _), rows in groups:
-            if order == "centralized":  # ... except the centre's copy (see _centre)
+        for (name, _), rows in groups:
+            if ORDERS[name].fusion_centre:  # ... except the centre's copy (see _centre)
                 keep[rows] = True
         keep = keep[..., None]
         out["w"] = np.where(keep, out["w"], w)
@@ -267,7 +335,7 @@ def diffuse(w, vg, v, obs, table, a, c, mu, memory, faults, *, form, delta, nu, 
     return out
 
 
-def _diffuse_groups(w, vg, v, obs, table, a, c, mu, memory, faults, form, delta, nu, groups, trim):
+def _diffuse_groups(w, vg, v, obs, table, a, c, mu, gain, memory, faults, form, delta, nu, groups, trim):
     out = {"w": np.empty_like(w), "vg": None if vg is None else np.empty_like(vg),
            "memory": None if memory is None else memory.copy()}
     for how, sel in groups:
@@ -275,7 +343,7 @@ def _diffuse_groups(w, vg, v, obs, table, a, c, mu, memory, faults, form, delta,
         forge = None if faults.forge is None else (lambda values, sel=sel: _forge_rows(faults.forge, values, sel, w.shape))
         slots = table.slots(sel)
         part = _diffuse(how, w[sel], pick(vg), pick(v), obs.select(sel), table.select(sel),
-                        None if a is None else (a[0][sel], a[1][slots]), (c[0][sel], c[1][slots]), mu[sel],
+                        None if a is None else (a[0][sel], a[1][slots]), (c[0][sel], c[1][slots]), mu[sel], pick(gain),
                         pick(memory), pick(faults.alive), forge, form, pick(delta), pick(nu), trim)
         out["w"][sel] = part["w"]
         if vg is not None:
@@ -292,36 +360,11 @@ def _forge_rows(forge, values, sel, shape):
     return forge(full)[sel]
 
 
-def _diffuse(how, w, vg, v, obs, table, a, c, mu, memory, alive, forge, form, delta, nu, trim):
-    order, combiner = how
-    mobile = vg is not None
-    if order == "centralized":  # nodes send data, not estimates: forged estimates do not reach the centre
-        return {"w": centralized(w, obs, form, mu, alive), "vg": centralized_identity(vg, v, delta, alive) if mobile else None,
-                "memory": memory}
-
-    def merge(values, weights):
-        sent = None if forge is None else forge(values)
-        if combiner in ("median", "trimmed_mean"):
-            return robust_combine(values, table, combiner, trim, sent)
-        return combine(values, table, *weights, sent=sent)
-
-    if order == "cta":
-        w_new = form.adapt(merge(w, a), obs, table, *c, mu)
-        vg_new = adapt_identity(combine(vg, table, *a), v, table, *c, delta) if mobile else None
-        return {"w": w_new, "vg": vg_new, "memory": memory}
-    psi = form.adapt(w, obs, table, *c, mu)
-    if combiner == "adaptive":
-        from .weights import adaptive_relative_variance
-
-        shared = psi if forge is None else forge(psi)
-        a_self, a_nbr, learned = adaptive_relative_variance(table, psi, w, memory, nu, shared)
-        # a failed node senses nothing, so it learns nothing: its own row of the pair memory stays
-        memory = learned if alive is None else np.where(alive[:, :, None], learned, memory)
-        a = (a_self, a_nbr)
-    if mobile and combiner not in ("median", "trimmed_mean"):  # w and v^g with the same A: one pass
-        psi_v = adapt_identity(vg, v, table, *c, delta)
-        w_new, vg_new = combine_both(psi, psi_v, table, *a, sent=None if forge is None else forge(psi))
-        return {"w": w_new, "vg": vg_new, "memory": memory}
-    w_new = merge(psi, a)
-    vg_new = combine(adapt_identity(vg, v, table, *c, delta), table, *a) if mobile else None
-    return {"w": w_new, "vg": vg_new, "memory": memory}
+def _diffuse(how, w, vg, v, obs, table, a, c, mu, gain, memory, alive, forge, form, delta, nu, trim):
+    name, combiner = how
+    order = ORDERS[name]
+    if order.fusion_centre:
+        forge = None  # nodes send data, not estimates
+    op = Operators(w, v, obs, table, a, c, mu, gain, memory, alive, forge, form, delta, nu, combiner, trim)
+    new = order.update(Estimates(w, vg), op)
+    return {"w": new.w, "vg": new.vg, "memory": op.memory}

@@ -34,6 +34,7 @@ from numba import njit, prange
 
 from ..core.inputs import InputContext, label, purpose_of
 from ..core.registry import Registry
+from ..core.stage import writes
 
 FAULT_MODELS = Registry("fault model")
 fault_model = FAULT_MODELS.register  # the decorator: @fault_model("name")
@@ -205,11 +206,13 @@ def _mix(z):
 # the stages
 
 
+@writes('faults')
 def reset():
     """The first input stage of every iteration: nothing fails until a fault stage says so."""
     return {"faults": NOTHING_FAILS}
 
 
+@writes('faults', 'memory')
 def availability(i, rows, w, x, faults, memory, *, fn, params, purpose):
     """A fault stage: this iteration's :class:`Availability` of model ``fn``, added to ``faults``."""
     memory = {} if memory is None else memory
@@ -219,7 +222,7 @@ def availability(i, rows, w, x, faults, memory, *, fn, params, purpose):
 
 def stage(name: str, **params):
     """The stage of fault model ``name`` with its parameters, for ``simulate(..., inputs=[...])``."""
-    from ..engine import stage as bind
+    from ..core.stage import stage as bind
 
     title = label("faults", name, params)
     return bind(availability, label=title, keeps=f"memory of {title}", fn=FAULT_MODELS[name], params=params,
@@ -249,7 +252,7 @@ def from_config(faults, adversaries, params: dict, M: int) -> list:
 
 def with_reset(inputs) -> tuple:
     """The input stages preceded by :func:`reset` (none without inputs: faults stay NOTHING_FAILS)."""
-    from ..engine import stage as bind
+    from ..core.stage import stage as bind
 
     inputs = tuple(inputs)
     return ((bind(reset),) + inputs) if inputs else ()

@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..core.vec import rows
+from ..core.stage import writes
 from .neighbors import Geometry, available
 
 PULLS = ("unit", "saturated")
@@ -91,6 +92,7 @@ def motion_rows(w, x, vg, start, nbr, valid, dist, sig2, xi1, xi2, xi3, xi_g, r,
     return v, xn
 
 
+@writes('v_next', 'x_next')
 def motion(w, x, v, vg, geom, rank_var, faults, *, xi1, xi2, xi3, xi_g, dt, r, s_h, h, normalize_spacing, failed="stop"):
     """Step 8: v_{k,i+1} and x_{k,i+1}; a node that is not alive stops or drifts (``failed``)."""
     alive = faults.alive

@@ -36,6 +36,7 @@ from scipy.spatial import cKDTree
 
 from . import _search as kernels
 from ..core.vec import sq_norm
+from ..core.stage import writes
 
 DENSE_MAX_NODES = 256
 
@@ -283,6 +284,7 @@ def available(table: Table, alive: np.ndarray | None = None, link_up=None) -> Ta
     return table.restrict(keep, symmetric=True)
 
 
+@writes('geom', 'links')
 def geometric_neighbourhoods(x, geom, *, rule, radius, n_nn, backend):
     """Step 4a: G_{k,i} from the positions x_{k,i}; the previous ``geom`` is the nearest search's hint."""
     hint = geom.table if geom is not None and rule == "nearest" else None
@@ -290,6 +292,7 @@ def geometric_neighbourhoods(x, geom, *, rule, radius, n_nn, backend):
     return {"geom": g, "links": g.table}
 
 
+@writes('table', 'reachable')
 def combining_neighbourhoods(links, rank_var, faults, *, selective_rows, cooperative_rows):
     """Step 4b: N_{k,i} per row: the available links (``reachable``: who could talk this iteration),
     filtered by the selective rule on the rows of selective algorithms, and emptied on the rows of

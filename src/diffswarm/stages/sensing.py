@@ -27,6 +27,7 @@ from numba import njit, prange
 
 from ..core.batch import take_rows
 from ..core.vec import dot, norm, rows, sq_norm
+from ..core.stage import writes
 from .diffusion import adapt_identity, adapt_lms
 
 
@@ -63,11 +64,11 @@ class _UForm:
         return adapt_lms(w, obs.u, obs.d, table, c_self, c_nbr, mu)
 
     @staticmethod
-    def mean_gradient(obs, wc, alive=None):
-        """(1/N) sum_l u_l^T (d_l - u_l w_c), the centralised update's gradient, (B, 1, M); with
-        ``alive``, the mean over the live nodes."""
+    def mean_gradient(obs, wc, alive=None, gain=None):
+        """(1/N) sum_l g_l u_l^T (d_l - u_l w_c), the centralised update's gradient, (B, 1, M); with
+        ``alive``, the mean over the live nodes (``gain`` g (B, N); None: 1)."""
         e = obs.d - dot(obs.u, wc)
-        return _mean_over_nodes(e[..., None] * obs.u, alive)
+        return _mean_over_nodes(_gained(e[..., None] * obs.u, gain), alive)
 
 
 class _QForm:
@@ -87,8 +88,12 @@ class _QForm:
         return adapt_identity(w, obs.q, table, c_self, c_nbr, mu)
 
     @staticmethod
-    def mean_gradient(obs, wc, alive=None):
-        return _mean_over_nodes(obs.q - wc, alive)
+    def mean_gradient(obs, wc, alive=None, gain=None):
+        return _mean_over_nodes(_gained(obs.q - wc, gain), alive)
+
+
+def _gained(terms, gain):
+    return terms if gain is None else terms * gain[..., None]
 
 
 def _mean_over_nodes(g, alive):
@@ -220,21 +225,25 @@ def range_observe(x, w_o, z, sqrt_kappa, sigma_theta, eps, N):
 # stages
 
 
+@writes('obs')
 def sense(x, w_o, z, faults, *, model, kappa, sigma_theta, eps):
     """Step 1 (mobile): the observation of every node at x_{k,i} of the target w°(i)."""
     return {"obs": model.observe(x, w_o, z, kappa, sigma_theta, eps, faults.noise_scale)}
 
 
+@writes('obs')
 def measure(w_o, z, faults, *, data: Regression):
     """Step 1 (static): this iteration's regression data."""
     return {"obs": data.observe(w_o, z, faults.noise_scale)}
 
 
+@writes('e2')
 def a_priori_error(obs, w, *, form):
     """Step 2: e_k(i)^2 at the node's own data and w_{k,i-1} (model.md E3)."""
     return {"e2": form.error2(obs, w)}
 
 
+@writes('sig2', 'rank_var')
 def noise_variance(i, e2, sig2, obs, faults, *, eta, oracle):
     """Step 3 (model.md E4): sigma^2-hat_{k,i} = eta sigma^2-hat_{k,i-1} + (1 - eta) e_k(i)^2,
     with sigma^2-hat_{k,-1} := e_k(0)^2. ``rank_var`` is what the selective rule, the

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..core.inputs import InputContext, label, purpose_of
 from ..core.registry import Registry
+from ..core.stage import writes
 
 TRAJECTORIES = Registry("target trajectory")
 trajectory = TRAJECTORIES.register  # the decorator: @trajectory("name")
@@ -178,6 +179,7 @@ def initial(position, B: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(w, (B, w.shape[-1])))
 
 
+@writes('w_o', 'v_o', 'memory')
 def advance(i, w_o, v_o, w, x, faults, rows, memory, *, fn, params, dt, purpose):
     """The trajectory stage: w°(i) (B, M) from w°(i-1), and the target's velocity (w°(i) - w°(i-1))/dt."""
     memory = {} if memory is None else memory
@@ -189,7 +191,7 @@ def advance(i, w_o, v_o, w, x, faults, rows, memory, *, fn, params, dt, purpose)
 def stage(name: str, dt=1.0, **params):
     """The stage of trajectory ``name`` with its parameters (``dt``: the time step, per row (B, 1)
     or one value), for ``simulate(..., inputs=[...])``."""
-    from ..engine import stage as bind
+    from ..core.stage import stage as bind
 
     title = label("target", name, params)
     # the stream depends on the trajectory's name only, so points that differ in a parameter (q2)

@@ -27,6 +27,7 @@ from typing import Callable
 import numpy as np
 
 from ..core.vec import sq_norm
+from ..core.stage import writes
 from ..errors import ConfigError
 
 
@@ -70,7 +71,20 @@ def _row_sum(values, table):
     return table.row_sum(values).reshape(table.B, table.N)
 
 
-def _fill_diagonal(a_nbr, table):
+def fill_diagonal(a_nbr, table):
+    """(a_self, a_nbr) with a_kk = 1 - sum_{l in N_k} a_lk, so that every column of A sums to one.
+
+    Parameters
+    ----------
+    a_nbr : (L,) array
+        The neighbour weights a_lk on the table's slots (unused slots are zeroed).
+    table : Table
+        The neighbourhoods.
+
+    Returns
+    -------
+    (a_self (R, N), a_nbr (L,))
+    """
     a_nbr = np.where(table.valid, a_nbr, 0.0)
     return 1.0 - _row_sum(a_nbr, table), a_nbr
 
@@ -92,14 +106,14 @@ def uniform(table, var=None):
 def max_degree(table, var=None):
     """a_lk = 1/n_max with n_max the largest n_k of the run; a_kk = 1 - (n_k - 1)/n_max."""
     n_max = _degree(table).max(axis=1)  # per run
-    return _fill_diagonal(table.of_rows(1.0 / n_max), table)
+    return fill_diagonal(table.of_rows(1.0 / n_max), table)
 
 
 @rule("metropolis", symmetric=True)
 def metropolis(table, var=None):
     """a_lk = 1/max(n_k, n_l); a_kk fills the column."""
     n = _degree(table)
-    return _fill_diagonal(1.0 / np.maximum(table.own(n), table.gather(n)), table)
+    return fill_diagonal(1.0 / np.maximum(table.own(n), table.gather(n)), table)
 
 
 @rule("relative_degree")
@@ -130,7 +144,7 @@ def hastings(table, var):
     n = _degree(table)
     v = np.maximum(var, _VAR_FLOOR)
     nv = n * v
-    return _fill_diagonal(table.own(v) / np.maximum(table.own(nv), table.gather(nv)), table)
+    return fill_diagonal(table.own(v) / np.maximum(table.own(nv), table.gather(nv)), table)
 
 
 def from_matrix(Mx: np.ndarray, table, B: int):
@@ -203,6 +217,7 @@ def as_matrix(a_self: np.ndarray, a_nbr: np.ndarray, table, run: int = 0) -> np.
     return A
 
 
+@writes('a', 'c')
 def fixed_weights(table, faults, *, a, c):
     """Step 6a (static): the fixed A and C of the graph. When links are missing this iteration
     (failed nodes or links), the weight of each missing link goes to the node itself, so every
@@ -229,6 +244,7 @@ def no_neighbour_weights(a_nbr) -> bool:
     return a_nbr.ndim == 1 and a_nbr.strides == (0,) and (a_nbr.size == 0 or a_nbr[0] == 0.0)
 
 
+@writes('a', 'c')
 def mixing_weights(table, mu, rank_var, *, groups):
     """Step 6a (mobile): A and C per row from the current neighbourhoods. ``groups``:
     [((rule, share_data), rows)]; variance-based rules use gamma_l^2 = mu_l^2 sigma^2_l. The

@@ -28,6 +28,7 @@ import xarray as xr
 from .._version import __version__
 from ..core.stats import db, run_mean, run_se
 from ..core.units import describe, study_coordinates
+from ..stages.stepsize import declared_units
 from ..errors import ConfigError, OutputExistsError
 from . import plan as planning
 from .spec import Study
@@ -335,7 +336,7 @@ def summarise(raw: xr.Dataset, study: Study, runs: bool, meta: dict, n_done: int
              "diffswarm_version": meta["diffswarm_version"], "runs": study.runs, "seed": str(study.seed),
              "tasks_done": n_done, "tasks_total": len(meta["tasks"]), "complete": int(n_done == len(meta["tasks"])),
              "dims": json.dumps([d.name for d in study.dims])}
-    return describe(xr.Dataset(data, coords=coords, attrs=attrs), study.kind, study_coordinates(study))
+    return describe(xr.Dataset(data, coords=coords, attrs=attrs), study.kind, study_coordinates(study, declared_units))
 
 
 __all__ = ["create", "done", "open_or_create", "open_study", "status", "write_task"]

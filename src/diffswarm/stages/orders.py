@@ -1,0 +1,177 @@
+"""Update orders: how adapt and combine compose into one iteration of diffusion (model.md 1.2,
+1.3, 3.3; section 2.2 step 7), each registered with the error recursion that the theory uses.
+
+An order is a function ``update(x, op) -> x_new`` of the estimates ``x`` = (w_{k,i-1}, v^g_{k,i-1})
+(:class:`Estimates`) and this iteration's operators ``op`` (built by
+:func:`~diffswarm.stages.diffusion.diffuse`):
+
+- ``op.adapt(x)``: psi_k = x_k + mu_k sum_{l in N_k} c_lk u_l^T (d_l - u_l x_k) for w (the
+  step rule's mu and gains), and the same with identity regressor, data v_{l,i} and step delta for v^g;
+- ``op.combine(x)``: sum_{l in N_k} a_lk x_l with A (or the algorithm's combiner for w: learned
+  weights, a median, a trimmed mean); adversaries share forged w;
+- ``op.centralized(x)``: the fusion centre's step (every node then holds the centre's estimate).
+
+The built-in orders::
+
+    atc          x <- combine(adapt(x))                 B_i = A^T (I - M R_i)
+    cta          x <- adapt(combine(x))                 B_i = (I - M R_i) A^T
+    consensus    x <- combine(x) + adapt(x) - x         B_i = A^T - M R_i       (Tu & Sayed 2012)
+    centralized  x <- centre(x)                         ATC with A = I, C = 11^T/N, mu-bar
+
+A new order is one decorated function; its :class:`Recursion` gives the theory
+(:mod:`diffswarm.theory`) its error recursion, and an order without one has no theory::
+
+    @order("consensus", recursion=Recursion(X="A^T", Y="I", Z="I"))
+    def consensus(x, op):
+        return op.combine(x) + op.adapt(x) - x
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..core.registry import Registry
+
+
+@dataclass(frozen=True)
+class Recursion:
+    """An order's error recursion, w~_i = B_i w~_{i-1} - calY calM s_i, with
+
+        B_i = calX - calY calM calR_i calZ,
+
+    calM = diag(mu) kron I_M, calR_i = diag_k(sum_l c_lk u_{l,i}^T u_{l,i}) and s_i =
+    col_k(sum_l c_lk u_{l,i}^T v_l(i)) (model.md 3.3). ``X``, ``Y``, ``Z`` are N x N node matrices
+    (kron I_M implied): ``"I"``, ``"A^T"``, or a function of A giving a matrix.
+    ``network``, when given, maps the algorithm's (A, C, mu) to those the recursion is written
+    for (the fusion centre: A = I, C = 11^T/N, mu-bar at every node).
+
+    Parameters
+    ----------
+    X, Y, Z : str or callable
+        ``"I"``, ``"A^T"`` or ``f(A) -> (N, N) array``.
+    network : callable, optional
+        ``(A, C, mu) -> (A, C, mu)``.
+    """
+
+    X: object = "A^T"
+    Y: object = "A^T"
+    Z: object = "I"
+    network: Callable | None = None
+
+    def matrices(self, A: np.ndarray) -> tuple:
+        """(X, Y, Z) as N x N arrays for the combination matrix ``A``."""
+        return tuple(_node_matrix(m, A) for m in (self.X, self.Y, self.Z))
+
+    def describe(self) -> str:
+        """The recursion in words, e.g. ``B_i = A^T - A^T M R_i`` (I factors left out)."""
+        names = [m if isinstance(m, str) else getattr(m, "__name__", "f(A)") for m in (self.X, self.Y, self.Z)]
+        left = "" if names[1] == "I" else f"{names[1]} "
+        right = "" if names[2] == "I" else f" {names[2]}"
+        return f"B_i = {names[0]} - {left}M R_i{right}"
+
+
+def _node_matrix(m, A):
+    A = np.asarray(A, float)
+    if isinstance(m, str):
+        if m == "I":
+            return np.eye(A.shape[0])
+        if m == "A^T":
+            return A.T.copy()
+        raise ValueError(f"a recursion matrix must be 'I', 'A^T' or a function of A, got {m!r}")
+    out = np.asarray(m(A), float)
+    if out.shape != A.shape:
+        raise ValueError(f"a recursion matrix function must return an N x N array ({A.shape}), got shape {out.shape}")
+    return out
+
+
+@dataclass(frozen=True)
+class Order:
+    """A registered update order (see the module docstring).
+
+    ``fusion_centre``: nodes send their data to a centre (forged estimates do not reach it, a
+    failed node still receives the centre's estimate, messages are counted per node and centre).
+    ``combines_psi``: its combine step acts on psi = adapt(w), which the adaptive
+    relative-variance rule learns from.
+    """
+
+    name: str
+    update: Callable
+    recursion: Recursion | None
+    fusion_centre: bool
+    combines_psi: bool
+    doc: str
+
+
+ORDERS = Registry("update order")
+
+
+def order(name: str, *, recursion: Recursion | None = None, fusion_centre: bool = False, combines_psi: bool = False):
+    """Register the update order ``update(x, op) -> x_new`` under ``name``.
+
+    Parameters
+    ----------
+    name : str
+        What an algorithm's ``order`` names.
+    recursion : Recursion, optional
+        Its error recursion; without one the theory does not describe it.
+    fusion_centre, combines_psi : bool
+        See :class:`Order`.
+    """
+
+    def deco(fn):
+        ORDERS[name] = Order(name, fn, recursion, fusion_centre, combines_psi, (fn.__doc__ or "").strip())
+        return fn
+
+    return deco
+
+
+class Estimates:
+    """The pair (w, v^g) an order updates; v^g is None on static networks. ``+`` and ``-`` act on both."""
+
+    __slots__ = ("w", "vg")
+
+    def __init__(self, w, vg=None):
+        self.w, self.vg = w, vg
+
+    def _zip(self, other, op):
+        return Estimates(op(self.w, other.w), None if self.vg is None else op(self.vg, other.vg))
+
+    def __add__(self, other):
+        return self._zip(other, np.add)
+
+    def __sub__(self, other):
+        return self._zip(other, np.subtract)
+
+
+def _centre_network(A, C, mu):
+    """The fusion centre as a diffusion network: A = I, C = 11^T/N, every node the mean step."""
+    N = np.asarray(A).shape[0]
+    return np.eye(N), np.full((N, N), 1.0 / N), np.full(N, float(np.mean(mu)))
+
+
+@order("atc", recursion=Recursion(X="A^T", Y="A^T", Z="I"), combines_psi=True)
+def atc(x, op):
+    """Adapt then combine: psi = adapt(w), w <- combine(psi)."""
+    return op.combine(op.adapt(x))
+
+
+@order("cta", recursion=Recursion(X="A^T", Y="I", Z="A^T"))
+def cta(x, op):
+    """Combine then adapt: phi = combine(w), w <- adapt(phi)."""
+    return op.adapt(op.combine(x))
+
+
+@order("consensus", recursion=Recursion(X="A^T", Y="I", Z="I"))
+def consensus(x, op):
+    """Consensus LMS (Tu & Sayed 2012): w_k <- sum_l a_lk w_l + mu_k sum_l c_lk u_l^T (d_l - u_l w_k),
+    the combination and the gradient both at w_{i-1}."""
+    return op.combine(x) + op.adapt(x) - x
+
+
+@order("centralized", recursion=Recursion(X="A^T", Y="A^T", Z="I", network=_centre_network), fusion_centre=True)
+def centralized(x, op):
+    """A fusion centre: w <- w_c + mu-bar (1/N) sum_l u_l^T (d_l - u_l w_c) at every node."""
+    return op.centralized(x)
