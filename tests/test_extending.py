@@ -37,8 +37,8 @@ def _run(cfg=CFG, **kw):
 
 def test_a_target_trajectory(added):
     still = _run()
-    on_the_spot = _run(inputs=[target.stage("figure_eight", dt=0.5, size=0.0, omega=0.1)])
-    eight = _run(inputs=[target.stage("figure_eight", dt=0.5, size=30.0, omega=0.1)])
+    on_the_spot = _run(inputs=[target.trajectory_stage("figure_eight", dt=0.5, size=0.0, omega=0.1)])
+    eight = _run(inputs=[target.trajectory_stage("figure_eight", dt=0.5, size=30.0, omega=0.1)])
     assert np.array_equal(on_the_spot.msd_run.values, still.msd_run.values)
     assert not np.array_equal(eight.msd_run.values, still.msd_run.values)
     assert np.all(np.isfinite(eight.msd_run.values))
@@ -48,11 +48,11 @@ def test_a_target_trajectory(added):
 
 
 def test_a_fault_model(added):
-    ds = _run(inputs=[faults.stage("blackout", nodes=[3], start=10, stop=100)])
+    ds = _run(inputs=[faults.fault_stage("blackout", nodes=[3], start=10, stop=100)])
     x = ds.positions.values[0, :, 3]  # node 3 at i = 0, 20, 40
     assert np.array_equal(x[1], x[2]) and not np.array_equal(x[0], x[1])
     np.testing.assert_allclose(ds.live_fraction.values[0, 10:], 49 / 50)
-    everyone = _run(inputs=[faults.stage("blackout", nodes=list(range(50)), start=0, stop=100)])
+    everyone = _run(inputs=[faults.fault_stage("blackout", nodes=list(range(50)), start=0, stop=100)])
     assert np.all(everyone.neighbors.values[0, 1:] != everyone.neighbors.values[0, 1:])  # nobody left to count: NaN
     assert np.all(everyone.messages.values == 0) and np.all(everyone.live_fraction.values == 0)
 

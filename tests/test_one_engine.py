@@ -133,7 +133,7 @@ def _with_stages(cfg, R, extra, watch=None):
 def test_identity_hooks_change_nothing():
     """The static trajectory and the 'none' fault model as explicit stages give the engine's numbers bit for bit."""
     cfg = presets.paper().replace(**SHORT)
-    hooks = [target.stage("static"), faults.stage("none")]
+    hooks = [target.trajectory_stage("static"), faults.fault_stage("none")]
     ds = diffswarm.simulate(cfg, runs=3, keep_runs=True)
     assert np.array_equal(_with_stages(cfg, 3, hooks), ds.msd_run.values)
     assert np.array_equal(diffswarm.simulate(cfg, runs=3, keep_runs=True, inputs=hooks).msd_run.values, ds.msd_run.values)
@@ -143,7 +143,7 @@ def test_a_moving_target_enters_as_data():
     """A trajectory stage moves w°(i); sensing and the MSD follow it (here: a target that jumps)."""
     cfg = presets.paper().replace(**{"simulation.iterations": 80, "simulation.algorithms": ["atc"], "simulation.snapshots": []})
     w0, w1 = np.array([[120.0, 120.0]] * 2), np.array([[120.0, 60.0]] * 2)
-    jump = target.stage("jump", w_before=w0, w_after=w1, change_at=40)
+    jump = target.trajectory_stage("jump", w_before=w0, w_after=w1, change_at=40)
     seen = []
     msd = _with_stages(cfg, 2, [jump], lambda ns, i: seen.append(ns["w_o"][0].copy()))
     assert np.array_equal(seen[39], [120.0, 120.0]) and np.array_equal(seen[40], [120.0, 60.0])
@@ -154,7 +154,7 @@ def test_failed_nodes_neither_communicate_nor_move():
     """A fault stage that kills node 0: it leaves every table and stays where it is."""
     cfg = presets.paper().replace(**{"simulation.iterations": 30, "simulation.algorithms": ["atc"], "simulation.snapshots": []})
 
-    fault = faults.with_reset([faults.stage("scheduled", nodes=[0], at=0)])
+    fault = faults.with_reset([faults.fault_stage("scheduled", nodes=[0], at=0)])
     x0, tables = [], []
     _with_stages(cfg, 2, fault, lambda ns, i: (x0.append(ns["x_next"][:, 0].copy()), tables.append(ns["table"])))
     assert all(np.array_equal(x, x0[0]) for x in x0)
@@ -311,7 +311,7 @@ def test_static_network_with_a_failed_node():
     faults.FAULT_MODELS["node0-dead"] = node0_dead
     try:
         cfg = presets.static().replace(**{"simulation.runs": 20, "simulation.iterations": 800, "strategy.names": ["atc", "cta"]})
-        ds = diffswarm.simulate_static(cfg, inputs=[faults.stage("node0-dead")])
+        ds = diffswarm.simulate_static(cfg, inputs=[faults.fault_stage("node0-dead")])
     finally:
         faults.FAULT_MODELS.pop("node0-dead")
     err = ds.w_error.values[:, -200:, 1:].mean(axis=1)  # live nodes, late mean error: zero within noise

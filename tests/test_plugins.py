@@ -128,20 +128,20 @@ def test_a_step_rule_with_its_own_parameter_on_both_kinds():
 
 def test_a_figure_eight_target_on_both_kinds():
     still = _mobile(["atc"])
-    eight = _mobile(["atc"], inputs=[target.stage("figure_eight_user", dt=0.5, size=30.0, omega=0.1)])
+    eight = _mobile(["atc"], inputs=[target.trajectory_stage("figure_eight_user", dt=0.5, size=30.0, omega=0.1)])
     t = 0.1 * 0.5 * np.arange(60)
     np.testing.assert_allclose(eight.target_path.values[0], 120.0 + 30.0 * np.c_[np.sin(t), np.sin(t) * np.cos(t)], rtol=1e-12)
     assert not np.array_equal(still.msd.values, eight.msd.values)
-    fixed, moving = _static(["atc"]), _static(["atc"], inputs=[target.stage("figure_eight_user", size=0.5, omega=0.05)])
+    fixed, moving = _static(["atc"]), _static(["atc"], inputs=[target.trajectory_stage("figure_eight_user", size=0.5, omega=0.05)])
     assert np.isfinite(moving.msd.values).all() and moving.msd.values[0, -50:].mean() > 3 * fixed.msd.values[0, -50:].mean()
 
 
 def test_a_permanent_failure_on_both_kinds():
-    ds = _mobile(["atc"], inputs=[faults.stage("permanent", nodes=(1, 2), at=20)])
+    ds = _mobile(["atc"], inputs=[faults.fault_stage("permanent", nodes=(1, 2), at=20)])
     np.testing.assert_array_equal(ds.live_fraction.values[0], np.where(np.arange(60) >= 20, 48 / 50, 1.0))
     x = ds.positions.values[0, :, 1]  # node 1 at i = 0, 30, 59: frozen after its failure
     assert np.array_equal(x[1], x[2]) and not np.array_equal(x[0], x[1])
-    st = _static(["atc"], inputs=[faults.stage("permanent", nodes=(0,), at=50)], keep_runs=True)
+    st = _static(["atc"], inputs=[faults.fault_stage("permanent", nodes=(0,), at=50)], keep_runs=True)
     np.testing.assert_array_equal(st.live_fraction.values[0], np.where(np.arange(200) >= 50, 0.9, 1.0))
     w_err = st.w_error.values[0, :, 0]  # node 0 learns nothing after it fails: its error stays
     assert np.array_equal(w_err[60], w_err[199]) and not np.array_equal(w_err[20], w_err[60])

@@ -316,8 +316,8 @@ def simulate(config: Config | None = None, algorithms: Sequence[str] | None = No
     SeedSequence(seed), so ``runs=[7]`` reproduces run 7 of any larger study bit for bit).
     Snapshots at or past ``iterations`` are dropped. keep_runs adds per-run curves. ``base_dir``:
     where relative file names in the config (initial.file) are resolved. ``inputs``: stages of the
-    time-varying inputs, run first each iteration (``target.stage("name", ...)`` moves w°(i),
-    ``faults.stage("name", ...)`` sets the availability; :mod:`diffswarm.stages.target`,
+    time-varying inputs, run first each iteration (``target.trajectory_stage("name", ...)`` moves w°(i),
+    ``faults.fault_stage("name", ...)`` sets the availability; :mod:`diffswarm.stages.target`,
     :mod:`diffswarm.stages.faults`). ``stages``: the caller's own stages placed before or after
     named ones, ``{"after": {"sense": fn}}`` (:func:`diffswarm.engine.insert`; a plain function
     reads the state by its argument names), checked before the first iteration. A row (algorithm,

@@ -107,9 +107,9 @@ def composition(cfg: StaticConfig, nets, batch: Batch, data: sensing.Regression,
     if cfg.data.change_at >= 0:  # w° jumps; a static w° needs no stage (it sits in the initial state)
         before = _per_point(batch, [n.w_o for n in nets])
         after = _per_point(batch, [n.w_o_after for n in nets])
-        world.append(target.stage("jump", w_before=before, w_after=after, change_at=cfg.data.change_at))
+        world.append(target.trajectory_stage("jump", w_before=before, w_after=after, change_at=cfg.data.change_at))
     if (batch.params["q2"] > 0).any():
-        world.append(target.stage("random_walk", q2=column(batch.params["q2"])))
+        world.append(target.trajectory_stage("random_walk", q2=column(batch.params["q2"])))
     rule = cfg.strategy.combination
     step_groups = [(stepsize.STEP_SIZE_POLICIES[name].fn, rows,
                     stepsize.rule_arguments(name, rows, batch.params, None, cfg.stepsize.rules, "strategy.names"))

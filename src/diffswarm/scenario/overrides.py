@@ -89,15 +89,15 @@ def base_dir(fn: str, value):
 
 
 def stages(fn: str, inputs) -> tuple:
-    """The caller's input stages: a sequence of engine stages (target.stage(...), faults.stage(...))."""
+    """The caller's input stages: a sequence of engine stages (target.trajectory_stage(...), faults.fault_stage(...))."""
     from ..core.stage import Stage
 
     if isinstance(inputs, (str, bytes)) or not hasattr(inputs, "__iter__"):
-        raise TypeError(f"{fn}: inputs must be a sequence of stages (diffswarm.stages.target.stage(...)), got {inputs!r}")
+        raise TypeError(f"{fn}: inputs must be a sequence of stages (diffswarm.stages.target.trajectory_stage(...)), got {inputs!r}")
     inputs = tuple(inputs)
     for j, st in enumerate(inputs):
         if not isinstance(st, Stage):
-            raise TypeError(f"{fn}: inputs[{j}] must be a stage (diffswarm.stages.target.stage(...) or faults.stage(...)), "
+            raise TypeError(f"{fn}: inputs[{j}] must be a stage (diffswarm.stages.target.trajectory_stage(...) or faults.fault_stage(...)), "
                             f"got {type(st).__name__}")
     return inputs
 

@@ -2,7 +2,7 @@
 who lies.
 
 A fault model is ``fn(i, ctx, *, params...) -> Availability`` registered with :func:`fault_model`
-and staged with :func:`stage` (``simulate(..., inputs=[faults.stage(name, ...)])``); ``ctx`` is an
+and staged with :func:`fault_stage` (``simulate(..., inputs=[faults.fault_stage(name, ...)])``); ``ctx`` is an
 :class:`~diffswarm.core.inputs.InputContext` (the rows, per-run random draws, the stage's memory).
 Each iteration a reset stage starts from "nothing fails" and every fault stage adds its part
 (:func:`merge`: alive and link states are and-ed, noise factors multiplied). The stages use it as
@@ -220,7 +220,7 @@ def availability(i, rows, w, x, faults, memory, *, fn, params, purpose):
     return {"faults": merge(faults, fn(i, ctx, **params)), "memory": memory}
 
 
-def stage(name: str, **params):
+def fault_stage(name: str, **params):
     """The stage of fault model ``name`` with its parameters, for ``simulate(..., inputs=[...])``."""
     from ..core.stage import stage as bind
 
@@ -236,15 +236,15 @@ def from_config(faults, adversaries, params: dict, M: int) -> list:
     col = lambda name: params[name][:, None]  # noqa: E731
     out = []
     if faults.nodes:
-        out.append(stage("scheduled", nodes=tuple(faults.nodes), at=faults.fail_at, recover=faults.recover_at))
+        out.append(fault_stage("scheduled", nodes=tuple(faults.nodes), at=faults.fail_at, recover=faults.recover_at))
     if (params["p_fail"] > 0).any():
-        out.append(stage("markov", p_fail=col("p_fail"), p_recover=col("p_recover")))
+        out.append(fault_stage("markov", p_fail=col("p_fail"), p_recover=col("p_recover")))
     if (params["p_link"] > 0).any():
-        out.append(stage("links", p=col("p_link")))
+        out.append(fault_stage("links", p=col("p_link")))
     if (params["p_outlier"] > 0).any():
-        out.append(stage("outliers", p=col("p_outlier"), scale=col("outlier_scale")))
+        out.append(fault_stage("outliers", p=col("p_outlier"), scale=col("outlier_scale")))
     if adversaries.active:
-        out.append(stage("attack", kind=adversaries.attack, nodes=tuple(adversaries.nodes), fraction=adversaries.fraction,
+        out.append(fault_stage("attack", kind=adversaries.attack, nodes=tuple(adversaries.nodes), fraction=adversaries.fraction,
                          decoy=adversaries.point("decoy", M), bias=adversaries.point("bias", M), sigma=adversaries.sigma,
                          start=adversaries.start_at))
     return out

@@ -168,9 +168,9 @@ def from_config(tg, params: dict, dt) -> list:
         needs = [k for k in parameters(fn) if inspect.signature(fn).parameters[k].default is inspect.Parameter.empty]
         if needs:
             raise ConfigError("target.trajectory", f"trajectory {name!r} needs parameters {needs} that the config has no "
-                              "fields for; pass it as simulate(..., inputs=[target.stage(name, ...)])")
-        return [stage(name, dt=dt)]
-    return [] if kw[name] is None else [stage(name, dt=dt, **kw[name]())]
+                              "fields for; pass it as simulate(..., inputs=[target.trajectory_stage(name, ...)])")
+        return [trajectory_stage(name, dt=dt)]
+    return [] if kw[name] is None else [trajectory_stage(name, dt=dt, **kw[name]())]
 
 
 def initial(position, B: int) -> np.ndarray:
@@ -188,7 +188,7 @@ def advance(i, w_o, v_o, w, x, faults, rows, memory, *, fn, params, dt, purpose)
     return {"w_o": w, "v_o": (w - w_o) / dt, "memory": memory}
 
 
-def stage(name: str, dt=1.0, **params):
+def trajectory_stage(name: str, dt=1.0, **params):
     """The stage of trajectory ``name`` with its parameters (``dt``: the time step, per row (B, 1)
     or one value), for ``simulate(..., inputs=[...])``."""
     from ..core.stage import stage as bind

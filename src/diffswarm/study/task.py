@@ -12,10 +12,10 @@ Per run and algorithm, at every point (model.md 1.5 for the curves):
                  static scenario that the theory shows mean-square unstable, not simulated)
 and, when curves are kept, the per-run curves themselves.
 
-A batch in which any row diverges is re-run point by point, and a diverging point row by row, so
-that a diverged row never cuts short the other rows of its batch: every row's values are those it
-gets when simulated alone, whichever points, algorithms and runs shared its task. After
-divergence the MSD values of a row are +inf and its other values NaN.
+A diverged row never cuts short the other rows of its batch (the engine stops rows alone), so every
+row's values are those it gets when simulated alone, whichever points, algorithms and runs shared
+its task. After divergence the MSD values of a row are +inf and its other values NaN. Only a static
+point that the theory refuses as unstable is re-run alone, algorithm by algorithm.
 """
 
 from __future__ import annotations
@@ -72,33 +72,23 @@ def _run(study: Study, group: int, runs: tuple) -> dict:
 
 
 def _simulate(study: Study, points, run_ids) -> dict:
-    """Per-run values (P, A, R, ...) of ``points``: one batch, or the fallback ladder on divergence."""
+    """Per-run values (P, A, R, ...) of ``points``: one batch; a static batch that the theory
+    refuses is split until the unstable (point, algorithm) pairs stand alone."""
     try:
-        curves, capture, diverged = _batch(study, points, run_ids)
+        return _values(study, *_batch(study, points, run_ids))
     except _Unstable:
-        diverged = True
-    if diverged is False:  # (a divergence at iteration 0 is diverged = 0)
-        return _values(study, points, curves, capture)
-    if len(points) > 1:  # point by point: the points that do not diverge keep their batch's bits
+        pass
+    if len(points) > 1:
         parts = [_simulate(study, [p], run_ids) for p in points]
         return {k: np.concatenate([part[k] for part in parts]) for k in parts[0]}
-    return _row_by_row(study, points[0], run_ids)
-
-
-def _row_by_row(study: Study, point, run_ids) -> dict:
-    algs = study.algorithms
     field = "strategy.names" if study.kind == "static" else "simulation.algorithms"
     rows = []
-    for a in algs:
-        cfg = point.replace(**{field: [a]})
-        per_run = []
-        for j in run_ids:
-            try:
-                curves, capture, diverged = _batch(study, [cfg], [j])
-                per_run.append(_values(study, [cfg], curves, capture, diverged_at=diverged))
-            except _Unstable:
-                per_run.append(_unstable(study, cfg))
-        rows.append({k: np.concatenate([r[k] for r in per_run], axis=2) for k in per_run[0]})
+    for a in study.algorithms:
+        cfg = points[0].replace(**{field: [a]})
+        try:
+            rows.append(_values(study, *_batch(study, [cfg], run_ids)))
+        except _Unstable:
+            rows.append({k: np.concatenate([v] * len(run_ids), axis=2) for k, v in _unstable(study, cfg).items()})
     return {k: np.concatenate([r[k] for r in rows], axis=1) for k in rows[0]}
 
 
@@ -107,7 +97,7 @@ class _Unstable(Exception):
 
 
 def _batch(study: Study, points, run_ids):
-    """(curves {name: (P, A, R, T)}, capture (P, A, R) or None, diverged iteration or False)."""
+    """(curves {name: (P, A, R, T)}, capture (P, A, R) or None, diverged_at (P, A, R): the iteration, NaN: none)."""
     base_dir = study.base_dir
     if study.kind == "static":
         from ..static import simulate_static_batch
@@ -128,35 +118,29 @@ def _batch(study: Study, points, run_ids):
     if study.settings.keep == "curves":
         names |= set(study.settings.curves)
     curves = {n: ds[f"{n}_run"].transpose("point", "algorithm", "run", "iteration").values for n in names}
-    return curves, capture, ds.attrs.get("diverged_at_iteration", False)
+    at = ds["diverged_at"].transpose("point", "algorithm", "run").values.astype(float)
+    return curves, capture, np.where(at < 0, np.nan, at)
 
 
-def _values(study: Study, points, curves, capture, diverged_at=False) -> dict:
-    """Reduce per-run curves (P, A, R, T) to the study's per-run values."""
+def _values(study: Study, curves, capture, diverged_at) -> dict:
+    """Reduce per-run curves (P, A, R, T) to the study's per-run values; a row that diverged
+    (``diverged_at`` not NaN) has +inf MSD from then on and NaN for the rest."""
     msd = curves["msd"]
     P, A, R, T = msd.shape
-    if diverged_at is not False:
-        msd = msd.copy()
-        msd[..., diverged_at:] = np.inf
+    gone = ~np.isnan(diverged_at)
     tail = slice(int(T * (1 - study.steady_fraction())), T)
-    out = {"msd_steady": run_mean(msd[..., tail], axis=-1), "msd_final": msd[..., T - 1],
-           "diverged_at": np.full((P, A, R), np.nan if diverged_at is False else float(diverged_at))}
+    out = {"msd_steady": np.where(gone, np.inf, run_mean(msd[..., tail], axis=-1)), "msd_final": msd[..., T - 1],
+           "diverged_at": diverged_at}
     if study.settings.msd_at:
         out["msd_at"] = msd[..., list(study.settings.msd_at)]
-    if diverged_at is not False:
-        out["msd_steady"] = np.full((P, A, R), np.inf)
     if study.kind == "mobile":
         for n in ("messages", "neighbors"):
-            v = run_mean(curves[n], axis=-1)
-            out[n] = np.full_like(v, np.nan) if diverged_at is not False else v
+            out[n] = np.where(gone, np.nan, run_mean(curves[n], axis=-1))
         out["capture"] = capture.astype(float)
     if study.settings.keep == "curves":
         for n in study.settings.curves:
-            c = curves[n]
-            if n == "msd":
-                c = msd
             pad = np.full((P, A, R, study.max_iterations), np.nan)
-            pad[..., :T] = c
+            pad[..., :T] = curves[n]
             out[f"curve_{n}"] = pad
     return out
 
