@@ -44,7 +44,7 @@ def test_mat_reads_back_equal_with_dims_units_and_attributes(results, kind, tmp_
     out = diffswarm.export(paths[kind], tmp_path / "r.mat", to="mat")
     assert out == tmp_path / "r.mat"
     m = sio.loadmat(out)
-    lead = "algorithm" if kind == "mobile" else "strategy"
+    lead = "algorithm"
     A, T = ds.sizes[lead], ds.sizes["iteration"]
     assert m["msd_db"].shape == (A, T) and m["msd_run"].shape == (A, T, ds.sizes["run"])  # curves: algorithms x iterations
     assert _cells(m[lead]) == list(ds[lead].values) and m[lead].shape == (1, A)  # a cell array of strings
@@ -96,7 +96,7 @@ def test_csv_is_tidy_and_reads_back_equal(results, kind, tmp_path):
             else:
                 assert (rows[d] == "").all(), (name, d)  # no such dimension: an empty cell
     curve = df[(df.variable == "msd_db")]
-    lead = "algorithm" if kind == "mobile" else "strategy"
+    lead = "algorithm"
     assert len(curve) == ds.sizes[lead] * ds.sizes["iteration"] and (curve.run == "").all()
 
 

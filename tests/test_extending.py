@@ -77,7 +77,7 @@ def test_a_step_size_policy(added):
 def test_an_order_and_a_step_rule_written_again_are_the_built_ins(added, mine, builtin):
     mobile = _run(CFG.replace(**{"simulation.algorithms": [mine, builtin]}))
     assert np.array_equal(mobile.msd_run.values[0], mobile.msd_run.values[1])
-    cfg = presets.static().replace(**{"strategy.names": [mine, builtin], "simulation.iterations": 200})
+    cfg = presets.static().replace(**{"simulation.algorithms": [mine, builtin], "simulation.iterations": 200})
     static = diffswarm.simulate_static(cfg, runs=3)
     assert np.array_equal(static.msd.values[0], static.msd.values[1])
     if builtin == "consensus":  # the declared recursion gives the theory

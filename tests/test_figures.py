@@ -41,11 +41,11 @@ def _tracking():
     mu = np.array([0.01, 0.1, 1.0])
     grid = np.geomspace(0.005, 1.5, 20)
     s = ["atc", "noncooperative"]
-    return xr.Dataset({"msd_theory_grid": (("strategy", "mu_grid"), [1 / grid + grid, 2 / grid + grid]),
-                       "msd_steady": (("strategy", "mu"), [1 / mu + mu, 2 / mu + mu]),
-                       "msd_steady_se": (("strategy", "mu"), np.full((2, 3), 0.1)),
-                       "mu_opt": (("strategy",), [1.0, 1.4])},
-                      coords={"strategy": s, "mu": mu, "mu_grid": grid}, attrs={"q2": 1e-4})
+    return xr.Dataset({"msd_theory_grid": (("algorithm", "mu_grid"), [1 / grid + grid, 2 / grid + grid]),
+                       "msd_steady": (("algorithm", "mu"), [1 / mu + mu, 2 / mu + mu]),
+                       "msd_steady_se": (("algorithm", "mu"), np.full((2, 3), 0.1)),
+                       "mu_opt": (("algorithm",), [1.0, 1.4])},
+                      coords={"algorithm": s, "mu": mu, "mu_grid": grid}, attrs={"q2": 1e-4})
 
 
 def _figures(paper, world):

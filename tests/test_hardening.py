@@ -277,8 +277,8 @@ def test_kill_9_leaves_the_old_set_or_the_new_one(tmp_path, delays):
 
 
 def test_static_divergence_factor():
-    cfg = diffswarm.presets.static().replace(**{"strategy.names": ["atc"], "strategy.combination": "adaptive_relative_variance",
-                                                "strategy.mu": [40.0], "simulation.runs": 2, "simulation.iterations": 400})
+    cfg = diffswarm.presets.static().replace(**{"simulation.algorithms": ["atc"], "diffusion.combination": "adaptive_relative_variance",
+                                                "diffusion.mu": [40.0], "simulation.runs": 2, "simulation.iterations": 400})
     early = diffswarm.simulate_static(cfg, raise_on_divergence=False)
     late = diffswarm.simulate_static(cfg.replace(**{"simulation.divergence_factor": 0.0}), raise_on_divergence=False)
     assert "divergence_factor" in early.attrs["diverged"] and "non-finite" in late.attrs["diverged"]
@@ -319,7 +319,7 @@ def test_mean_square_radius_is_right_with_a_small_spectral_gap():
     (lambda t: t.exact_msd(np.eye(3), np.eye(3), "0.1", sigma_u2=1.0, sigma_v2=0.1, M=2), TypeError, "mu must be a number"),
     (lambda t: t.check_stability(np.eye(3), np.eye(3), [0.1, 0.2], sigma_u2=1.0, sigma_v2=0.1, M=2), ValueError, "mu must be"),
     (lambda t: t.check_stability(np.eye(3), np.eye(3), 0.1, sigma_u2=1.0, sigma_v2=-0.1, M=2), ValueError, "sigma_v2 must be >= 0"),
-    (lambda t: t.lyapunov_msd(np.eye(3), np.eye(3), 0.1, np.ones((3, 2)), sigma_v2=0.1), ValueError, "R must be"),
+    (lambda t: t.lyapunov_msd(np.eye(3), np.eye(3), 0.1, np.ones((3, 2)), sigma_v2=0.1), ValueError, "R_u must be"),
     (lambda t: t.single_node(0.1, M=2, sigma_u2=float("nan"), sigma_v2=0.1), ValueError, "sigma_u2 must be finite"),
     (lambda t: t.exact_msd(np.eye(3), np.eye(3), 0.1, sigma_u2=1.0, sigma_v2=0.1, M=2, order="xtc"), ValueError, "order"),
 ])
@@ -331,7 +331,7 @@ def test_theory_arguments_are_checked_by_name(call, exc, needle):
 
 
 def test_simulate_static_takes_a_custom_A_and_C():
-    cfg = diffswarm.presets.static().replace(**{"strategy.names": ["atc"], "simulation.runs": 20, "simulation.iterations": 300})
+    cfg = diffswarm.presets.static().replace(**{"simulation.algorithms": ["atc"], "simulation.runs": 20, "simulation.iterations": 300})
     ref = diffswarm.simulate_static(cfg, runs=2, iterations=20)
     adj = ref.adjacency.values.astype(bool) | np.eye(ref.sizes["node_k"], dtype=bool)
     A = adj / adj.sum(axis=0)  # uniform: columns sum to one
@@ -340,8 +340,8 @@ def test_simulate_static_takes_a_custom_A_and_C():
     np.testing.assert_array_equal(ds.C.values, A.T)
     assert "given by the caller" in ds.attrs["weights"]
     # the theory follows the given matrices: simulation and exact theory agree within the SE
-    sim, se = float(ds.msd_steady.sel(strategy="atc")), float(ds.msd_steady_se.sel(strategy="atc"))
-    assert abs(sim - float(ds.msd_steady_theory.sel(strategy="atc"))) < 4 * se
+    sim, se = float(ds.msd_steady.sel(algorithm="atc")), float(ds.msd_steady_se.sel(algorithm="atc"))
+    assert abs(sim - float(ds.msd_steady_theory.sel(algorithm="atc"))) < 4 * se
     plain = diffswarm.simulate_static(cfg)
     assert not np.array_equal(plain.msd.values, ds.msd.values)
     bad = A * 1.1
@@ -358,7 +358,7 @@ def test_simulate_static_takes_a_custom_A_and_C():
     (dict(runs=2.5), ConfigError, "runs: must be an integer"),
     (dict(runs="3"), ConfigError, "runs: must be an integer"),
     (dict(chunk_runs=-1), ConfigError, "chunk_runs"),
-    (dict(config="paper"), ConfigError, "config: must be a diffswarm Config"),
+    (dict(config="paper"), ConfigError, "config: must be a diffswarm scenario"),
     (dict(keep_runs="yes"), TypeError, "keep_runs must be True or False"),
     (dict(progress=1), TypeError, "progress must be True or False"),
     (dict(base_dir=3), TypeError, "base_dir must be a str or Path"),

@@ -256,10 +256,10 @@ def test_overrides_accept_any_integer_and_refuse_the_rest():
         diffswarm.simulate(cfg, runs="3")
     with pytest.raises(ConfigError, match="chunk_runs: must be an integer >= 1, got -1"):
         diffswarm.simulate(cfg, runs=2, iterations=3, chunk_runs=-1)
-    with pytest.raises(ConfigError, match="config: must be a diffswarm Config"):
+    with pytest.raises(ConfigError, match="config: must be a diffswarm scenario"):
         diffswarm.simulate(config="paper")
-    st = diffswarm.simulate_static(presets.static(), runs=np.int64(2), iterations=np.int64(20), strategies=["atc"])
-    assert st.sizes["run"] == 2 and st.strategy.values.tolist() == ["atc"]
+    st = diffswarm.simulate_static(presets.static(), runs=np.int64(2), iterations=np.int64(20), algorithms=["atc"])
+    assert st.sizes["run"] == 2 and st.algorithm.values.tolist() == ["atc"]
 
 
 def test_cli_run_overrides(tmp_path, capsys):
@@ -310,7 +310,7 @@ def test_static_network_with_a_failed_node():
 
     faults.FAULT_MODELS["node0-dead"] = node0_dead
     try:
-        cfg = presets.static().replace(**{"simulation.runs": 20, "simulation.iterations": 800, "strategy.names": ["atc", "cta"]})
+        cfg = presets.static().replace(**{"simulation.runs": 20, "simulation.iterations": 800, "simulation.algorithms": ["atc", "cta"]})
         ds = diffswarm.simulate_static(cfg, inputs=[faults.fault_stage("node0-dead")])
     finally:
         faults.FAULT_MODELS.pop("node0-dead")
@@ -345,8 +345,8 @@ def test_corrupted_data_and_links_decided_by_identity():
 def test_review_refusals():
     from diffswarm.algorithms import ALGORITHMS, Algorithm, register
 
-    with pytest.raises(ConfigError, match="strategy.names\\[0\\]: must be one of"):
-        diffswarm.simulate_static(presets.static(), strategies=["selective"], runs=2, iterations=5)
+    with pytest.raises(ConfigError, match="simulation.algorithms\\[0\\]: must be one of"):
+        diffswarm.simulate_static(presets.static(), algorithms=["selective"], runs=2, iterations=5)
     register(Algorithm("my-cta", "a CTA of my own", order="cta"))
     try:
         with pytest.raises(ConfigError, match="not defined for 'my-cta'"):
@@ -364,8 +364,8 @@ def test_review_refusals():
 
 
 def test_static_divergence_keeps_what_it_computed():
-    cfg = presets.static().replace(**{"strategy.combination": "adaptive_relative_variance", "strategy.names": ["atc"],
-                                     "strategy.mu": [40.0], "simulation.runs": 2, "simulation.iterations": 400})
+    cfg = presets.static().replace(**{"diffusion.combination": "adaptive_relative_variance", "simulation.algorithms": ["atc"],
+                                     "diffusion.mu": [40.0], "simulation.runs": 2, "simulation.iterations": 400})
     ds = diffswarm.simulate_static(cfg, raise_on_divergence=False)
     i = ds.attrs["diverged_at_iteration"]
     assert 0 < i < 400 and np.all(np.isfinite(ds.msd.values[0, :i])) and np.all(np.isposinf(ds.msd.values[0, i:]))
@@ -381,8 +381,8 @@ def test_static_points_share_one_batch():
 
     base = presets.static().replace(**{"simulation.runs": 3, "simulation.iterations": 80, "data.change_at": 40})
     points = [base,
-              base.replace(**{"strategy.mu": np.linspace(0.02, 0.06, 10).tolist(), "data.sigma_v2": [0.2]}),
-              base.replace(**{"strategy.combination": "uniform", "strategy.data_sharing": "uniform", "data.sigma_u2": [1.5],
+              base.replace(**{"diffusion.mu": np.linspace(0.02, 0.06, 10).tolist(), "data.sigma_v2": [0.2]}),
+              base.replace(**{"diffusion.combination": "uniform", "diffusion.share_data": True, "diffusion.data_combination": "uniform", "data.sigma_u2": [1.5],
                               "data.w_o": [1.0, -0.5], "data.w_o_after": [0.0, 2.0]})]
     mixed = simulate_static_batch(points, keep_runs=True)
     for p, cfg in enumerate(points):
@@ -400,8 +400,8 @@ def test_static_divergence_on_the_command_line(tmp_path, capsys):
     from diffswarm.cli import main
 
     p = tmp_path / "d.toml"
-    p.write_text('[strategy]\nnames = ["atc"]\ncombination = "adaptive_relative_variance"\nmu = [40.0]\n'
-                 '[simulation]\nruns = 2\niterations = 400\n')
+    p.write_text('[diffusion]\ncombination = "adaptive_relative_variance"\nmu = [40.0]\n'
+                 '[simulation]\nalgorithms = ["atc"]\nruns = 2\niterations = 400\n')
     assert main(["static", str(p), "--out", str(tmp_path / "o"), "--quiet"]) == 3
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "at iteration" in err and "static network" in err

@@ -15,37 +15,37 @@ from diffswarm.stages.stepsize import STEP_SIZE_POLICIES, policy
 STATIC = presets.static()
 
 #: Tu & Sayed 2012's two-node example: every node alone and diffusion are stable, consensus is not
-TWO = {"graph.kind": "adjacency", "graph.adjacency": [[0, 1], [1, 0]], "data.sigma_v2": [0.01], "strategy.mu": [0.4],
+TWO = {"graph.kind": "adjacency", "graph.adjacency": [[0, 1], [1, 0]], "data.sigma_v2": [0.01], "diffusion.mu": [0.4],
        "simulation.iterations": 300, "simulation.steady_fraction": 0.3}
 A_TWO = np.array([[0.1, 0.9], [0.9, 0.1]])
 
 
 def test_consensus_theory_matches_the_engine_on_a_static_network():
-    ds = diffswarm.simulate_static(STATIC.replace(**{"strategy.names": ["consensus", "atc"], "simulation.iterations": 1200}),
+    ds = diffswarm.simulate_static(STATIC.replace(**{"simulation.algorithms": ["consensus", "atc"], "simulation.iterations": 1200}),
                                    runs=60)
-    d = ds.sel(strategy="consensus")
+    d = ds.sel(algorithm="consensus")
     assert abs(float(d.msd_steady) - float(d.msd_steady_theory)) < 4 * float(d.msd_steady_se)
     # and it is not ATC's number: consensus is worse than ATC on this network (Tu & Sayed 2012)
-    assert float(d.msd_steady_theory) > float(ds.msd_steady_theory.sel(strategy="atc")) * 1.01
+    assert float(d.msd_steady_theory) > float(ds.msd_steady_theory.sel(algorithm="atc")) * 1.01
     transient = d.msd_theory.values[[5, 50, 200]]
     assert np.all(np.abs(d.msd.values[[5, 50, 200]] - transient) < 4 * d.msd_se.values[[5, 50, 200]])
 
 
 def test_consensus_diverges_where_each_node_and_diffusion_are_stable():
-    cfg = STATIC.replace(**{**TWO, "strategy.names": ["noncooperative", "atc", "cta", "consensus"]})
+    cfg = STATIC.replace(**{**TWO, "simulation.algorithms": ["noncooperative", "atc", "cta", "consensus"]})
     for order in ("atc", "cta"):
         theory.check_stability(A_TWO, np.eye(2), 0.4, sigma_u2=1.0, sigma_v2=0.01, M=2, order=order)
     with pytest.raises(theory.UnstableError, match="spectral radius 1.2"):
         diffswarm.simulate_static(cfg, A=A_TWO, runs=20)  # the pre-check refuses what the theory shows unstable
     ds = diffswarm.simulate_static(cfg.replace(**{"simulation.theory": False}), A=A_TWO, runs=20, raise_on_divergence=False)
-    at = ds.diverged_at.sel(strategy="consensus").values
+    at = ds.diverged_at.sel(algorithm="consensus").values
     assert (at > 0).all() and ds.attrs["diverged_at_iteration"] == at.min()
     assert "consensus" in ds.attrs["diverged"] and "every other row ran to the end" in ds.attrs["diverged"]
-    assert np.isposinf(ds.msd.sel(strategy="consensus").values[at.min():]).all()
+    assert np.isposinf(ds.msd.sel(algorithm="consensus").values[at.min():]).all()
     for s in ("noncooperative", "atc", "cta"):  # the others run to the end, bit for bit as alone
-        assert (ds.diverged_at.sel(strategy=s).values == -1).all() and np.isfinite(ds.msd.sel(strategy=s).values).all()
-    alone = diffswarm.simulate_static(cfg.replace(**{"simulation.theory": False, "strategy.names": ["atc"]}), A=A_TWO, runs=20)
-    assert np.array_equal(alone.msd.values[0], ds.msd.sel(strategy="atc").values)
+        assert (ds.diverged_at.sel(algorithm=s).values == -1).all() and np.isfinite(ds.msd.sel(algorithm=s).values).all()
+    alone = diffswarm.simulate_static(cfg.replace(**{"simulation.theory": False, "simulation.algorithms": ["atc"]}), A=A_TWO, runs=20)
+    assert np.array_equal(alone.msd.values[0], ds.msd.sel(algorithm="atc").values)
 
 
 def test_consensus_runs_on_a_swarm():
@@ -79,23 +79,23 @@ def test_noncooperative_nlms_is_normalised_lms_and_carries_no_lms_theory():
     register(Algorithm("noncooperative-nlms", "non-cooperative NLMS", step_size="nlms", cooperative=False,
                        networks=("mobile", "static")))
     try:
-        cfg = STATIC.replace(**{"strategy.names": ["noncooperative-nlms"], "strategy.mu": [1.0], "simulation.iterations": 300,
+        cfg = STATIC.replace(**{"simulation.algorithms": ["noncooperative-nlms"], "diffusion.mu": [1.0], "simulation.iterations": 300,
                                 "stepsize.nlms.eps": 0.01})
         ds = diffswarm.simulate_static(cfg, runs=1)  # mu = 1: stable for NLMS (0 < mu < 2), unstable for LMS here
         np.testing.assert_allclose(ds.w_error.values[0], _nlms_reference(cfg, 1, 0.01)[:, 0], rtol=1e-10, atol=1e-13)
         assert "msd_steady_theory" not in ds and "'nlms' is not the fixed LMS step" in ds.attrs["theory_not_computed"]
         with pytest.raises(theory.UnstableError):  # LMS at mu = 1 is what the theory would have refused
-            diffswarm.simulate_static(cfg.replace(**{"strategy.names": ["noncooperative"]}), runs=1)
+            diffswarm.simulate_static(cfg.replace(**{"simulation.algorithms": ["noncooperative"]}), runs=1)
     finally:
         ALGORITHMS.pop("noncooperative-nlms")
 
 
 def test_atc_nlms_shares_normalised_data_terms():
-    base = STATIC.replace(**{"strategy.names": ["atc-nlms", "atc"], "strategy.mu": [0.5], "simulation.iterations": 400})
-    own, shared = (diffswarm.simulate_static(base.replace(**{"strategy.data_sharing": c}), runs=8) for c in ("none", "metropolis"))
+    base = STATIC.replace(**{"simulation.algorithms": ["atc-nlms", "atc"], "diffusion.mu": [0.5], "simulation.iterations": 400})
+    own, shared = (diffswarm.simulate_static(base.replace(**{"diffusion.share_data": c}), runs=8) for c in (False, True))
     for ds in (own, shared):
-        assert np.isfinite(ds.msd.values).all() and float(ds.msd_steady.sel(strategy="atc-nlms")) < 0.1 * float(ds.msd.values[0, 0])
-        assert np.isnan(ds.msd_steady_theory.sel(strategy="atc-nlms")) and np.isfinite(ds.msd_steady_theory.sel(strategy="atc"))
+        assert np.isfinite(ds.msd.values).all() and float(ds.msd_steady.sel(algorithm="atc-nlms")) < 0.1 * float(ds.msd.values[0, 0])
+        assert np.isnan(ds.msd_steady_theory.sel(algorithm="atc-nlms")) and np.isfinite(ds.msd_steady_theory.sel(algorithm="atc"))
     assert not np.array_equal(own.msd.values, shared.msd.values)
     m = diffswarm.simulate(presets.paper(), algorithms=["atc-nlms", "atc"], runs=2, iterations=40)
     # the range model's regressors are unit directions: NLMS is LMS with mu / (1 + eps)
@@ -103,7 +103,7 @@ def test_atc_nlms_shares_normalised_data_terms():
 
 
 def test_theory_false_skips_the_pre_check_and_the_theory():
-    cfg = STATIC.replace(**{"strategy.names": ["noncooperative"], "strategy.mu": [1.0], "simulation.iterations": 30})
+    cfg = STATIC.replace(**{"simulation.algorithms": ["noncooperative"], "diffusion.mu": [1.0], "simulation.iterations": 30})
     with pytest.raises(theory.UnstableError):
         diffswarm.simulate_static(cfg, runs=2)
     ds = diffswarm.simulate_static(cfg.replace(**{"simulation.theory": False}), runs=2, raise_on_divergence=False)

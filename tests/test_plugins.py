@@ -73,7 +73,7 @@ def _mobile(algorithms, **kw):
 
 
 def _static(algorithms, cfg=STATIC, **kw):
-    return diffswarm.simulate_static(cfg.replace(**{"strategy.names": algorithms}), runs=4, **kw)
+    return diffswarm.simulate_static(cfg.replace(**{"simulation.algorithms": algorithms}), runs=4, **kw)
 
 
 # ---- the order -----------------------------------------------------------------------------------
@@ -88,15 +88,15 @@ def test_an_order_runs_on_both_kinds_and_differs_from_atc():
 
 def test_an_orders_declared_theory_matches_its_simulation():
     """The steady state of the declared recursion B_i = A^T (I - M R_i) A^T against 60 runs, 4 s.e."""
-    cfg = presets.static().replace(**{"simulation.iterations": 1200, "strategy.names": ["cac", "atc"]})
+    cfg = presets.static().replace(**{"simulation.iterations": 1200, "simulation.algorithms": ["cac", "atc"]})
     ds = diffswarm.simulate_static(cfg, runs=60)
     for s in ("cac", "atc"):
-        d = ds.sel(strategy=s)
+        d = ds.sel(algorithm=s)
         assert abs(float(d.msd_steady) - float(d.msd_steady_theory)) < 4 * float(d.msd_steady_se), s
-    assert float(ds.msd_steady_theory.sel(strategy="cac")) != pytest.approx(float(ds.msd_steady_theory.sel(strategy="atc")), rel=1e-3)
+    assert float(ds.msd_steady_theory.sel(algorithm="cac")) != pytest.approx(float(ds.msd_steady_theory.sel(algorithm="atc")), rel=1e-3)
     A, C = ds.A.values, ds.C.values
     ex = theory.exact_msd(A, C, 0.05, sigma_u2=[1.0], sigma_v2=[0.1], M=2, order="combine-adapt-combine")
-    assert ex.network == pytest.approx(float(ds.msd_steady_theory.sel(strategy="cac")), rel=1e-12)
+    assert ex.network == pytest.approx(float(ds.msd_steady_theory.sel(algorithm="cac")), rel=1e-12)
 
 
 # ---- the step rule -------------------------------------------------------------------------------
@@ -108,7 +108,7 @@ def test_a_step_rule_with_its_own_parameter_on_both_kinds():
     tight = {"stepsize.error-clipped.c": 1e-3}
     runs = {"mobile": lambda cfg: diffswarm.simulate(cfg, runs=2, iterations=60),
             "static": lambda cfg: diffswarm.simulate_static(cfg, runs=4)}
-    for kind, cfg, names in (("mobile", MOBILE, "simulation.algorithms"), ("static", STATIC, "strategy.names")):
+    for kind, cfg, names in (("mobile", MOBILE, "simulation.algorithms"), ("static", STATIC, "simulation.algorithms")):
         cfg = cfg.replace(**{names: ["clipped-atc", "atc"]})
         loose, clipped = runs[kind](cfg), runs[kind](cfg.replace(**tight))
         dim = loose.msd.dims[0]

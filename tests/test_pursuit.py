@@ -160,7 +160,7 @@ def test_scheduled_failures_recover_and_metrics_count_live_nodes():
 def test_metrics_skip_failed_nodes():
     """Static, non-cooperative, one run: the other nodes do exactly what they did when node 0 dies,
     so 9 MSD_live = 10 MSD_all - ||w~_0||^2 (node 0's error from the all-nodes run)."""
-    cfg = presets.static().replace(**{"strategy.names": ["noncooperative"], "simulation.theory": False})
+    cfg = presets.static().replace(**{"simulation.algorithms": ["noncooperative"], "simulation.theory": False})
     live = diffswarm.simulate_static(cfg.replace(**{"faults.nodes": [0]}), runs=1, iterations=50)
     full = diffswarm.simulate_static(cfg, runs=1, iterations=50)
     e0 = (full.w_error.values[0, :, 0] ** 2).sum(-1)
@@ -250,13 +250,13 @@ def _check_tracking(sw):
     m, se, th = sw.msd_steady.values, sw.msd_steady_se.values, sw.msd_steady_theory.values
     assert np.all(np.abs(m / th - 1) < 0.03), m / th - 1
     assert np.all(np.abs(m - th) < 4 * se + 1e-3 * th)
-    j = list(sw.strategy.values).index("atc")  # the U-shape
+    j = list(sw.algorithm.values).index("atc")  # the U-shape
     best = list(sw.mu.values).index(sw.mu.values[np.argmin(np.abs(sw.mu.values - sw.mu_opt.values[j]))])
     assert np.all(th[j, best] <= th[j]) and th[j, best] < th[j, 0] and th[j, best] < th[j, -1]
 
 
 def test_static_faults_and_adversaries_run_and_count_live_honest_nodes():
-    cfg = presets.static().replace(**{"simulation.runs": 5, "simulation.iterations": 200, "strategy.names": ["atc", "atc-median"],
+    cfg = presets.static().replace(**{"simulation.runs": 5, "simulation.iterations": 200, "simulation.algorithms": ["atc", "atc-median"],
                                       "faults.p_link": 0.2, "faults.nodes": [0], "faults.fail_at": 50,
                                       "adversaries.nodes": [1], "adversaries.attack": "noise", "adversaries.sigma": 1.0})
     ds = diffswarm.simulate_static(cfg)

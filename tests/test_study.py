@@ -136,7 +136,7 @@ def test_example_study_is_valid():
 
 
 def test_static_base_is_detected_from_its_sections(tmp_path):
-    p = write(tmp_path, '"strategy.mu" = [[0.02], [0.05]]', base="[strategy]\nnames = [\"atc\", \"cta\"]\n[simulation]\niterations = 50\n")
+    p = write(tmp_path, '"diffusion.mu" = [[0.02], [0.05]]', base="[data]\ntaps = 2\n[simulation]\nalgorithms = [\"atc\", \"cta\"]\niterations = 50\n")
     text = p.read_text().replace('algorithms = ["atc", "proposed"]', 'algorithms = ["atc", "cta"]')
     p.write_text(text)
     st = S.load_study(p)
@@ -150,13 +150,15 @@ def test_static_base_is_detected_from_its_sections(tmp_path):
 def test_batchable_axes_share_one_task_and_shape_axes_split():
     st = from_toml('[study]\nbase = "paper"\nruns = 10\n[sweep]\n"diffusion.mu" = { linspace = [0.1, 1.0, 10] }\n')
     assert plan.batchable(st) == (True,)
-    assert len(plan.groups(st)) == 1 and len(plan.tasks(st, 10)) == 1  # one batch for ten mu values
+    assert len(plan.groups(st)) == 1 and len(plan.make(st, 10).tasks) == 1  # one batch for ten mu values
     st2 = from_toml('[study]\nbase = "paper"\nruns = 10\n[sweep]\n"diffusion.mu" = [0.1, 0.2]\n"neighbors.n_nn" = [2, 3, 4]\n')
     assert plan.batchable(st2) == (True, False)
     gs = plan.groups(st2)
-    assert len(gs) == 3 and gs[1].region(st2) == ((0, 2), (1, 2))
-    ts = plan.tasks(st2, 4)
+    assert len(gs) == 3 and gs[1].region == ((0, 2), (1, 2))
+    p2 = plan.make(st2, 4)
+    ts = p2.tasks
     assert [t.runs for t in ts[:3]] == [(0, 4), (4, 8), (8, 10)] and len(ts) == 9
+    assert ts[3].group == gs[1] and p2.regions()[ts[3].id] == [[0, 2], [1, 2]]  # a task carries its group's region
     assert plan.auto_runs_per_task(st, workers=2) <= 5  # two tasks per worker when the runs allow
 
 
@@ -298,7 +300,7 @@ def test_unmarked_regions_are_masked_and_resume_computes_only_them(reference, tm
     marks[0].unlink()  # as if killed after writing the region but before its mark
     half = S.open_study(out, runs=True)
     g, r0 = int(marks[0].stem[1:6]), int(marks[0].stem.split("-r")[1])
-    region = plan.groups(st)[g].region(st)
+    region = plan.groups(st)[g].region
     sel = {"diffusion.mu": slice(*region[0]), "neighbors.n_nn": slice(*region[1]), "run": slice(r0, r0 + 2)}
     assert np.isnan(half.msd_final_run.isel(sel).values).all()
     assert half.attrs["tasks_done"] == half.attrs["tasks_total"] - 1 and half.attrs["complete"] == 0
@@ -355,15 +357,15 @@ def test_a_diverging_point_does_not_cut_its_batch_short(tmp_path):
 
 
 def test_static_study_marks_unstable_points(tmp_path):
-    base = "[strategy]\nnames = [\"atc\", \"noncooperative\"]\n[simulation]\niterations = 200\nsteady_fraction = 0.5\n"
-    p = write(tmp_path, '"strategy.mu" = [[0.05], [3.0]]', base=base)
+    base = "[data]\ntaps = 2\n[simulation]\nalgorithms = [\"atc\", \"noncooperative\"]\niterations = 200\nsteady_fraction = 0.5\n"
+    p = write(tmp_path, '"diffusion.mu" = [[0.05], [3.0]]', base=base)
     p.write_text(p.read_text().replace('algorithms = ["atc", "proposed"]', 'algorithms = ["atc", "noncooperative"]'))
     st = S.load_study(p)
     ds = S.sweep(st)
     assert "messages" not in ds
-    assert (ds.diverged.isel({"strategy.mu": 1}).values == 1).all() and np.isinf(ds.msd_steady.isel({"strategy.mu": 1})).all()
+    assert (ds.diverged.isel({"diffusion.mu": 1}).values == 1).all() and np.isinf(ds.msd_steady.isel({"diffusion.mu": 1})).all()
     d = diffswarm.simulate_static(st.point((0,)), runs=4, keep_runs=True)
-    assert np.allclose(ds.msd_steady.isel({"strategy.mu": 0}).values, d.msd_run.values[..., 100:].mean(-1).mean(-1))
+    assert np.allclose(ds.msd_steady.isel({"diffusion.mu": 0}).values, d.msd_run.values[..., 100:].mean(-1).mean(-1))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -598,10 +600,10 @@ def test_refusals_before_any_folder_is_made(tmp_path, capsys, monkeypatch):
 
 
 def test_static_per_node_lists_are_checked_before_running(tmp_path):
-    base = "[strategy]\nnames = [\"atc\"]\n[simulation]\niterations = 50\n"
-    p = write(tmp_path, '"strategy.mu" = [[0.02], [0.02, 0.03]]', base=base)
+    base = "[data]\ntaps = 2\n[simulation]\nalgorithms = [\"atc\"]\niterations = 50\n"
+    p = write(tmp_path, '"diffusion.mu" = [[0.02], [0.02, 0.03]]', base=base)
     p.write_text(p.read_text().replace('algorithms = ["atc", "proposed"]', 'algorithms = ["atc"]'))
-    with pytest.raises(ConfigError, match=r"strategy.mu = \[0.02, 0.03\] is invalid: strategy.mu needs one value or one per node \(10\)"):
+    with pytest.raises(ConfigError, match=r"diffusion.mu = \[0.02, 0.03\] is invalid: diffusion.mu: needs one value or one per node \(10\)"):
         S.load_study(p)
 
 
@@ -724,11 +726,11 @@ def test_reserved_names_base_files_and_resume_with_other_task_sizes(tmp_path):
     scen.mkdir()
     ring = (np.roll(np.eye(8), 1, 1) + np.roll(np.eye(8), -1, 1)).clip(0, 1)
     np.save(scen / "A.npy", ring)
-    (scen / "net.toml").write_text('[graph]\nkind = "adjacency"\nadjacency_file = "A.npy"\n[strategy]\nnames = ["atc"]\n'
-                                   "[simulation]\niterations = 40\n")
-    (tmp_path / "s.toml").write_text('[study]\nbase = "scen/net.toml"\nruns = 4\n[sweep]\n"strategy.mu" = [[0.02], [0.05]]\n')
+    (scen / "net.toml").write_text('[graph]\nkind = "adjacency"\nadjacency_file = "A.npy"\n'
+                                   '[simulation]\nalgorithms = ["atc"]\niterations = 40\n')
+    (tmp_path / "s.toml").write_text('[study]\nbase = "scen/net.toml"\nruns = 4\n[sweep]\n"diffusion.mu" = [[0.02], [0.05]]\n')
     ds = S.sweep(S.load_study(tmp_path / "s.toml"), tmp_path / "o")  # the base's A.npy is found beside the base
-    assert ds.sizes["strategy.mu"] == 2
+    assert ds.sizes["diffusion.mu"] == 2
     (tmp_path / "s.toml").write_text((tmp_path / "s.toml").read_text().replace("runs = 4", "runs = 4\nruns_per_task = 1"))
     info = S.execute.run(S.load_study(tmp_path / "s.toml"), tmp_path / "o", resume=True)
     assert info["computed"] == 0  # runs per task changes no bit: the stored plan is kept

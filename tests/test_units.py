@@ -50,7 +50,7 @@ def test_mobile_datasets_are_described(mobile):
 def test_static_datasets_are_described(static):
     assert_described(static)
     assert static.msd.attrs["units"] == "1" and static.w_error.attrs["units"] == "1"  # w° is dimensionless here
-    assert_described(diffswarm.simulate_static_batch([STATIC, STATIC.replace(**{"strategy.mu": [0.02]})], runs=2, iterations=8))
+    assert_described(diffswarm.simulate_static_batch([STATIC, STATIC.replace(**{"diffusion.mu": [0.02]})], runs=2, iterations=8))
     tracking = diffswarm.presets.PRESETS["tracking"]().replace(**{"graph.nodes": 4, "simulation.runs": 2,
                                                                 "simulation.iterations": 40})
     from diffswarm.static import tracking_sweep

@@ -13,7 +13,7 @@ from .core.dataset import load as load_results
 from .core.dataset import save as save_results
 from .errors import ConfigError, DiffswarmError, OutputExistsError, SimulationDiverged
 from .export import export  # the function; `from diffswarm.export import ...` still reaches the module
-from .mobile import simulate, simulate_batch
+from .kinds import simulate, simulate_batch  # either kind of network, by its scenario
 from .scenario import presets
 from .scenario.mobile import Config
 from .scenario import load_config

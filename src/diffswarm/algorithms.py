@@ -64,11 +64,33 @@ class Algorithm:
     networks: tuple = ("mobile",)
 
     def rule(self, scenario_rule: str) -> str:
-        """A's rule on this algorithm's rows."""
+        """A's rule on this algorithm's rows.
+
+        Parameters
+        ----------
+        scenario_rule : str
+            The scenario's combination rule (``diffusion.combination``).
+
+        Returns
+        -------
+        str
+            Its own ``combination``, else ``scenario_rule``.
+        """
         return self.combination or scenario_rule
 
     def combine_mode(self, scenario_rule: str) -> str:
-        """What its combine step does: 'adaptive' (A learned from psi), or its combiner."""
+        """What its combine step does: 'adaptive' (A learned from psi), or its combiner.
+
+        Parameters
+        ----------
+        scenario_rule : str
+            The scenario's combination rule (``diffusion.combination``).
+
+        Returns
+        -------
+        str
+            'adaptive', 'weights', 'median' or 'trimmed_mean'.
+        """
         return "adaptive" if self.rule(scenario_rule) == ADAPTIVE_RULE else self.combiner
 
     @property
@@ -82,6 +104,16 @@ class Algorithm:
         The theory needs an order that declares its error recursion, the fixed step, fixed
         combination weights (a non-cooperative or fusion-centre algorithm has them whatever the
         scenario's rule) and neighbourhoods that do not change per iteration.
+
+        Parameters
+        ----------
+        scenario_rule : str
+            The scenario's combination rule (``diffusion.combination``).
+
+        Returns
+        -------
+        str or None
+            The reason, or None.
         """
         o = ORDERS[self.order]
         if o.recursion is None:
@@ -96,7 +128,20 @@ class Algorithm:
 
 
 def any_adaptive(algorithms, scenario_rule: str) -> bool:
-    """Does any of these algorithms learn A (and so need the adaptive rule's pair memory)?"""
+    """Does any of these algorithms learn A (and so need the adaptive rule's pair memory)?
+
+    Parameters
+    ----------
+    algorithms : iterable of Algorithm
+        The algorithms of a batch.
+    scenario_rule : str
+        The scenario's combination rule (``diffusion.combination``).
+
+    Returns
+    -------
+    bool
+        True when one of them combines with the adaptive rule.
+    """
     return any(a.combine_mode(scenario_rule) == "adaptive" for a in algorithms)
 
 
@@ -105,7 +150,23 @@ BOTH = ("mobile", "static")
 
 
 def register(alg: Algorithm) -> Algorithm:
-    """Make ``alg`` selectable by name (its step rule and order must be registered)."""
+    """Make ``alg`` selectable by name (its step rule and order must be registered).
+
+    Parameters
+    ----------
+    alg : Algorithm
+        The algorithm (replaces one of the same name).
+
+    Returns
+    -------
+    Algorithm
+        ``alg``.
+
+    Raises
+    ------
+    ValueError
+        If its order or step rule is not registered.
+    """
     if alg.order not in ORDERS:
         raise ValueError(f"algorithm {alg.name!r}: order {alg.order!r} is not registered (registered: {', '.join(ORDERS)})")
     if alg.step_size not in STEP_SIZE_POLICIES:
@@ -135,13 +196,41 @@ for _a in (
 
 def check_combinations(algorithms, rule: str, field: str) -> None:
     """Combinations the stages cannot run: the adaptive rule learns from the psi of an order whose
-    combine step acts on psi (ATC), so it is not defined for the others (``rule``: the scenario's rule)."""
+    combine step acts on psi (ATC), so it is not defined for the others (``rule``: the scenario's rule).
+
+    Parameters
+    ----------
+    algorithms : iterable of Algorithm
+        The algorithms to run.
+    rule : str
+        The scenario's combination rule.
+    field : str
+        The config path named in the error.
+
+    Raises
+    ------
+    ConfigError
+        If an algorithm would use the adaptive rule with an order that combines something else than
+        psi (a fusion centre has no combine step, so the rule never reaches it).
+    """
     for a in algorithms:
-        if a.rule(rule) == ADAPTIVE_RULE and not ORDERS[a.order].combines_psi:
+        o = ORDERS[a.order]
+        if a.rule(rule) == ADAPTIVE_RULE and not o.combines_psi and not o.fusion_centre:
             raise ConfigError(field, f"'{ADAPTIVE_RULE}' learns from psi of adapt-then-combine; it is not defined "
                               f"for {a.name!r} (order {a.order!r})")
 
 
 def names_for(network: str) -> tuple:
-    """The registered algorithms that make sense on a 'mobile' or 'static' network."""
+    """The registered algorithms that make sense on a 'mobile' or 'static' network.
+
+    Parameters
+    ----------
+    network : str
+        'mobile' or 'static'.
+
+    Returns
+    -------
+    tuple of str
+        The algorithm names, in registration order.
+    """
     return tuple(n for n, a in ALGORITHMS.items() if network in a.networks)

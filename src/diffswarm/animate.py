@@ -54,7 +54,21 @@ def frames(ds_or_path, run: int = 0) -> xr.Dataset:
     dimension holding ``frame_positions``/``frame_velocities`` (algorithm, frame, node, dim),
     ``frame_iteration`` and the first run's ``target_path`` and ``centroid_path``; frames that no
     algorithm reached (after a divergence) are dropped. Only the first run is recorded, so
-    ``run`` must be 0 (the first recorded run: run id ``attrs['snapshot_run']``)."""
+    ``run`` must be 0 (the first recorded run: run id ``attrs['snapshot_run']``).
+
+    Parameters
+    ----------
+    ds_or_path : xarray.Dataset, str or path
+        A mobile result, or the path of its results file.
+    run : int
+        The recorded run; must be 0.
+
+    Returns
+    -------
+    xarray.Dataset
+        The result with ``frame_positions``, ``frame_velocities`` (algorithm, frame, node, dim),
+        ``frame_iteration``, ``target_path`` and ``centroid_path`` (algorithm, iteration, dim).
+    """
     ds, where = _open(ds_or_path)
     if "target_path" not in ds or "centroid_path" not in ds or "algorithm" not in ds.dims:
         raise ConfigError("results", f"{where} is not a mobile results file (of diffswarm run or reproduce): "
@@ -276,7 +290,26 @@ class _Scene:
 
 def frame_figure(ds_or_path, frame: int = 0, run: int = 0, *, dpi: int = 80, density_nodes: int = DENSITY_NODES):
     """The matplotlib Figure (Agg canvas, no pyplot) of recorded frame ``frame`` (an index into the
-    frames; negative counts from the end): one panel per algorithm, same axes limits."""
+    frames; negative counts from the end): one panel per algorithm, same axes limits.
+
+    Parameters
+    ----------
+    ds_or_path : xarray.Dataset, str or path
+        A mobile result with recorded frames, or its results file.
+    frame : int
+        Index of the frame (negative counts from the end).
+    run : int
+        The recorded run; must be 0.
+    dpi : int
+        Resolution, 20 to 600.
+    density_nodes : int
+        From this many nodes on, draw a 2-D histogram instead of markers.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The frame.
+    """
     ds = frames(ds_or_path, run)
     dpi, density_nodes = _check_dpi(dpi), _check_density(density_nodes)
     F = ds.sizes["frame"]
@@ -296,7 +329,32 @@ def animate(ds_or_path, out="swarm.gif", run: int = 0, fps: float = 10, force: b
     """Write the animation of the recorded frames (``simulation.record_every``) of a results file
     or Dataset to ``out`` (.gif, or .mp4 with imageio-ffmpeg; without it, the .gif beside it, said on
     stderr) at ``fps`` frames per second, and return the path written. The file is written whole
-    (a temporary file, then a rename) and an existing one is replaced only with ``force``."""
+    (a temporary file, then a rename) and an existing one is replaced only with ``force``.
+
+    Parameters
+    ----------
+    ds_or_path : xarray.Dataset, str or path
+        A mobile result with recorded frames, or its results file.
+    out : str or path
+        The output file, .gif or .mp4.
+    run : int
+        The recorded run; must be 0.
+    fps : float
+        Frames per second, up to :data:`MAX_FPS`.
+    force : bool
+        Replace an existing file.
+    dpi : int
+        Resolution, 20 to 600.
+    density_nodes : int
+        From this many nodes on, draw a 2-D histogram instead of markers.
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
     out = _check_out(out, force)
     fps, dpi, density_nodes = _check_fps(fps), _check_dpi(dpi), _check_density(density_nodes)
     ds = frames(ds_or_path, run)
@@ -342,7 +400,18 @@ def _write(scene: _Scene, path: Path, fps: float, dpi: int, exe: str | None, bar
 
 
 def cli_animate(args) -> int:
-    """``diffswarm animate``: write the animation and say where (unless --quiet); 0 on success."""
+    """``diffswarm animate``: write the animation and say where (unless --quiet); 0 on success.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``results``, ``out``, ``run``, ``fps``, ``force`` and ``quiet``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     try:
         path = animate(args.results, out=args.out, run=args.run, fps=args.fps, force=args.force,
                        progress=not args.quiet)

@@ -29,6 +29,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 class UsageError(DiffswarmError):
+    """A command line that cannot be carried out (a bad option value): reported in one line, exit status 2."""
     pass
 
 
@@ -62,7 +63,7 @@ def _parser() -> argparse.ArgumentParser:
 
     st = sub.add_parser("static", help="a static network from a TOML file: simulation and theory")
     st.add_argument("config", help="scenario file (start from `diffswarm config --preset static`)")
-    common(st, "diffswarm-static", "'strategy.mu=[0.02]'", mobile=False)
+    common(st, "diffswarm-static", "'diffusion.mu=[0.02]'", mobile=False)
 
     sw = sub.add_parser("sweep", help="a study: a scenario swept over a grid (start from `diffswarm config --preset study`)")
     sw.add_argument("study", nargs="?", help="study file (TOML with [study] and [sweep])")
@@ -324,6 +325,19 @@ def _simulation(args) -> int:
 
 
 def main(argv=None) -> int:
+    """The ``diffswarm`` command: parse ``argv`` and run the sub-command (config, reproduce, run,
+    static, sweep, animate, export, explore).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments without the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success, 2 on a usage or configuration error, 130 when interrupted.
+    """
     args = _parser().parse_args(argv)
     try:
         if args.command == "config":

@@ -97,7 +97,23 @@ def insert(stages: tuple, extra) -> tuple:
 
 @dataclass(frozen=True)
 class Composition:
-    """What a kind of network does in one iteration, and what it records."""
+    """What a kind of network does in one iteration, and what it records.
+
+    Parameters
+    ----------
+    stages : tuple of Stage
+        Run in order each iteration.
+    metrics : callable
+        ns -> {name: (B,) values}, this iteration's per-row metrics.
+    guard : tuple of str
+        The metric names whose non-finite value means divergence (the first also takes the limit).
+    carry : dict, optional
+        dst <- src state names, committed at the end of an iteration (e.g. x <- x_next).
+    observers : tuple of callable, optional
+        observe(ns, i), called after the metrics (snapshots, error accumulators).
+    divergence : float, optional
+        A row diverged when guard[0] passes this multiple of max(its first value, 1); 0 is off.
+    """
 
     stages: tuple  # Stage, run in order
     metrics: Callable  # ns -> {name: (B,) values}
@@ -109,7 +125,18 @@ class Composition:
     def check(self, state) -> None:
         """Refuse a composition in which a stage reads a name that neither the state nor an
         earlier stage provides (:class:`~diffswarm.errors.CompositionError` naming the stage,
-        the name and what is available)."""
+        the name and what is available).
+
+        Parameters
+        ----------
+        state : iterable of str
+            The names of the initial state.
+
+        Raises
+        ------
+        CompositionError
+            If a stage reads, or the composition carries, a name nothing provides.
+        """
         known = set(state) | {"i", "z", "diverged"}
         known |= {st.keeps for st in self.stages if st.keeps}
         for st in self.stages:
@@ -142,6 +169,32 @@ def run(comp: Composition, ns: dict, draw: Callable, iterations: int, curves: Cu
     each iteration to that of a live row (so the kernels only ever see finite numbers); every
     other row runs to the end. Returns [(row, iteration, reason)] of the rows that diverged, and
     stores their iterations in ``curves.diverged_at``.
+
+    Parameters
+    ----------
+    comp : Composition
+        The stages, metrics and guard.
+    ns : dict
+        The initial state (B rows), modified in place.
+    draw : callable
+        () -> (B, N, ...) this iteration's standard normals z.
+    iterations : int
+        T, the iterations to run.
+    curves : Curves
+        Where the per-row metrics are stored.
+    runs : slice
+        The positions of this chunk's runs on the curves' run axis.
+    P, A : int
+        Points and algorithms of the batch.
+    describe : callable
+        row b -> its human label (:meth:`~diffswarm.core.batch.Batch.label`).
+    progress : object
+        A bar with ``update(n)``.
+
+    Returns
+    -------
+    list of tuple
+        ``(row, iteration, reason, label)`` for each row that diverged.
     """
     for st in comp.stages:
         if st.keeps is not None:
@@ -229,6 +282,30 @@ def run_chunks(run_ids, chunk: int, build: Callable, iterations: int, curves: Cu
     ``build(ids, start)`` gives (composition, initial state, draw, describe) for the runs ``ids``;
     ``extra_stages`` (see :func:`insert`) are placed in the composition. Returns a
     SimulationDiverged naming the rows that diverged (every other row ran to the end), or None.
+
+    Parameters
+    ----------
+    run_ids : sequence of int
+        The run ids to simulate.
+    chunk : int
+        Runs per batch.
+    build : callable
+        build(ids, start) -> (Composition, state, draw, describe) for a chunk.
+    iterations : int
+        T, the iterations per run.
+    curves : Curves
+        Where the per-row metrics are stored.
+    P, A : int
+        Points and algorithms of each batch.
+    progress : object
+        A bar with ``update(n)``.
+    extra_stages : dict, optional
+        Caller stages to place, as in :func:`insert`.
+
+    Returns
+    -------
+    SimulationDiverged or None
+        The rows that diverged, or None.
     """
     events = []
     for start in range(0, len(run_ids), chunk):
@@ -242,7 +319,18 @@ def run_chunks(run_ids, chunk: int, build: Callable, iterations: int, curves: Cu
 
 def diverged(events) -> SimulationDiverged | None:
     """One SimulationDiverged for the rows that diverged (None if none did), grouped by iteration
-    and reason, e.g. "state became non-finite at iteration 27 ('consensus' run 0, 'consensus' run 1)"."""
+    and reason, e.g. "state became non-finite at iteration 27 ('consensus' run 0, 'consensus' run 1)".
+
+    Parameters
+    ----------
+    events : list of tuple
+        ``(row, iteration, reason, label)`` as returned by :func:`run`.
+
+    Returns
+    -------
+    SimulationDiverged or None
+        The error (not raised) with ``iteration`` the first divergence, or None.
+    """
     if not events:
         return None
     groups: dict = {}

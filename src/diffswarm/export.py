@@ -1,7 +1,7 @@
 """Results as a MATLAB .mat file or a tidy CSV (``diffswarm export``, :func:`export`).
 
 MATLAB (:func:`to_mat`): every data variable and coordinate is a top-level variable. A curve (a
-variable over an algorithm or strategy and the iterations) is algorithms x iterations x the rest
+variable over the algorithms and the iterations) is algorithms x iterations x the rest
 of its dimensions in their order; every other variable keeps its dimension order. Numbers are
 doubles (integers past 2^53 stay int64), names are cell arrays of strings. Structs describe the
 rest: ``dims`` (each variable's dimension names, in order), ``sizes`` (each dimension's length),
@@ -10,7 +10,7 @@ had to change to be a MATLAB identifier) and ``attrs`` (the config TOML and the 
 attributes, as strings).
 
 CSV (:func:`to_csv`): one row per element of every variable, with the columns ``variable``, one
-column per dimension of the Dataset (algorithm or strategy, iteration, run, ...; empty where the
+column per dimension of the Dataset (algorithm, iteration, run, ...; empty where the
 variable has no such dimension), ``value`` and ``units``. Variables without an iteration
 dimension (capture, steady states, positions, A, ...) are rows too, with an empty iteration.
 """
@@ -36,18 +36,46 @@ MATLAB_NAME_MAX = 63
 RESERVED = ("dims", "sizes", "units", "long_names", "names", "attrs")
 
 #: dimensions a curve is indexed by first, in this order (a static network has strategies)
-CURVE_DIMS = (("algorithm", "strategy"), ("iteration",))
+CURVE_DIMS = (("algorithm",), ("iteration",))
 
 
 def export(ds_or_path, path=None, to: str = "mat", force: bool = False) -> Path:
     """Write a results Dataset, or the results file at ``ds_or_path``, as MATLAB .mat
     (``to="mat"``) or tidy CSV (``to="csv"``) at ``path`` (default: the results file with .mat
-    or .csv); return the path written. An existing file is replaced only with ``force``."""
+    or .csv); return the path written. An existing file is replaced only with ``force``.
+
+    Parameters
+    ----------
+    ds_or_path : xarray.Dataset, str or pathlib.Path
+        The results, or the path of a results file.
+    path : str or pathlib.Path, optional
+        The output file (required for a Dataset).
+    to : {"mat", "csv"}
+        The format.
+    force : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
     return _export(ds_or_path, path, to, force, fields=("ds_or_path", "path", "to"))
 
 
 def cli_export(args) -> int:
-    """``diffswarm export RESULTS --to mat|csv [--out PATH] [--force]``."""
+    """``diffswarm export RESULTS --to mat|csv [--out PATH] [--force]``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``results``, ``to``, ``out`` and ``force``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     _export(args.results, args.out, args.to, bool(args.force), fields=("results", "--out", "--to"))
     return 0
 
@@ -85,7 +113,20 @@ def _export(source, path, to, force, fields) -> Path:
 
 def read_results(path: Path, field: str = "results") -> xr.Dataset:
     """The Dataset of a diffswarm results file; a ConfigError naming ``field`` if the file is
-    missing, unreadable as NetCDF, or not written by diffswarm."""
+    missing, unreadable as NetCDF, or not written by diffswarm.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The results file (NetCDF).
+    field : str
+        The field named in errors.
+
+    Returns
+    -------
+    xarray.Dataset
+        The results.
+    """
     if not path.exists():
         raise ConfigError(field, f"no results file at {path}")
     if not path.is_file():
@@ -106,7 +147,18 @@ def read_results(path: Path, field: str = "results") -> xr.Dataset:
 
 def matlab_names(names) -> dict:
     """{name: a distinct MATLAB identifier}: letters, digits and underscores, starting with a
-    letter, at most 63 characters, none of :data:`RESERVED`; unchanged where already valid."""
+    letter, at most 63 characters, none of :data:`RESERVED`; unchanged where already valid.
+
+    Parameters
+    ----------
+    names : iterable of str
+        The Dataset's names.
+
+    Returns
+    -------
+    dict
+        {name: MATLAB identifier}.
+    """
     out, used = {}, set(RESERVED)
     for name in names:
         base = re.sub(r"\W", "_", str(name), flags=re.ASCII)
@@ -124,8 +176,19 @@ def matlab_names(names) -> dict:
 
 
 def mat_order(var: xr.DataArray) -> tuple:
-    """The dimension order of a variable in the .mat file: a curve's algorithm (or strategy) and
-    iteration first, then its other dimensions in their order; any other variable as it is."""
+    """The dimension order of a variable in the .mat file: a curve's algorithm and
+    iteration first, then its other dimensions in their order; any other variable as it is.
+
+    Parameters
+    ----------
+    var : xarray.DataArray
+        A variable of the Dataset.
+
+    Returns
+    -------
+    tuple of str
+        Its dimension names in .mat order.
+    """
     first = [d for group in CURVE_DIMS for d in group if d in var.dims]
     if len(first) < 2 or "iteration" not in first:
         return var.dims
@@ -155,7 +218,15 @@ def _cellstr(items) -> np.ndarray:
 
 
 def to_mat(ds: xr.Dataset, path) -> None:
-    """Write ``ds`` as a MATLAB (v5) file (see the module's docstring for the layout)."""
+    """Write ``ds`` as a MATLAB (v5) file (see the module's docstring for the layout).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The results.
+    path : str or pathlib.Path
+        The .mat file.
+    """
     from scipy.io import savemat
 
     names = list(ds.data_vars) + list(ds.coords)
@@ -188,22 +259,41 @@ def to_mat(ds: xr.Dataset, path) -> None:
 
 
 def csv_columns(ds: xr.Dataset) -> list:
-    """The dimension columns of the tidy CSV: point, algorithm or strategy, iteration, run
-    first, then the Dataset's other dimensions in their order."""
-    lead = [d for d in ("point", "algorithm", "strategy", "iteration", "run") if d in ds.dims]
+    """The dimension columns of the tidy CSV: point, algorithm, iteration, run
+    first, then the Dataset's other dimensions in their order.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The results.
+
+    Returns
+    -------
+    list of str
+        The dimension column names.
+    """
+    lead = [d for d in ("point", "algorithm", "iteration", "run") if d in ds.dims]
     return lead + [d for d in ds.dims if d not in lead]
 
 
 def to_csv(ds: xr.Dataset, path) -> None:
     """Write ``ds`` as a tidy CSV: one row per element of every data variable (see the module's
-    docstring for the columns). Floats are written so that they read back exactly."""
+    docstring for the columns). Floats are written so that they read back exactly.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The results.
+    path : str or pathlib.Path
+        The .csv file.
+    """
     import pandas as pd
 
     columns = csv_columns(ds)
     clash = {"variable", "value", "units"} & set(columns)
     if clash:
         raise ConfigError("dims", f"a dimension named {sorted(clash)[0]!r} clashes with a column of the tidy CSV")
-    kind = "static" if "strategy" in ds.dims else "mobile"
+    kind = ds.attrs.get("kind", "mobile")
     first = True
     with open(path, "w", encoding="utf-8", newline="") as f:
         for name, var in ds.data_vars.items():

@@ -74,12 +74,25 @@ PATHS = ("target_path", "centroid_path")
 # the batch
 
 
-def make_batch(points: Sequence[Config], R: int) -> Batch:
+def make_batch(points: Sequence[Config], n_runs: int) -> Batch:
     """The batch of ``points`` (scenarios that differ only in per-row and per-point fields) x their
-    algorithms x R runs; refuses points that would need other array shapes or code paths."""
+    algorithms x n_runs runs; refuses points that would need other array shapes or code paths.
+
+    Parameters
+    ----------
+    points : sequence of Config
+        The scenarios of the batch.
+    n_runs : int
+        Runs per point and algorithm.
+
+    Returns
+    -------
+    Batch
+        P x A x n_runs rows with the per-row parameters.
+    """
     check_batchable(points, ignore=PER_POINT)
     algs = tuple(ALGORITHMS[a] for a in points[0].simulation.algorithms)
-    return Batch(len(points), algs, R, row_values(points, len(algs) * R))
+    return Batch(len(points), algs, n_runs, row_values(points, len(algs) * n_runs))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -88,7 +101,24 @@ def make_batch(points: Sequence[Config], R: int) -> Batch:
 
 def composition(cfg: Config, batch: Batch, snapshot, inputs=()) -> engine.Composition:
     """The stages of a mobile network, bound to the scenario's settings and the batch's per-row
-    parameters; ``inputs`` (stages of this iteration's w°(i) and availability) run first."""
+    parameters; ``inputs`` (stages of this iteration's w°(i) and availability) run first.
+
+    Parameters
+    ----------
+    cfg : Config
+        The scenario (first point; the others share its shape).
+    batch : Batch
+        The rows simulated together and their per-row parameters.
+    snapshot : callable or None
+        Observer ``snapshot(ns, i)`` recording the first run's x, v, w°(i) and centroid.
+    inputs : sequence of Stage
+        Caller stages run before the network's own.
+
+    Returns
+    -------
+    engine.Composition
+        The stages (model.md 2.2 steps 1-8), the metrics of :data:`METRICS` and the guards.
+    """
     P = batch.params
     model = sensing.MEASUREMENT_MODELS[cfg.sensing.model]
     nb, mo, sel = cfg.neighbors, cfg.motion, cfg.selective
@@ -165,7 +195,25 @@ def _metrics(cfg: Config, batch: Batch, model):
 
 
 def initial_state(points: Sequence[Config], batch: Batch, gens, base_dir: Path | None = None) -> dict:
-    """The state at i = 0 of every row (model.md E14; :mod:`diffswarm.stages.placement`)."""
+    """The state at i = 0 of every row (model.md E14; :mod:`diffswarm.stages.placement`).
+
+    Parameters
+    ----------
+    points : sequence of Config
+        The points of the batch.
+    batch : Batch
+        The rows (size B).
+    gens : sequence of numpy.random.Generator
+        One generator per run (child j of SeedSequence(seed)).
+    base_dir : pathlib.Path, optional
+        Directory of a relative ``initial.file``.
+
+    Returns
+    -------
+    dict
+        The state: ``x``, ``v``, ``w`` (w_{k,-1}), ``vg`` (v^g_{k,-1}) of shape (B, N, M), ``w_o``
+        and ``v_o`` (B, M), ``mu`` (B, N) = mu_0, ``sig2`` (B, N) zeros, ``memory`` and ``faults``.
+    """
     cfg = points[0]
     N, M = cfg.network.nodes, cfg.network.dim
     x, v, w, vg, w_o = [], [], [], [], []
@@ -197,7 +245,11 @@ def initial_state(points: Sequence[Config], batch: Batch, gens, base_dir: Path |
 
 @dataclass
 class Outcome:
-    curves: Curves  # (P, A, R, T)
+    """What :func:`run_points` computed: the curves (P, A, runs, T), the first run's positions and
+    velocities at the snapshots (P, A, S, N, M), its paths (P, A, T, M), the divergence (None: no row
+    diverged) and the frames (P, A, F, N, M) or None.
+    """
+    curves: Curves  # (P, A, runs, T)
     positions: np.ndarray  # (P, A, S, N, M) of the first run
     velocities: np.ndarray
     paths: dict  # PATHS -> (P, A, T, M) of the first run
@@ -206,7 +258,18 @@ class Outcome:
 
 
 def frame_iterations(cfg: Config) -> np.ndarray:
-    """The iterations 0, k, 2k, ... < T at which simulation.record_every = k records a frame (none when k = 0)."""
+    """The iterations 0, k, 2k, ... < T at which simulation.record_every = k records a frame (none when k = 0).
+
+    Parameters
+    ----------
+    cfg : Config
+        The scenario.
+
+    Returns
+    -------
+    numpy.ndarray
+        The frame iterations (int64).
+    """
     k = cfg.simulation.record_every
     return np.arange(0, cfg.simulation.iterations, k, dtype=np.int64) if k else np.zeros(0, np.int64)
 
@@ -214,11 +277,34 @@ def frame_iterations(cfg: Config) -> np.ndarray:
 def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None, progress=None,
                base_dir: Path | None = None, inputs=(), stages=None) -> Outcome:
     """Simulate every point x algorithm x run; chunks of runs share one batch each (``stages``:
-    the caller's stages, :func:`diffswarm.engine.insert`)."""
+    the caller's stages, :func:`diffswarm.engine.insert`).
+
+    Parameters
+    ----------
+    points : sequence of Config
+        The points (one batch).
+    run_ids : sequence of int
+        The runs' indices.
+    chunk_runs : int, optional
+        Runs per batch (default :func:`default_chunk`).
+    progress : progress bar, optional
+        Bar advanced per iteration (default: none).
+    base_dir : pathlib.Path, optional
+        Directory of relative file names.
+    inputs : sequence of Stage
+        Caller stages run first.
+    stages : optional
+        The caller's stages placed around named ones.
+
+    Returns
+    -------
+    Outcome
+        The curves, snapshots, paths, frames and divergence.
+    """
     cfg = points[0]
-    P, A, R, T = len(points), len(cfg.simulation.algorithms), len(run_ids), cfg.simulation.iterations
+    P, A, n_runs, T = len(points), len(cfg.simulation.algorithms), len(run_ids), cfg.simulation.iterations
     N, M = cfg.network.nodes, cfg.network.dim
-    curves = Curves(METRICS, P, A, R, T)
+    curves = Curves(METRICS, P, A, n_runs, T)
     snaps = {s: j for j, s in enumerate(cfg.simulation.snapshots)}
     pos = np.full((P * A, len(snaps), N, M), np.nan)
     vel = np.full((P * A, len(snaps), N, M), np.nan)
@@ -254,7 +340,7 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
         return (composition(cfg, batch, snapshot, inputs), ns, lambda: batch.tile(noise.next()),
                 lambda b: batch.label(b, run_ids=ids))
 
-    chunk = chunk_runs or default_chunk(cfg, R, P * A)
+    chunk = chunk_runs or default_chunk(cfg, n_runs, P * A)
     bar = progress if progress is not None else progress_bar.bar(0, "", False)
     diverged = engine.run_chunks(run_ids, chunk, build, T, curves, P, A, bar, stages)
     return Outcome(curves, pos.reshape(P, A, *pos.shape[1:]), vel.reshape(P, A, *vel.shape[1:]),
@@ -262,13 +348,32 @@ def run_points(points: Sequence[Config], run_ids, chunk_runs: int | None = None,
                    None if frames is None else tuple(f.reshape(P, A, n_frames, N, M) for f in frames))
 
 
-def memory_needed(cfg: Config, P: int, R: int, chunk_runs: int | None = None, keep_runs: bool = False):
-    """({part: bytes}, {part: the config field behind it}) of a request of P points x R runs: the
+def memory_needed(cfg: Config, P: int, n_runs: int, chunk_runs: int | None = None, keep_runs: bool = False):
+    """({part: bytes}, {part: the config field behind it}) of a request of P points x n_runs runs: the
     batch's state and neighbour tables (one chunk of runs at a time), the recorded curves, the
-    first run's snapshots, paths and frames, and the adaptive rule's pair memory."""
+    first run's snapshots, paths and frames, and the adaptive rule's pair memory.
+
+    Parameters
+    ----------
+    cfg : Config
+        The scenario.
+    P : int
+        Number of points.
+    n_runs : int
+        Runs per point and algorithm.
+    chunk_runs : int, optional
+        Runs per batch (default :func:`default_chunk`).
+    keep_runs : bool
+        Whether per-run curves are kept.
+
+    Returns
+    -------
+    tuple of dict
+        ``({part: bytes}, {part: config field})``.
+    """
     A, N, M, T = len(cfg.simulation.algorithms), cfg.network.nodes, cfg.network.dim, cfg.simulation.iterations
-    c = chunk_runs or default_chunk(cfg, R, P * A)
-    B = P * A * min(R, c)
+    c = chunk_runs or default_chunk(cfg, n_runs, P * A)
+    B = P * A * min(n_runs, c)
     if cfg.neighbors.rule == "nearest":
         K, tables = cfg.neighbors.n_nn + 1, 2
     else:  # one slot per link: twice the initial box's mean degree (the swarm compresses), at most N; measured
@@ -276,7 +381,7 @@ def memory_needed(cfg: Config, P: int, R: int, chunk_runs: int | None = None, ke
         ball = np.pi * cfg.neighbors.radius**2 if M == 2 else 4 / 3 * np.pi * cfg.neighbors.radius**3
         K, tables = int(min(N, max(8, 2 * N * ball / max(cfg.initial.size, 1e-9) ** M))), 6
     parts = {"state": 12 * B * N * M * 8, "neighbour tables": tables * B * N * K * 8,
-             "curves": (2 if keep_runs else 1) * (len(METRICS) + 2) * P * A * R * T * 8,
+             "curves": (2 if keep_runs else 1) * (len(METRICS) + 2) * P * A * n_runs * T * 8,
              "snapshots": 2 * P * A * len(cfg.simulation.snapshots) * N * M * 8, "paths": 2 * P * A * T * M * 8,
              "frames": 2 * P * A * len(frame_iterations(cfg)) * N * M * 8}
     if any_adaptive((ALGORITHMS[a] for a in cfg.simulation.algorithms), cfg.diffusion.combination):
@@ -284,20 +389,35 @@ def memory_needed(cfg: Config, P: int, R: int, chunk_runs: int | None = None, ke
     fields = {"state": "network.nodes", "neighbour tables": "network.nodes", "curves": "simulation.iterations",
               "snapshots": "simulation.snapshots", "paths": "simulation.iterations", "pair memory": "network.nodes",
               "frames": "simulation.record_every"}
-    if parts["curves"] >= max(parts.values()) and R * P > T:
+    if parts["curves"] >= max(parts.values()) and n_runs * P > T:
         fields["curves"] = "simulation.runs"
     return parts, fields
 
 
-def default_chunk(cfg: Config, R: int, rows_per_run: int = 1) -> int:
+def default_chunk(cfg: Config, n_runs: int, rows_per_run: int = 1) -> int:
     """Runs per batch: all of them unless the (B, N, K, M) work arrays get large (~64 MB each), or
-    the adaptive rule's pair memory (B N^2 values) passes a quarter of its limit."""
+    the adaptive rule's pair memory (B N^2 values) passes a quarter of its limit.
+
+    Parameters
+    ----------
+    cfg : Config
+        The scenario.
+    n_runs : int
+        Runs of the request.
+    rows_per_run : int
+        Batch rows per run (points x algorithms).
+
+    Returns
+    -------
+    int
+        Runs per batch, between 1 and ``n_runs``.
+    """
     N = cfg.network.nodes
     K = cfg.neighbors.n_nn if cfg.neighbors.rule == "nearest" else 32
     c = 8_000_000 // max(1, rows_per_run * N * K * cfg.network.dim)
     if any_adaptive((ALGORITHMS[a] for a in cfg.simulation.algorithms), cfg.diffusion.combination):
         c = min(c, weights.ADAPTIVE_MEMORY_LIMIT // 4 // max(1, rows_per_run * N * N * 8))
-    return int(max(1, min(R, c)))
+    return int(max(1, min(n_runs, c)))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -327,6 +447,44 @@ def simulate(config: Config | None = None, algorithms: Sequence[str] | None = No
     raise_on_divergence=False, the Dataset is returned with attribute ``diverged_at_iteration``).
     ``threads``: numba threads, a number or 'auto' (default: DIFFSWARM_THREADS, else 'auto', which
     gives way to other running work; :mod:`diffswarm.core.threads`); the numbers do not depend on it.
+
+    Parameters
+    ----------
+    config : Config, dict, str or path, optional
+        The scenario (default ``diffswarm.presets.paper()``).
+    algorithms : sequence of str, optional
+        Overrides ``simulation.algorithms``.
+    runs : int or sequence of int, optional
+        A run count or explicit run ids; overrides ``simulation.runs``.
+    iterations : int, optional
+        Overrides ``simulation.iterations`` (T).
+    seed : int, optional
+        Overrides ``simulation.seed``.
+    keep_runs : bool
+        Add per-run curves (a ``run`` dimension).
+    progress : bool
+        Show a progress bar.
+    chunk_runs : int, optional
+        Runs per batch (default: sized to the memory).
+    raise_on_divergence : bool
+        Raise :class:`SimulationDiverged` when a row diverges.
+    base_dir : str or pathlib.Path, optional
+        Directory of relative file names in the config.
+    inputs : sequence of Stage
+        Time-varying input stages, run first each iteration.
+    threads : int or str, optional
+        Numba threads, a number or ``"auto"``.
+    stages : dict, optional
+        The caller's stages around named ones (:func:`diffswarm.engine.insert`).
+
+    Returns
+    -------
+    xarray.Dataset
+        Curves of :data:`METRICS` (``msd``, ``msd_db``, ``msd_se``, ``step_size``, ``neighbors``, ...)
+        over (algorithm, iteration); ``capture``, ``captured`` and the tracking variables;
+        ``diverged_at`` (algorithm, run); ``positions``, ``velocities`` (algorithm, snapshot, node,
+        dim); ``target`` (dim); ``target_path``, ``centroid_path`` (algorithm, iteration, dim); with
+        ``simulation.record_every`` also ``frame_positions``, ``frame_velocities``.
     """
     cfg = _config(config)
     return one_point(lambda: simulate_batch([cfg], algorithms, runs, iterations, seed, keep_runs, progress, chunk_runs,
@@ -338,7 +496,24 @@ def simulate_batch(points: Sequence[Config], algorithms=None, runs=None, iterati
                    base_dir: str | Path | None = None, inputs=(), threads: int | str | None = None, stages=None) -> xr.Dataset:
     """Simulate several scenarios (points) that differ only in per-row parameters (mu, delta, xi,
     R, kappa, ...) and in their initial state and target, on one batch; the Dataset gains a
-    ``point`` dimension. Row (p, a, r) equals point p simulated alone, bit for bit."""
+    ``point`` dimension. Row (p, a, r) equals point p simulated alone, bit for bit.
+
+    Parameters
+    ----------
+    points : sequence of Config
+        The scenarios.
+    algorithms, runs, iterations, seed : optional
+        As in :func:`simulate`, for every point.
+    keep_runs, progress, chunk_runs, raise_on_divergence : optional
+        As in :func:`simulate`.
+    base_dir, inputs, threads, stages : optional
+        As in :func:`simulate`.
+
+    Returns
+    -------
+    xarray.Dataset
+        The variables of :func:`simulate` with a leading ``point`` dimension.
+    """
     overrides.flags("simulate", keep_runs=keep_runs, progress=progress, raise_on_divergence=raise_on_divergence)
     base_dir = overrides.base_dir("simulate", base_dir)
     inputs = overrides.stages("simulate", inputs)
@@ -372,15 +547,32 @@ def _config(c):
     return overrides.scenario(c, Config, EXAMPLE)
 
 
-def _n_chunks(cfg, R, chunk_runs, P):
-    c = chunk_runs or default_chunk(cfg, R, P * len(cfg.simulation.algorithms))
-    return -(-R // max(c, 1))
+def _n_chunks(cfg, n_runs, chunk_runs, P):
+    c = chunk_runs or default_chunk(cfg, n_runs, P * len(cfg.simulation.algorithms))
+    return -(-n_runs // max(c, 1))
 
 
 def dataset(out: Outcome, points: Sequence[Config], run_ids, keep_runs: bool) -> xr.Dataset:
     """The Dataset of a mobile simulation: curves over (point, algorithm, iteration) (see README),
     ``capture(point, algorithm, run)`` and the tracking variables (:func:`tracking_variables`), the first run's ``positions``/``velocities`` at the snapshots,
-    and the target."""
+    and the target.
+
+    Parameters
+    ----------
+    out : Outcome
+        What :func:`run_points` computed.
+    points : sequence of Config
+        The points.
+    run_ids : sequence of int
+        The runs' indices.
+    keep_runs : bool
+        Keep the per-run curves.
+
+    Returns
+    -------
+    xarray.Dataset
+        The variables of :func:`simulate` over (point, algorithm, ...).
+    """
     cfg = points[0]
     T = cfg.simulation.iterations
     dims = ("point", "algorithm", "run", "iteration")
@@ -418,7 +610,24 @@ def tracking_variables(dist: np.ndarray, lag: np.ndarray, radius: float) -> dict
     """Capture and tracking per run and run-averaged, from the per-run centroid distance and lag
     (..., run, iteration): ``capture`` = the first iteration with ||x-bar_i - w°(i)|| <= radius
     (NaN: never), ``captured`` = the fraction of runs that capture, and after capture the mean
-    centroid distance and the mean tracking lag (per run, and their run means)."""
+    centroid distance and the mean tracking lag (per run, and their run means).
+
+    Parameters
+    ----------
+    dist : numpy.ndarray (P, A, runs, T)
+        Per-run centroid distance ||x-bar_i - w°(i)||.
+    lag : numpy.ndarray (P, A, runs, T)
+        Per-run tracking lag.
+    radius : float
+        Capture radius.
+
+    Returns
+    -------
+    dict
+        {name: (dims, values, attrs)}: ``capture``, ``distance_after_capture``, ``tracking_lag``
+        over (point, algorithm, run); ``captured``, ``capture_mean``,
+        ``distance_after_capture_mean``, ``tracking_lag_mean`` over (point, algorithm).
+    """
     inside = dist <= radius
     first = np.where(inside.any(-1), inside.argmax(-1), -1).astype(float)
     first[first < 0] = np.nan

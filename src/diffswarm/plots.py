@@ -98,7 +98,24 @@ def _figure(w, h) -> Figure:
 def save(fig: Figure, stem, formats=("png",), dpi: int = DPI) -> list[Path]:
     """Write ``fig`` as ``stem.FORMAT`` for each of ``formats`` (``dpi`` sets the PNG's pixel size
     and the resolution of rasters inside a PDF or SVG). PDF and SVG are written without a date
-    and with fixed element ids, so the same figure gives the same bytes. Returns the paths."""
+    and with fixed element ids, so the same figure gives the same bytes. Returns the paths.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    stem : str or pathlib.Path
+        The file path without (or with a figure-format) suffix.
+    formats : sequence of str
+        File formats, each one of :data:`FORMATS`.
+    dpi : int
+        Resolution in dots per inch.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, one per format.
+    """
     paths = []
     for f in formats:
         if f not in FORMATS:
@@ -154,19 +171,52 @@ MSD_BAND = "band: ±2 SE of the run mean\n(dB, delta method)"
 
 def fig_msd(ds) -> Figure:
     """Fig. 2: transient network MSD in dB per algorithm, with a band of +-2 standard errors of the
-    run average."""
+    run average.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A mobile result (:func:`diffswarm.simulate`) with ``msd_db`` and ``msd_se`` over (algorithm, iteration).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     return _curve_figure(ds, "msd_db", "network MSD (dB)",
                          f"Transient network MSD, w° = {np.round(ds.target.values, 1).tolist()}, {ds.attrs['runs']} runs",
                          band=_msd_band, band_label=MSD_BAND)
 
 
 def fig_step_size(ds) -> Figure:
-    """Fig. 4: network-average step size mu-bar_i per algorithm."""
+    """Fig. 4: network-average step size mu-bar_i per algorithm.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A mobile result (:func:`diffswarm.simulate`) with ``step_size`` over (algorithm, iteration).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     return _curve_figure(ds, "step_size", r"mean step size $\bar\mu_i$ (dimensionless)", "Network-average step size")
 
 
 def fig_neighbors(ds) -> Figure:
-    """Fig. 5: average number of (other) nodes each node combines from, per algorithm."""
+    """Fig. 5: average number of (other) nodes each node combines from, per algorithm.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A mobile result (:func:`diffswarm.simulate`) with ``neighbors`` over (algorithm, iteration).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     return _curve_figure(ds, "neighbors", "mean |N_k| - 1 (nodes)", "Average number of neighbours per node")
 
 
@@ -198,7 +248,19 @@ def _free_corner(points, xlim, ylim):
 def fig_maneuvers(ds) -> Figure:
     """Fig. 3: the swarm of the first run at the snapshot iterations (each panel with a zoom that
     holds every node, arrows along the headings, the target marked), and a last panel with the
-    target's path and each algorithm's centroid path over the whole run."""
+    target's path and each algorithm's centroid path over the whole run.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A mobile result with ``snapshot``, ``positions`` and ``velocities`` (algorithm, snapshot, node,
+        dim), ``target`` (dim), and optionally ``target_path`` and ``centroid_path``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per snapshot and a last panel of the paths.
+    """
     snaps = ds.snapshot.values
     n = len(snaps)
     cols = 2 if n >= 1 else 1
@@ -293,16 +355,28 @@ def _trajectories(ax, ds, algs, styles, snaps, handles):
 
 
 def static_figure(ds) -> Figure:
-    """A static network: simulated MSD (solid, thin) against the exact theory (dashed), per strategy."""
+    """A static network: simulated MSD (solid, thin) against the exact theory (dashed), per algorithm.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A static result (:func:`diffswarm.simulate_static`) with ``msd_db`` and optionally
+        ``msd_theory`` over (algorithm, iteration).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     fig = _figure(7.8, 4.2)
     ax = fig.add_subplot()
-    names = [str(s) for s in ds.strategy.values]
+    names = [str(s) for s in ds.algorithm.values]
     styles = _styles(names)
     it = ds.iteration.values
     for j, s in enumerate(names):
         st = styles[s]
-        _line(ax, it, ds.msd_db.sel(strategy=s).values, s, st, j, len(names), lw=1.0, alpha=0.6, label=f"{s} (simulated)")
-        th = ds.msd_theory.sel(strategy=s).values if "msd_theory" in ds else np.full(len(it), np.nan)
+        _line(ax, it, ds.msd_db.sel(algorithm=s).values, s, st, j, len(names), lw=1.0, alpha=0.6, label=f"{s} (simulated)")
+        th = ds.msd_theory.sel(algorithm=s).values if "msd_theory" in ds else np.full(len(it), np.nan)
         if np.isfinite(th).any():
             ax.plot(it, 10 * np.log10(th), color="k", ls="--", lw=2.4, zorder=3)
             _line(ax, it, 10 * np.log10(th), s, st, j + 1, len(names) + 1, ls="--", zorder=4, label=f"{s} (theory)")
@@ -343,7 +417,21 @@ def _msd_panel(ax, ds, base, title, base_label, where="below"):
 def pursuit_figure(ds, base) -> Figure:
     """A moving target: (a) the target's path and each algorithm's centroid path (first run);
     (b) MSD against w°(i), with the still-target baseline dashed; (c) the centroid distance and
-    the capture radius."""
+    the capture radius.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The result of the scenario with the change (``target_path``, ``centroid_path``, ``msd_db``,
+        ``centroid_distance``, ``captured``, ``capture_mean``).
+    base : xarray.Dataset or None
+        The same scenario without the change (same seed), drawn dashed.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     fig = _figure(15, 5.6)
     axes = [fig.add_subplot(1, 3, k + 1) for k in range(3)]
     algs = [str(a) for a in ds.algorithm.values]
@@ -376,7 +464,20 @@ def pursuit_figure(ds, base) -> Figure:
 
 def faults_figure(ds, base) -> Figure:
     """Faults: (a) MSD over the live honest nodes, with the fault-free baseline dashed; (b) the live
-    fraction and the largest connected component's fraction of the live nodes."""
+    fraction and the largest connected component's fraction of the live nodes.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The result of the scenario with the change (``msd_db``, ``live_fraction``, ``component``).
+    base : xarray.Dataset or None
+        The same scenario without the change (same seed), drawn dashed.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     fig = _figure(11, 5.2)
     axes = [fig.add_subplot(1, 2, k + 1) for k in range(2)]
     _msd_panel(axes[0], ds, base, "(a) MSD over live nodes; dashed: nothing fails", "nothing fails (baseline)")
@@ -393,7 +494,20 @@ def faults_figure(ds, base) -> Figure:
 
 
 def attack_figure(ds, base) -> Figure:
-    """Adversaries: MSD of the honest nodes for every combiner, with the attack-free baseline dashed."""
+    """Adversaries: MSD of the honest nodes for every combiner, with the attack-free baseline dashed.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The result of the scenario with the change (``msd_db`` of the honest nodes).
+    base : xarray.Dataset or None
+        The same scenario without the change (same seed), drawn dashed.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     fig = _figure(8.6, 4.6)
     _msd_panel(fig.add_subplot(), ds, base, "MSD of the honest nodes under attack; dashed: nobody lies",
                "nobody lies (baseline)", where="right")
@@ -402,22 +516,34 @@ def attack_figure(ds, base) -> Figure:
 
 def tracking_figure(sweep) -> Figure:
     """Tracking MSD against the step size: theory curves (exact tier), simulated points with +-2 SE
-    bars, and the step that minimises the theory's tracking MSD."""
+    bars, and the step that minimises the theory's tracking MSD.
+
+    Parameters
+    ----------
+    sweep : xarray.Dataset
+        A tracking sweep (:func:`diffswarm.static.tracking_sweep`): ``msd_theory_grid``,
+        ``msd_steady``, ``msd_steady_se``, ``mu_opt``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     fig = _figure(7.8, 4.6)
     ax = fig.add_subplot()
-    names = [str(s) for s in sweep.strategy.values]
+    names = [str(s) for s in sweep.algorithm.values]
     styles = _styles(names)
     for j, s in enumerate(names):
         st = styles[s]
         grid = sweep.mu_grid.values
-        _line(ax, grid, 10 * np.log10(sweep.msd_theory_grid.sel(strategy=s).values), s, st, j, len(names),
+        _line(ax, grid, 10 * np.log10(sweep.msd_theory_grid.sel(algorithm=s).values), s, st, j, len(names),
               label=f"{s} (theory)")
-        m, se = sweep.msd_steady.sel(strategy=s).values, sweep.msd_steady_se.sel(strategy=s).values
+        m, se = sweep.msd_steady.sel(algorithm=s).values, sweep.msd_steady_se.sel(algorithm=s).values
         ax.errorbar(sweep.mu.values, 10 * np.log10(m), yerr=[10 * np.log10(m / np.maximum(m - 2 * se, m * 1e-3)),
                                                               10 * np.log10((m + 2 * se) / m)],
                     fmt=st["marker"], color=st["color"], ms=6, capsize=2, ls="none", gid=s,
                     label=f"{s} (simulated, bars: ±2 SE)")
-        ax.axvline(sweep.mu_opt.sel(strategy=s).item(), color=st["color"], lw=0.8, ls=":")
+        ax.axvline(sweep.mu_opt.sel(algorithm=s).item(), color=st["color"], lw=0.8, ls=":")
     ax.plot([], [], color="0.3", lw=0.8, ls=":", label="step minimising the\ntracking MSD (theory)")
     ax.set_xscale("log")
     ax.set_xlabel("step size mu (dimensionless)")
@@ -437,7 +563,26 @@ WORLD_FIGURES = {"pursuit": ("fig_pursuit", pursuit_figure), "faults": ("fig_fau
 
 
 def world_figures(ds, baselines: dict, out_dir, formats=("png",), dpi: int = DPI) -> list[Path]:
-    """The world figure of each change in ``baselines`` ({kind: baseline Dataset}) into ``out_dir``."""
+    """The world figure of each change in ``baselines`` ({kind: baseline Dataset}) into ``out_dir``.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The result of the scenario with its changes.
+    baselines : dict
+        {kind: baseline Dataset}, kind one of :data:`WORLD_FIGURES`.
+    out_dir : str or pathlib.Path
+        Directory of the files.
+    formats : sequence of str
+        File formats (:data:`FORMATS`).
+    dpi : int
+        Resolution in dots per inch.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
     out = Path(out_dir)
     return [p for k, b in baselines.items() for p in save(WORLD_FIGURES[k][1](ds, b), out / WORLD_FIGURES[k][0], formats, dpi)]
 
@@ -448,6 +593,23 @@ FIGURES = {"fig2_msd": fig_msd, "fig3_maneuvers": fig_maneuvers, "fig4_step_size
 
 
 def paper_figures(ds, out_dir, formats=("png",), dpi: int = DPI) -> list[Path]:
-    """Figs. 2-5 of ``ds`` into ``out_dir``, one file per figure and format."""
+    """Figs. 2-5 of ``ds`` into ``out_dir``, one file per figure and format.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A mobile result (:func:`diffswarm.simulate`).
+    out_dir : str or pathlib.Path
+        Directory of the files.
+    formats : sequence of str
+        File formats (:data:`FORMATS`).
+    dpi : int
+        Resolution in dots per inch.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
     out = Path(out_dir)
     return [p for name, fn in FIGURES.items() for p in save(fn(ds), out / name, formats, dpi)]

@@ -20,7 +20,18 @@ KINDS = ("pursuit", "faults", "attack")
 
 
 def changes(cfg: Config) -> tuple:
-    """The kinds of change a scenario has: a moving target, faults, adversaries."""
+    """The kinds of change a scenario has: a moving target, faults, adversaries.
+
+    Parameters
+    ----------
+    cfg : Config
+        The scenario.
+
+    Returns
+    -------
+    tuple of str
+        Its kinds of change, of :data:`KINDS` (empty: the paper's world).
+    """
     out = []
     if cfg.target.trajectory != "static":
         out.append("pursuit")
@@ -33,7 +44,20 @@ def changes(cfg: Config) -> tuple:
 
 def baseline(cfg: Config, kind: str) -> Config:
     """The scenario without the change ``kind``: a still target at the start, nothing failing, or
-    nobody lying; everything else (seed, runs, algorithms) the same."""
+    nobody lying; everything else (seed, runs, algorithms) the same.
+
+    Parameters
+    ----------
+    cfg : Config
+        The scenario.
+    kind : {"pursuit", "faults", "attack"}
+        The change to remove.
+
+    Returns
+    -------
+    Config
+        The scenario without it.
+    """
     if kind == "pursuit":
         return dataclasses.replace(cfg, target=dataclasses.replace(cfg.target, trajectory="static"))
     if kind == "faults":
@@ -44,5 +68,20 @@ def baseline(cfg: Config, kind: str) -> Config:
 
 
 def baselines(cfg: Config, simulate, **kw) -> dict:
-    """{kind: Dataset of the baseline} for every change the scenario has (``simulate``: the simulator)."""
+    """{kind: Dataset of the baseline} for every change the scenario has (``simulate``: the simulator).
+
+    Parameters
+    ----------
+    cfg : Config
+        The scenario.
+    simulate : callable
+        The simulator, ``simulate(config, **kw)`` (e.g. :func:`diffswarm.simulate`).
+    **kw
+        Passed to ``simulate``.
+
+    Returns
+    -------
+    dict
+        {kind: baseline Dataset}, one per change of :func:`changes`.
+    """
     return {k: simulate(baseline(cfg, k), **kw) for k in changes(cfg)}

@@ -20,6 +20,9 @@ CHECKPOINTS = (10, 100, 200, 300)
 
 @dataclass(frozen=True)
 class Claim:
+    """One of the seed paper's claims judged on a run: its statement, the figure it comes from, the
+    verdict ("HELD", "PARTLY HELD", "NOT HELD" or "CANNOT TELL") and the numbers behind it.
+    """
     name: str
     figure: str
     verdict: str  # "HELD" | "PARTLY HELD" | "NOT HELD" | "CANNOT TELL" (the run cannot decide it)
@@ -31,12 +34,38 @@ def _db(x):
 
 
 def checkpoints(ds) -> list[int]:
+    """The iterations at which the table and the MSD claim are read: those of :data:`CHECKPOINTS`
+    before the last iteration, then the last one, T - 1.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A mobile result.
+
+    Returns
+    -------
+    list of int
+        The checkpoint iterations.
+    """
     T = ds.sizes["iteration"]
     pts = [i for i in CHECKPOINTS if i < T - 1]
     return pts + [T - 1]
 
 
 def algorithm_table(ds: xr.Dataset) -> str:
+    """The Markdown table of the algorithms: MSD (dB) at the checkpoints, the mean neighbour
+    count, the messages per iteration and the arrival iteration (mean ± s.e. over the runs).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A mobile result with ``msd_db``, ``neighbors``, ``messages`` and ``capture``.
+
+    Returns
+    -------
+    str
+        The table in Markdown.
+    """
     pts = checkpoints(ds)
     head = ["algorithm"] + [f"MSD i={i} (dB)" if i != pts[-1] else f"MSD final i={i} (dB)" for i in pts] + [
         "mean neighbours", "messages / iteration", "arrival (centroid within %g)" % ds.attrs.get("capture_radius", 10)]
@@ -67,14 +96,41 @@ def _paired(ds, var_run, i, a="proposed", b="atc"):
 def decide(m: float, se: float) -> str:
     """'lower' or 'higher' when the paired mean differs from 0 by more than 2 SE; 'undecided'
     otherwise, and always when the SE is zero (up to rounding) or not finite: nothing to judge a
-    difference by."""
+    difference by.
+
+    Parameters
+    ----------
+    m : float
+        The mean of the paired per-run differences.
+    se : float
+        Its standard error.
+
+    Returns
+    -------
+    str
+        ``"lower"``, ``"higher"`` or ``"undecided"``.
+    """
     if not (np.isfinite(m) and np.isfinite(se)) or se <= 1e-12 * abs(m):  # zero up to rounding: identical runs
         return "undecided"
     return "lower" if m + 2 * se < 0 else ("higher" if m - 2 * se > 0 else "undecided")
 
 
 def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
-    """The paper's four claims, judged on ``ds`` (needs 'atc' and 'proposed' and per-run curves)."""
+    """The paper's four claims, judged on ``ds`` (needs 'atc' and 'proposed' and per-run curves).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A mobile result with per-run curves (``keep_runs``).
+    cfg : Config
+        Its scenario (the step-size settings mu_max, mu_min and far_test).
+
+    Returns
+    -------
+    list of Claim
+        The four claims (Figs. 2-5), or an empty list when 'atc', 'proposed' or per-run curves are
+        missing.
+    """
     algs = list(ds.algorithm.values)
     if not {"atc", "proposed"} <= set(algs) or "msd_run" not in ds:
         return []
@@ -154,6 +210,21 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
 
 
 def render(ds: xr.Dataset, cfg) -> str:
+    """The summary.md of a mobile run: the header, the algorithm table, any divergence, and the paper's
+    claims checked (only for a still target with no faults or adversaries).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A mobile result.
+    cfg : Config
+        Its scenario.
+
+    Returns
+    -------
+    str
+        The Markdown text.
+    """
     lines = ["# diffswarm summary", "",
              f"{ds.attrs['runs']} Monte Carlo runs x {ds.sizes['iteration']} iterations, seed {ds.attrs['seed']}, "
              f"N = {cfg.network.nodes}, M = {cfg.network.dim}, w° = {list(cfg.w_o)}; diffswarm {ds.attrs['diffswarm_version']}.",
@@ -184,15 +255,28 @@ def render(ds: xr.Dataset, cfg) -> str:
 
 
 def static_summary(ds) -> str:
+    """The summary.md of a static network: per algorithm the simulated steady-state MSD with its 2 s.e.
+    band, the exact theory, the first-order (tier 1) and Lyapunov (tier 2) values, and sim / theory.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A static result (:func:`diffswarm.simulate_static`).
+
+    Returns
+    -------
+    str
+        The Markdown text.
+    """
     db = lambda x: f"{10 * np.log10(x):.2f}" if np.isfinite(x) and x > 0 else "n/a"  # noqa: E731
     lines = ["# diffswarm static network", "",
              f"{ds.attrs['runs']} runs x {ds.sizes['iteration']} iterations, N = {ds.sizes['node_k']}, seed {ds.attrs['seed']}; "
              f"diffswarm {ds.attrs['diffswarm_version']}.", "",
-             "| strategy | simulated steady MSD (dB) | ± 2 s.e. (dB) | exact theory (dB) | first order (dB) | Lyapunov, tier 2 (dB) | sim / theory |",
+             "| algorithm | simulated steady MSD (dB) | ± 2 s.e. (dB) | exact theory (dB) | first order (dB) | Lyapunov, tier 2 (dB) | sim / theory |",
              "|---|---|---|---|---|---|---|"]
     value = lambda d, name: float(d[name]) if name in d else np.nan  # noqa: E731  (no theory variable: none computed)
-    for s in ds.strategy.values:
-        d = ds.sel(strategy=s)
+    for s in ds.algorithm.values:
+        d = ds.sel(algorithm=s)
         m, se, th = float(d.msd_steady), float(d.msd_steady_se), value(d, "msd_steady_theory")
         ratio = f"{m / th:.3f}" if np.isfinite(th) and th > 0 else ("n/a (noise-free: 0)" if th == 0 else "n/a")
         band = f"{10 * np.log10((m + 2 * se) / m):.2f}" if np.isfinite(se) and m > 0 else "n/a"
@@ -218,7 +302,20 @@ def _tail_db(ds, a, frac=0.25):
 
 def world_summary(ds, baselines: dict) -> str:
     """The comparison of a scenario with a moving target, faults or adversaries against its
-    baselines (diffswarm.pursuit): the same seed without the change."""
+    baselines (diffswarm.pursuit): the same seed without the change.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The result of the scenario with its changes.
+    baselines : dict
+        {kind: baseline Dataset}, kind in ``"pursuit"``, ``"faults"``, ``"attack"``.
+
+    Returns
+    -------
+    str
+        Markdown tables, one per change ("" without baselines).
+    """
     if not baselines:
         return ""
     lines = ["## Against the baseline", "",
@@ -261,18 +358,30 @@ def world_summary(ds, baselines: dict) -> str:
 
 
 def tracking_summary(sweep) -> str:
-    """The tracking sweep (static networks): simulated steady-state MSD against the exact theory per step."""
+    """The tracking sweep (static networks): simulated steady-state MSD against the exact theory per step.
+
+    Parameters
+    ----------
+    sweep : xarray.Dataset
+        A tracking sweep (:func:`diffswarm.static.tracking_sweep`).
+
+    Returns
+    -------
+    str
+        Markdown tables: per (algorithm, mu) the simulated and theoretical MSD, then each algorithm's
+        optimal step, minimal MSD and stability edge.
+    """
     lines = ["## Tracking a random walk: MSD against the step size", "",
              f"w°(i) = w°(i-1) + q_i, q_i ~ N(0, {sweep.attrs['q2']:g} I). Steps are multiples of ATC's optimal step.", "",
-             "| strategy | mu | simulated (dB) | ± 2 s.e. (dB) | exact theory (dB) | sim / theory |", "|---|---|---|---|---|---|"]
-    for s in sweep.strategy.values:
+             "| algorithm | mu | simulated (dB) | ± 2 s.e. (dB) | exact theory (dB) | sim / theory |", "|---|---|---|---|---|---|"]
+    for s in sweep.algorithm.values:
         for mu in sweep.mu.values:
-            d = sweep.sel(strategy=s, mu=mu)
+            d = sweep.sel(algorithm=s, mu=mu)
             m, se, th = float(d.msd_steady), float(d.msd_steady_se), float(d.msd_steady_theory)
             lines.append(f"| {s} | {mu:.4g} | {10 * np.log10(m):.2f} | {10 * np.log10((m + 2 * se) / m):.2f} | "
                          f"{10 * np.log10(th):.2f} | {m / th:.3f} |")
-    lines += ["", "| strategy | optimal mu | minimal tracking MSD (dB) | stability edge |", "|---|---|---|---|"]
-    for s in sweep.strategy.values:
-        d = sweep.sel(strategy=s)
+    lines += ["", "| algorithm | optimal mu | minimal tracking MSD (dB) | stability edge |", "|---|---|---|---|"]
+    for s in sweep.algorithm.values:
+        d = sweep.sel(algorithm=s)
         lines.append(f"| {s} | {float(d.mu_opt):.4g} | {10 * np.log10(float(d.msd_opt)):.2f} | {float(d.mu_edge):.4g} |")
     return "\n".join(lines) + "\n"

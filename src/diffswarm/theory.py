@@ -140,10 +140,10 @@ def _check_arguments(fn, args: dict) -> None:
             raise TypeError(f"{fn}: M must be an integer (the number of taps), got {M!r}")
         if M < 1:
             raise ValueError(f"{fn}: M must be >= 1, got {M}")
-    if "R" in args:
-        R = _numeric(fn, "R", args["R"])
+    if "R_u" in args:
+        R = _numeric(fn, "R_u", args["R_u"])
         if R.ndim != 3 or R.shape[1] != R.shape[2] or (N is not None and R.shape[0] != N):
-            raise ValueError(f"{fn}: R must be (N, M, M) regressor covariances, got shape {R.shape}")
+            raise ValueError(f"{fn}: R_u must be (N, M, M) regressor covariances, got shape {R.shape}")
     if "order" in args:
         _order_recursion(fn, args["order"])
     if "regressor" in args and args["regressor"] not in ("gaussian", "sphere", "identity"):
@@ -485,7 +485,7 @@ def _tier2(rec, A, C, mu, R, sigma_v2):
 
 
 @checked
-def error_recursion(A, C, mu, R, *, sigma_v2, order: str = "atc"):
+def error_recursion(A, C, mu, R_u, *, sigma_v2, order: str = "atc"):
     """(B, Q) of the mean-regressor recursion W_i = B W_{i-1} B^T + Q (tier 2).
 
     B = calX - calY calM calR calZ,   Q = calY calM calG calM calY^T,
@@ -501,7 +501,7 @@ def error_recursion(A, C, mu, R, *, sigma_v2, order: str = "atc"):
         Combination and data-sharing matrices.
     mu, sigma_v2 : float or array_like
         Step sizes and noise variances (a scalar, one value, or one per node).
-    R : (N, M, M) array_like
+    R_u : (N, M, M) array_like
         Regressor covariances R_l.
     order : str
         A registered update order with a recursion (default ``"atc"``).
@@ -510,6 +510,7 @@ def error_recursion(A, C, mu, R, *, sigma_v2, order: str = "atc"):
     -------
     B, Q : (N M, N M) ndarray
     """
+    R = R_u  # the regressor covariances R_{u,l} (N, M, M)
     R = np.asarray(R, float)
     return _tier2(_order_recursion("error_recursion", order), A, C, mu, R, sigma_v2)
 
@@ -551,7 +552,7 @@ class MSDResult:
 
 
 @checked
-def lyapunov_msd(A, C, mu, R, *, sigma_v2, order: str = "atc", iterations: int | None = None, w_o=None, change=None,
+def lyapunov_msd(A, C, mu, R_u, *, sigma_v2, order: str = "atc", iterations: int | None = None, w_o=None, change=None,
                  Q=None) -> MSDResult:
     """Tier 2: the steady state of W = B W B^T + Q_v and, if asked, its transient.
 
@@ -566,7 +567,7 @@ def lyapunov_msd(A, C, mu, R, *, sigma_v2, order: str = "atc", iterations: int |
 
     Parameters
     ----------
-    A, C, mu, R, sigma_v2, order
+    A, C, mu, R_u, sigma_v2, order
         As in :func:`error_recursion`.
     iterations : int, optional
         Length of the transient (needs ``w_o``).
@@ -581,6 +582,7 @@ def lyapunov_msd(A, C, mu, R, *, sigma_v2, order: str = "atc", iterations: int |
     -------
     MSDResult
     """
+    R = R_u  # the regressor covariances R_{u,l} (N, M, M)
     B, Qv = error_recursion(A, C, mu, R, sigma_v2=sigma_v2, order=order)
     _check_radius(B, "mean")
     N, M = np.asarray(R).shape[:2]
@@ -607,12 +609,12 @@ def lyapunov_msd(A, C, mu, R, *, sigma_v2, order: str = "atc", iterations: int |
 
 
 @checked
-def error_recursion_radius(A, C, mu, R, *, order: str = "atc") -> float:
+def error_recursion_radius(A, C, mu, R_u, *, order: str = "atc") -> float:
     """Spectral radius rho(B) of the tier-2 (and mean) error recursion B = calX - calY calM calR calZ.
 
     Parameters
     ----------
-    A, C, mu, R, order
+    A, C, mu, R_u, order
         As in :func:`error_recursion`.
 
     Returns
@@ -620,18 +622,19 @@ def error_recursion_radius(A, C, mu, R, *, order: str = "atc") -> float:
     float
         rho(B); UnstableError if it is >= 1.
     """
+    R = R_u  # the regressor covariances R_{u,l} (N, M, M)
     B, _ = error_recursion(A, C, mu, R, sigma_v2=np.zeros(np.asarray(R).shape[0]), order=order)
     return _check_radius(B, "mean")
 
 
 @checked
-def mean_error(A, C, mu, R, *, w_o, iterations: int, order: str = "atc") -> np.ndarray:
+def mean_error(A, C, mu, R_u, *, w_o, iterations: int, order: str = "atc") -> np.ndarray:
     """The exact mean error (model.md 3.4): E w~_i = B E w~_{i-1}, E w~_{-1} = 1 kron w° (w_{k,-1} = 0),
     B = calX - calY calM calR calZ of :func:`error_recursion`.
 
     Parameters
     ----------
-    A, C, mu, R, order
+    A, C, mu, R_u, order
         As in :func:`error_recursion`.
     w_o : (M,) array_like
         The true w°.
@@ -643,6 +646,7 @@ def mean_error(A, C, mu, R, *, w_o, iterations: int, order: str = "atc") -> np.n
     (iterations, N, M) ndarray
         E w~_{k,i}.
     """
+    R = R_u  # the regressor covariances R_{u,l} (N, M, M)
     R = np.asarray(R, float)
     N, M = R.shape[:2]
     B, _ = _tier2(_order_recursion("mean_error", order), A, C, mu, R, np.zeros(N))
@@ -795,7 +799,18 @@ class ExactRecursion:
         return self._sandwich(Xt, Xt, W) - cross + self._sandwich(Yt, Yt, inner)
 
     def mean_step(self, m):
-        """E w~_i from E w~_{i-1} (rows = nodes, (N, M)): m <- X m - Y diag(mu r) Z m (R isotropic)."""
+        """E w~_i from E w~_{i-1} (rows = nodes, (N, M)): m <- X m - Y diag(mu r) Z m (R isotropic).
+
+        Parameters
+        ----------
+        m : (N, M) ndarray
+            E w~_{i-1}, one row per node.
+
+        Returns
+        -------
+        (N, M) ndarray
+            E w~_i.
+        """
         Xt, Yt, Zt = self._t
         f = 1 - self.mu * self.r
         X = None if Xt is None else Xt.T
@@ -813,18 +828,46 @@ class ExactRecursion:
         return self._affine(W if self._walk is None else W + self._walk)
 
     def linear(self, W):
-        """The homogeneous part T(W) - T(0) (without the walk, which only shifts the constant)."""
+        """The homogeneous part T(W) - T(0) (without the walk, which only shifts the constant).
+
+        Parameters
+        ----------
+        W : (N, N, M, M) ndarray
+            A second-moment matrix as blocks W[k, m].
+
+        Returns
+        -------
+        (N, N, M, M) ndarray
+            T(W) - T(0).
+        """
         return self._affine(W) - self._affine(np.zeros_like(W))
 
     def initial(self, w_o):
-        """W_{-1} for w_{k,-1} = 0: every block w° w°^T."""
+        """W_{-1} for w_{k,-1} = 0: every block w° w°^T.
+
+        Parameters
+        ----------
+        w_o : (M,) array_like
+            The target w°.
+
+        Returns
+        -------
+        (N, N, M, M) ndarray
+            W_{-1} = (1 1^T) kron w° w°^T as blocks.
+        """
         w_o = np.asarray(w_o, float)
         return np.broadcast_to(np.outer(w_o, w_o), (self.N, self.N, self.M, self.M)).copy()
 
     _DENSE = 24  # N M up to this: build the (N M)^2 x (N M)^2 operator and use dense linear algebra
 
     def dense_operator(self) -> np.ndarray:
-        """The homogeneous part of T as a matrix on vec(W) (columns: T applied to unit blocks)."""
+        """The homogeneous part of T as a matrix on vec(W) (columns: T applied to unit blocks).
+
+        Returns
+        -------
+        ((N M)^2, (N M)^2) ndarray
+            The matrix of T_lin on vec(W) (blocks flattened row-major by (k, a, m, b)).
+        """
         n = self.N * self.M
         T = np.empty((n * n, n * n))
         zero = self._affine(np.zeros((self.N, self.N, self.M, self.M)))  # = linear(E) column by column, T(0) once
@@ -838,7 +881,18 @@ class ExactRecursion:
         """Spectral radius of the mean-square operator: dense eigenvalues for small N M, else an
         implicitly restarted Arnoldi iteration (ARPACK) on the operator to relative accuracy
         ``tol``, for the few eigenvalues of largest modulus, so that a small gap between the top
-        eigenvalues (nearly equal nodes) cannot hide the largest one."""
+        eigenvalues (nearly equal nodes) cannot hide the largest one.
+
+        Parameters
+        ----------
+        tol : float
+            Relative accuracy of the Arnoldi iteration.
+
+        Returns
+        -------
+        float
+            rho(T_lin); mean-square stable when < 1.
+        """
         n = self.N * self.M
         if n <= self._DENSE:
             return float(np.max(np.abs(np.linalg.eigvals(self.dense_operator()))))
@@ -861,7 +915,25 @@ class ExactRecursion:
 
     def steady(self, tol: float = 1e-13, max_iter: int = 2_000_000) -> np.ndarray:
         """The fixed point W = T(W) (with a walk, W = T(W + (1 1^T) kron Q)): a direct solve
-        (I - T_lin) vec W = vec T(0) for small N M, else iteration to relative change < tol."""
+        (I - T_lin) vec W = vec T(0) for small N M, else iteration to relative change < tol.
+
+        Parameters
+        ----------
+        tol : float
+            Relative change at which the iteration stops (large N M).
+        max_iter : int
+            Iteration limit.
+
+        Returns
+        -------
+        (N, N, M, M) ndarray
+            The steady-state W_inf; MSD_k = Tr W_kk and the network MSD Tr W / N.
+
+        Raises
+        ------
+        UnstableError
+            When rho(T_lin) >= 1, or the solution is not finite or does not converge.
+        """
         n = self.N * self.M
         rad = self.radius()
         if rad >= 1:

@@ -17,7 +17,13 @@ FRACTION = 0.8
 
 
 def available_bytes() -> int | None:
-    """Memory available to a new allocation (Linux MemAvailable; else free physical pages; None: unknown)."""
+    """Memory available to a new allocation (Linux MemAvailable; else free physical pages; None: unknown).
+
+    Returns
+    -------
+    int or None
+        Bytes available, or None when unknown.
+    """
     try:
         with open("/proc/meminfo", encoding="ascii") as f:
             for line in f:
@@ -32,12 +38,46 @@ def available_bytes() -> int | None:
 
 
 def gib(n: float) -> str:
+    """A byte count as text, in GiB from 0.1 GiB up, else in MiB.
+
+    Parameters
+    ----------
+    n : float
+        Bytes.
+
+    Returns
+    -------
+    str
+        E.g. "1.5 GiB" or "12.3 MiB".
+    """
     return f"{n / 1024**3:.3g} GiB" if n >= 1024**3 / 10 else f"{n / 1024**2:.3g} MiB"
 
 
 def check(parts: dict, fields: dict, available: int | None = None, hint: str = "chunk_runs") -> int:
     """Refuse (ConfigError naming the field behind the largest part) when the sum of ``parts``
-    ({what: bytes}) passes FRACTION of the available memory; returns the total."""
+    ({what: bytes}) passes FRACTION of the available memory; returns the total.
+
+    Parameters
+    ----------
+    parts : dict
+        what -> estimated bytes.
+    fields : dict
+        what -> the config field path to name in the error.
+    available : int, optional
+        Bytes available (default: :func:`available_bytes`).
+    hint : str, optional
+        The further remedy named in the message.
+
+    Returns
+    -------
+    int
+        The total estimated bytes.
+
+    Raises
+    ------
+    ConfigError
+        If the total passes FRACTION of the available memory.
+    """
     total = int(sum(parts.values()))
     avail = available_bytes() if available is None else available
     if avail is not None and total > FRACTION * avail:

@@ -15,12 +15,27 @@ from ..errors import ConfigError
 
 
 class Real:
-    """A real number in an interval; ``lo_open``/``hi_open`` make an end strict."""
+    """A real number in an interval; ``lo_open``/``hi_open`` make an end strict.
+
+    Parameters
+    ----------
+    lo, hi : float, optional
+        Lower and upper bounds (None: unbounded).
+    lo_open, hi_open : bool, optional
+        Exclude the bound itself.
+    """
 
     def __init__(self, lo=None, hi=None, lo_open=False, hi_open=False):
         self.lo, self.hi, self.lo_open, self.hi_open = lo, hi, lo_open, hi_open
 
     def describe(self) -> str:
+        """What the constraint allows, as the message fragment of a :class:`ConfigError`.
+
+        Returns
+        -------
+        str
+            E.g. "must be a number >= 0 and < 2".
+        """
         parts = []
         if self.lo is not None:
             parts.append(f"{'>' if self.lo_open else '>='} {self.lo:g}")
@@ -47,6 +62,13 @@ class Int(Real):
     integral (TOML ``runs = 1e3`` is a float), so that an integer field never silently rounds."""
 
     def describe(self) -> str:
+        """What the constraint allows, as the message fragment of a :class:`ConfigError`.
+
+        Returns
+        -------
+        str
+            E.g. "must be an integer >= 1".
+        """
         parts = ([f">= {self.lo}"] if self.lo is not None else []) + ([f"<= {self.hi}"] if self.hi is not None else [])
         return "must be an integer " + " and ".join(parts) if parts else "must be an integer"
 
@@ -64,16 +86,30 @@ class Int(Real):
 
 class Choice:
     """One of a set of values: a fixed collection, or a callable that gives the current set (so that
-    a name registered after import, e.g. a new combination rule, is accepted)."""
+    a name registered after import, e.g. a new combination rule, is accepted).
+
+    Parameters
+    ----------
+    options : iterable or callable
+        The allowed values, or () -> the allowed values (read at each check).
+    """
 
     def __init__(self, options):
         self._options = options if callable(options) else tuple(options)
 
     @property
     def options(self) -> tuple:
+        """The allowed values now, as a tuple."""
         return tuple(self._options()) if callable(self._options) else self._options
 
     def describe(self) -> str:
+        """What the constraint allows, as the message fragment of a :class:`ConfigError`.
+
+        Returns
+        -------
+        str
+            "must be one of ..." with the options listed.
+        """
         return "must be one of " + ", ".join(repr(o) for o in self.options)
 
     def __call__(self, value, path):
@@ -87,7 +123,15 @@ class Choice:
 
 
 class Bool:
+    """A boolean (true or false); 0 and 1 are refused."""
     def describe(self) -> str:
+        """What the constraint allows, as the message fragment of a :class:`ConfigError`.
+
+        Returns
+        -------
+        str
+            "must be true or false".
+        """
         return "must be true or false"
 
     def __call__(self, value, path):
@@ -100,6 +144,13 @@ class Text:
     """A string."""
 
     def describe(self) -> str:
+        """What the constraint allows, as the message fragment of a :class:`ConfigError`.
+
+        Returns
+        -------
+        str
+            "must be a string".
+        """
         return "must be a string"
 
     def __call__(self, value, path):
@@ -109,12 +160,27 @@ class Text:
 
 
 class ListOf:
-    """A list whose items each satisfy ``item``; ``min_len`` bounds its length."""
+    """A list whose items each satisfy ``item``; ``min_len`` bounds its length.
+
+    Parameters
+    ----------
+    item : constraint
+        The constraint every item satisfies.
+    min_len : int, optional
+        The fewest items allowed.
+    """
 
     def __init__(self, item, min_len=0):
         self.item, self.min_len = item, min_len
 
     def describe(self) -> str:
+        """What the constraint allows, as the message fragment of a :class:`ConfigError`.
+
+        Returns
+        -------
+        str
+            "must be a list whose items each ...".
+        """
         return f"must be a list whose items each {self.item.describe().removeprefix('must ')}"
 
     def __call__(self, value, path):
@@ -128,6 +194,25 @@ class ListOf:
 def param(default, check, doc: str, row: bool = False, units: str | None = None):
     """Declare a config field (or a stage's own parameter): its default, its constraint, the doc
     line written to TOML, whether it is a per-row parameter (``row``) and, for a stage's own
-    parameter, its units (config fields take theirs from :mod:`diffswarm.core.units`)."""
+    parameter, its units (config fields take theirs from :mod:`diffswarm.core.units`).
+
+    Parameters
+    ----------
+    default : object
+        The default value (a list or tuple becomes a default factory).
+    check : callable
+        The constraint, check(value, path) -> value.
+    doc : str
+        One line of documentation, written to TOML.
+    row : bool, optional
+        A per-row parameter: may differ across the points of a batch.
+    units : str, optional
+        Units of a stage's own parameter.
+
+    Returns
+    -------
+    dataclasses.Field
+        A dataclass field with the metadata check, doc, row and units.
+    """
     kw = {"default_factory": lambda: default} if isinstance(default, (list, tuple)) else {"default": default}
     return field(metadata={"check": check, "doc": doc, "row": row, "units": units}, **kw)

@@ -21,7 +21,28 @@ from .units import describe, undescribed
 
 def curve_variables(values: dict, docs: dict, dims: tuple, keep_runs: bool, se=("msd",), decibels=("msd",)) -> dict:
     """Variables of per-run curves ``values[name]`` with dims (*dims[:-2], 'run', 'iteration'):
-    the run mean ``name`` (and ``name_db``, ``name_se`` where asked), and ``name_run`` if keep_runs."""
+    the run mean ``name`` (and ``name_db``, ``name_se`` where asked), and ``name_run`` if keep_runs.
+
+    Parameters
+    ----------
+    values : dict
+        name -> per-run curves, an array with dims ``dims`` (e.g. (P, runs, T)).
+    docs : dict
+        name -> long name (default: the name).
+    dims : tuple of str
+        Dimension names of every ``values`` array; they include 'run' and end with 'iteration'.
+    keep_runs : bool
+        Also return the per-run curves as ``name_run``.
+    se : tuple of str, optional
+        Names that get a standard error ``name_se`` over runs.
+    decibels : tuple of str, optional
+        Names that get ``name_db`` = 10 log10(run mean).
+
+    Returns
+    -------
+    dict
+        Variable name -> (dims, data, attrs) tuples, ready for ``xarray.Dataset``.
+    """
     axis = dims.index("run")
     mean_dims = dims[:axis] + dims[axis + 1:]
     data = {}
@@ -38,15 +59,54 @@ def curve_variables(values: dict, docs: dict, dims: tuple, keep_runs: bool, se=(
 
 
 def attributes(title: str, scenario, seed: int, runs: int, **extra) -> dict:
-    """The attributes every results file carries. The seed is text, because NetCDF3 attributes hold
-    at most 32-bit integers and a seed may have up to 128 bits (:func:`load` turns it back)."""
-    return {"title": title, "config": scenario.to_toml(), "seed": str(int(seed)), "runs": int(runs),
-            "diffswarm_version": __version__, **extra}
+    """The attributes every results file carries, its network kind (the scenario's ``kind``) among
+    them. The seed is text, because NetCDF3 attributes hold at most 32-bit integers and a seed may
+    have up to 128 bits (:func:`load` turns it back).
+
+    Parameters
+    ----------
+    title : str
+        The Dataset's title.
+    scenario : Scenario
+        The scenario simulated (its ``kind`` and TOML are stored).
+    seed : int
+        The master seed (stored as text).
+    runs : int
+        The number of Monte Carlo runs.
+    **extra
+        Further attributes, stored as given.
+
+    Returns
+    -------
+    dict
+        Attribute name -> value.
+    """
+    return {"title": title, "kind": scenario.kind, "config": scenario.to_toml(), "seed": str(int(seed)),
+            "runs": int(runs), "diffswarm_version": __version__, **extra}
 
 
 def one_point(simulate_batch, raise_on_divergence: bool) -> xr.Dataset:
     """The Dataset of a batch of one point, without its ``point`` dimension; a diverged run's partial
-    Dataset too (raised, or returned when ``raise_on_divergence`` is false)."""
+    Dataset too (raised, or returned when ``raise_on_divergence`` is false).
+
+    Parameters
+    ----------
+    simulate_batch : callable
+        () -> Dataset with a ``point`` dimension of length 1.
+    raise_on_divergence : bool
+        Re-raise :class:`SimulationDiverged` (with the partial Dataset on it) instead of returning
+        the partial Dataset.
+
+    Returns
+    -------
+    xarray.Dataset
+        The point's Dataset without the ``point`` dimension.
+
+    Raises
+    ------
+    SimulationDiverged
+        If a run diverged and ``raise_on_divergence`` is true.
+    """
     try:
         ds = simulate_batch()
     except SimulationDiverged as exc:
@@ -58,7 +118,20 @@ def one_point(simulate_batch, raise_on_divergence: bool) -> xr.Dataset:
 
 
 def check_writable(paths, force: bool) -> None:
-    """Refuse to overwrite existing outputs (unless ``force``) before any work is done."""
+    """Refuse to overwrite existing outputs (unless ``force``) before any work is done.
+
+    Parameters
+    ----------
+    paths : iterable of str or Path
+        The output files to be written.
+    force : bool
+        Allow overwriting existing files.
+
+    Raises
+    ------
+    OutputExistsError
+        If a path exists and ``force`` is false.
+    """
     for p in map(Path, paths):
         if p.exists() and not force:
             raise OutputExistsError(f"{p} exists; pass --force to overwrite")
@@ -70,7 +143,22 @@ WIDE = ("run",)
 
 def save(ds: xr.Dataset, path, force: bool = False) -> Path:
     """Write NetCDF (NetCDF3 via scipy: no extra dependency), through a temporary file. Integer
-    coordinates past 32 bits are written as text and read back as int64 by :func:`load`."""
+    coordinates past 32 bits are written as text and read back as int64 by :func:`load`.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The results.
+    path : str or Path
+        The NetCDF file to write.
+    force : bool, optional
+        Overwrite an existing file.
+
+    Returns
+    -------
+    Path
+        The path written.
+    """
     if not isinstance(ds, xr.Dataset):
         raise TypeError(f"save_results: ds must be an xarray Dataset, got {type(ds).__name__}")
     if not isinstance(path, (str, Path)):
@@ -94,7 +182,20 @@ def save(ds: xr.Dataset, path, force: bool = False) -> Path:
 def write_whole(path: Path, write) -> Path:
     """``write(tmp)`` into a temporary file beside ``path`` (same suffix, so writers that go by
     it choose the same format), then rename it into place: a reader sees the old file or the
-    whole new one, and a failed write leaves nothing behind."""
+    whole new one, and a failed write leaves nothing behind.
+
+    Parameters
+    ----------
+    path : Path
+        The final file.
+    write : callable
+        write(tmp_path) writes the whole file to ``tmp_path``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.part{path.suffix}")
     try:
@@ -107,7 +208,18 @@ def write_whole(path: Path, write) -> Path:
 
 
 def load(path) -> xr.Dataset:
-    """Read a results file written by :func:`save` (fully into memory)."""
+    """Read a results file written by :func:`save` (fully into memory).
+
+    Parameters
+    ----------
+    path : str or Path
+        A NetCDF results file.
+
+    Returns
+    -------
+    xarray.Dataset
+        The results, loaded into memory, with wide integer coordinates back as int64.
+    """
     if not isinstance(path, (str, Path)):
         raise TypeError(f"load_results: path must be a str or Path, got {type(path).__name__}")
     p = Path(path)

@@ -20,13 +20,39 @@ from .batch import Rows
 
 
 def purpose_of(name: str) -> int:
-    """A stable stream id for an input stage called ``name`` (crc32: the same on every machine)."""
+    """A stable stream id for an input stage called ``name`` (crc32: the same on every machine).
+
+    Parameters
+    ----------
+    name : str
+        The input stage's name.
+
+    Returns
+    -------
+    int
+        crc32 of the UTF-8 name.
+    """
     return zlib.crc32(name.encode("utf-8"))
 
 
 def label(kind: str, name: str, params: dict) -> str:
     """'target circle(radius=30.0, ...)': how an input stage is named (in a Dataset's attributes,
-    and in the state name of its memory)."""
+    and in the state name of its memory).
+
+    Parameters
+    ----------
+    kind : str
+        The stage kind, e.g. 'target' or 'fault'.
+    name : str
+        The stage's registered name.
+    params : dict
+        Its parameters, name -> value.
+
+    Returns
+    -------
+    str
+        ``"kind name(k=v, ...)"``.
+    """
     args = ", ".join(f"{k}={np.asarray(v).tolist()!r}" for k, v in params.items())
     return f"{kind} {name}({args})"
 
@@ -47,6 +73,7 @@ class InputContext:
 
     @property
     def B(self) -> int:
+        """B, the number of batch rows."""
         return self.rows.B
 
     def _generators(self):
@@ -56,13 +83,46 @@ class InputContext:
         return gens
 
     def per_run(self, fn) -> np.ndarray:
-        """fn(generator) -> array for each run, stacked and tiled to rows (B, ...): any per-run draw."""
+        """fn(generator) -> array for each run, stacked and tiled to rows (B, ...): any per-run draw.
+
+        Parameters
+        ----------
+        fn : callable
+            fn(generator) -> array of shape (...), one run's draw.
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, ...) the run draws, tiled to rows.
+        """
         return self.rows.tile(np.stack([fn(g) for g in self._generators()]))
 
     def normal(self, *shape) -> np.ndarray:
-        """Standard normals (B, *shape): one block per run from its input stream, tiled to rows."""
+        """Standard normals (B, *shape): one block per run from its input stream, tiled to rows.
+
+        Parameters
+        ----------
+        *shape : int
+            Shape of one run's draw.
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, *shape) standard normals.
+        """
         return self.per_run(lambda g: g.standard_normal(shape))
 
     def uniform(self, *shape) -> np.ndarray:
-        """Uniforms on [0, 1) (B, *shape), per run as :meth:`normal`."""
+        """Uniforms on [0, 1) (B, *shape), per run as :meth:`normal`.
+
+        Parameters
+        ----------
+        *shape : int
+            Shape of one run's draw.
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, *shape) uniforms on [0, 1).
+        """
         return self.per_run(lambda g: g.random(shape))

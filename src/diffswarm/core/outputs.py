@@ -47,6 +47,18 @@ def _exchange(a: Path, b: Path) -> bool:
 
 
 def read_mark(out: Path) -> dict | None:
+    """The completion mark of an output set.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder.
+
+    Returns
+    -------
+    dict or None
+        The parsed ``.diffswarm-set.json``, or None when it is missing or unreadable.
+    """
     try:
         return json.loads((Path(out) / MARK).read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -55,7 +67,17 @@ def read_mark(out: Path) -> dict | None:
 
 class OutputSet:
     """``with OutputSet(out, force).writing() as tmp: ...`` writes into ``tmp``; call
-    :meth:`commit` to move it into place. Check the target with :meth:`check` before computing."""
+    :meth:`commit` to move it into place. Check the target with :meth:`check` before computing.
+
+    Parameters
+    ----------
+    out : str or Path
+        The output folder.
+    force : bool, optional
+        Replace an earlier set at ``out``.
+    command : str, optional
+        The command name recorded in the mark.
+    """
 
     def __init__(self, out, force: bool = False, command: str = ""):
         self.out = Path(out).absolute()
@@ -96,7 +118,13 @@ class OutputSet:
                                     "the folder first (--force replaces only a run's own files)")
 
     def begin(self) -> Path:
-        """A fresh temporary folder to write the set into."""
+        """A fresh temporary folder to write the set into.
+
+        Returns
+        -------
+        Path
+            The temporary folder (emptied), beside ``out``.
+        """
         self._clean_stale()
         shutil.rmtree(self.tmp, ignore_errors=True)
         try:
@@ -106,10 +134,28 @@ class OutputSet:
         return self.tmp
 
     def abort(self) -> None:
+        """Remove the temporary folder; ``out`` is left as it was."""
         shutil.rmtree(self.tmp, ignore_errors=True)
 
     def commit(self, config_text: str, seed, status: str = "complete", **extra) -> Path:
-        """Write the mark, then move the set into place as a whole."""
+        """Write the mark, then move the set into place as a whole.
+
+        Parameters
+        ----------
+        config_text : str
+            The scenario's TOML (stored with its SHA-256).
+        seed : int
+            The master seed (stored as text).
+        status : str, optional
+            'complete' or 'diverged'.
+        **extra
+            Further entries of the mark.
+
+        Returns
+        -------
+        Path
+            ``out``, now holding the new set.
+        """
         files = sorted(p.name for p in self.tmp.iterdir())
         mark = {"command": self.command, "status": status, "config_sha256": hashlib.sha256(config_text.encode()).hexdigest(),
                 "config": config_text, "seed": str(seed), "diffswarm_version": __version__, "files": files,

@@ -117,7 +117,22 @@ class _Bar:
 
 
 def bar(total: int, desc: str, enabled: bool):
-    """A tqdm bar of ``total`` iterations that appears after a second, or a silent stand-in."""
+    """A tqdm bar of ``total`` iterations that appears after a second, or a silent stand-in.
+
+    Parameters
+    ----------
+    total : int
+        T, the iterations.
+    desc : str
+        The bar's label.
+    enabled : bool
+        False: return a silent stand-in.
+
+    Returns
+    -------
+    object
+        An object with ``update(n)`` and ``close()``.
+    """
     if not enabled:
         return _Silent()
     from tqdm.auto import tqdm
@@ -126,7 +141,24 @@ def bar(total: int, desc: str, enabled: bool):
 
 
 def tasks_bar(total: int, done: int, desc: str, enabled: bool):
-    """A tqdm bar over the tasks of a study (those already done counted from the start), with ETA."""
+    """A tqdm bar over the tasks of a study (those already done counted from the start), with ETA.
+
+    Parameters
+    ----------
+    total : int
+        All tasks of the study.
+    done : int
+        Tasks already done.
+    desc : str
+        The bar's label.
+    enabled : bool
+        False: return a silent stand-in.
+
+    Returns
+    -------
+    object
+        An object with ``update(n)`` and ``close()``.
+    """
     if not enabled:
         return _Silent()
     from tqdm.auto import tqdm

@@ -16,20 +16,51 @@ from .vec import sq_norm
 
 
 class Curves:
-    """Per-run scalar curves: ``values[name]`` of shape (P, A, R, T), and ``diverged_at`` (P, A, R),
-    the iteration at which each row diverged (-1: it did not)."""
+    """Per-run scalar curves: ``values[name]`` of shape (P, A, runs, T), and ``diverged_at`` (P, A, runs),
+    the iteration at which each row diverged (-1: it did not).
 
-    def __init__(self, names, P: int, A: int, R: int, T: int):
-        self.values = {n: np.full((P, A, R, T), np.nan) for n in names}
-        self.diverged_at = np.full((P, A, R), -1, np.int64)
+    Parameters
+    ----------
+    names : iterable of str
+        The metric names.
+    P, A, n_runs, T : int
+        Points, algorithms, runs and recorded iterations.
+    """
+
+    def __init__(self, names, P: int, A: int, n_runs: int, T: int):
+        self.values = {n: np.full((P, A, n_runs, T), np.nan) for n in names}
+        self.diverged_at = np.full((P, A, n_runs), -1, np.int64)
 
     def store(self, metrics: dict, i: int, runs: slice, P: int, A: int):
+        """Store one iteration's metrics of a chunk of runs (names starting with '_' are skipped).
+
+        Parameters
+        ----------
+        metrics : dict
+            name -> (B,) values, B = P A (chunk runs), rows in batch order.
+        i : int
+            The recorded iteration index.
+        runs : slice
+            The chunk's positions on the run axis.
+        P, A : int
+            Points and algorithms of the batch.
+        """
         for name, v in metrics.items():
             if not name.startswith("_"):
                 self.values[name][:, :, runs, i] = v.reshape(P, A, -1)
 
     def store_divergence(self, at: np.ndarray, runs: slice, P: int, A: int):
-        """Record the rows' divergence iterations (B,) (-1: none) of a chunk of runs."""
+        """Record the rows' divergence iterations (B,) (-1: none) of a chunk of runs.
+
+        Parameters
+        ----------
+        at : numpy.ndarray
+            (B,) int divergence iteration of each row, -1 where none.
+        runs : slice
+            The chunk's positions on the run axis.
+        P, A : int
+            Points and algorithms of the batch.
+        """
         self.diverged_at[:, :, runs] = at.reshape(P, A, -1)
 
 
@@ -71,7 +102,22 @@ def guard(metrics: dict, names, limit=None) -> tuple:
 
 def estimate_msd(w, w_o, counted=None) -> np.ndarray:
     """(1/N) sum_k ||w°(i) - w_{k,i}||^2 per row (model.md 3.0), w_o (B, M); with ``counted``
-    (B, N) the mean over those nodes only (NaN where none)."""
+    (B, N) the mean over those nodes only (NaN where none).
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        (B, N, M) estimates w_{k,i}.
+    w_o : numpy.ndarray
+        (B, M) target w°(i).
+    counted : numpy.ndarray, optional
+        (B, N) bool, the nodes to average over (default: all N).
+
+    Returns
+    -------
+    numpy.ndarray
+        (B,) network MSD estimate of this iteration.
+    """
     e = sq_norm(w_o[:, None, :] - w)
     if counted is None:
         return e.mean(axis=1)
@@ -84,7 +130,26 @@ def largest_component(start, nbr, valid, alive, symmetric=False):
     """Per row: the largest connected component of the live nodes over a table's links, as a
     fraction of the live nodes (union-find; NaN with no live node). start, nbr, valid: the table's
     CSR arrays (:meth:`~diffswarm.stages.neighbors.Table.csr`); alive (B, N). A ``symmetric``
-    table lists each link twice, so only the links to higher indices are joined."""
+    table lists each link twice, so only the links to higher indices are joined.
+
+    Parameters
+    ----------
+    start : numpy.ndarray
+        (B*N + 1,) row starts of the table's slots.
+    nbr : numpy.ndarray
+        (L,) flat neighbour index b*N + l of each slot.
+    valid : numpy.ndarray
+        (L,) bool, the slots that hold a link.
+    alive : numpy.ndarray
+        (B, N) bool, the live nodes.
+    symmetric : bool, optional
+        The table lists each undirected link twice.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B,) size of the largest component / number of live nodes.
+    """
     B, N = alive.shape
     out = np.empty(B)
     for b in prange(B):
@@ -127,10 +192,41 @@ def swarm_metrics(w, w_o, x, v, vg, mu, n_comb, dist, start, counted, v_o):
     10 lag = (w°(i) - x-bar) . v° / ||v°||^2 (time the target needs to cover the along-track gap;
        NaN when it stands still)            11 n
     x-bar, v-bar: means over the counted nodes. Arrays (B, N, M) / (B, N) / w_o, v_o (B, M); dist
-    (L,) per slot of a table with row starts ``start`` (B*N + 1,)."""
-    R, N, M = x.shape
-    out = np.empty((R, 12))
-    for r in prange(R):
+    (L,) per slot of a table with row starts ``start`` (B*N + 1,).
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        (B, N, M) estimates w_{k,i}.
+    w_o : numpy.ndarray
+        (B, M) target w°(i).
+    x : numpy.ndarray
+        (B, N, M) positions x_{k,i}.
+    v : numpy.ndarray
+        (B, N, M) velocities v_k.
+    vg : numpy.ndarray
+        (B, N, M) centre-of-gravity velocity estimates v^g_k.
+    mu : numpy.ndarray
+        (B, N) step sizes mu_{k,i}.
+    n_comb : numpy.ndarray
+        (B, N) |N_k| - 1, the neighbours each node combined.
+    dist : numpy.ndarray
+        (L,) neighbour distance of each table slot.
+    start : numpy.ndarray
+        (B*N + 1,) row starts of the table.
+    counted : numpy.ndarray
+        (B, N) bool, the nodes the means run over.
+    v_o : numpy.ndarray
+        (B, M) target velocity v°.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, 12) the metrics, columns as listed above.
+    """
+    B, N, M = x.shape
+    out = np.empty((B, 12))
+    for r in prange(B):
         vbar = np.zeros(M)
         xbar = np.zeros(M)
         msd = 0.0

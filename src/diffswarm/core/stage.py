@@ -89,6 +89,16 @@ def writes(*names: str):
     The engine checks, when a composition is built, that every name a stage reads is state or is
     written by an earlier stage, and, in the first iteration, that a stage returns only what it
     declares.
+
+    Parameters
+    ----------
+    *names : str
+        The state names the function returns.
+
+    Returns
+    -------
+    callable
+        The decorator; it sets ``fn.writes`` and returns ``fn``.
     """
 
     def deco(fn):

@@ -39,7 +39,20 @@ _local = threading.local()  # the active use() of each thread (numba's thread co
 
 
 def parse(value, field: str = "threads") -> int | str:
-    """A thread setting: an integer >= 1 or 'auto' (strings of digits are accepted)."""
+    """A thread setting: an integer >= 1 or 'auto' (strings of digits are accepted).
+
+    Parameters
+    ----------
+    value : int or str
+        The setting to parse.
+    field : str, optional
+        The name reported in a :class:`ConfigError`.
+
+    Returns
+    -------
+    int or str
+        The thread count, or ``"auto"``.
+    """
     if isinstance(value, str):
         v = value.strip().lower()
         if v == "auto":
@@ -53,7 +66,18 @@ def parse(value, field: str = "threads") -> int | str:
 
 def setting(threads=None) -> int | str:
     """The effective setting: ``threads`` if given, else the active :func:`use`, else
-    DIFFSWARM_THREADS, else 'auto'."""
+    DIFFSWARM_THREADS, else 'auto'.
+
+    Parameters
+    ----------
+    threads : int or str, optional
+        An explicit setting (overrides everything else).
+
+    Returns
+    -------
+    int or str
+        The thread count, or ``"auto"``.
+    """
     if threads is not None:
         return parse(threads)
     active = getattr(_local, "setting", None)
@@ -68,7 +92,13 @@ def setting(threads=None) -> int | str:
 
 
 def most() -> int:
-    """The most threads numba can use here (NUMBA_NUM_THREADS, at most the usable cores)."""
+    """The most threads numba can use here (NUMBA_NUM_THREADS, at most the usable cores).
+
+    Returns
+    -------
+    int
+        min(NUMBA_NUM_THREADS, usable cores), at least 1.
+    """
     import numba
 
     try:
@@ -79,7 +109,13 @@ def most() -> int:
 
 
 def set_default(threads) -> None:
-    """This process's setting from now on (e.g. 1 in a sweep's worker processes)."""
+    """This process's setting from now on (e.g. 1 in a sweep's worker processes).
+
+    Parameters
+    ----------
+    threads : int or str
+        A thread count or ``"auto"``.
+    """
     global _setting
     _setting = parse(threads)
 
@@ -87,7 +123,17 @@ def set_default(threads) -> None:
 @contextmanager
 def use(threads=None):
     """Within the block, simulations in this thread use this setting (None: leave it as it is);
-    numba's thread count is restored afterwards."""
+    numba's thread count is restored afterwards.
+
+    Parameters
+    ----------
+    threads : int or str, optional
+        The setting inside the block (None: unchanged).
+
+    Yields
+    ------
+    None
+    """
     import numba
 
     before, saved = getattr(_local, "setting", None), numba.get_num_threads()
@@ -104,7 +150,13 @@ def others_running() -> int | None:
     """Tasks running now on the cores this process may use, besides its own threads (None: unknown).
 
     /proc/loadavg counts the whole machine: with an affinity to some of the cores (a cgroup
-    cpuset, taskset), the count is scaled to the share of the cores this process may use."""
+    cpuset, taskset), the count is scaled to the share of the cores this process may use.
+
+    Returns
+    -------
+    int or None
+        The count of other runnable tasks on this process's cores, or None without /proc.
+    """
     try:
         runnable = int(Path("/proc/loadavg").read_text().split()[3].split("/")[0])
         own = 0
@@ -126,7 +178,22 @@ def others_running() -> int | None:
 
 def on_our_cores(others: int, allowed: int | None, online: int | None) -> int:
     """The machine-wide count of other running tasks, scaled to this process's share of the cores
-    (all of them, or an unknown share: unscaled)."""
+    (all of them, or an unknown share: unscaled).
+
+    Parameters
+    ----------
+    others : int
+        Other runnable tasks on the whole machine.
+    allowed : int or None
+        Cores this process may use (None: unknown).
+    online : int or None
+        Cores of the machine (None: unknown).
+
+    Returns
+    -------
+    int
+        others * allowed / online, rounded down (``others`` when unscaled).
+    """
     if not allowed or not online or allowed >= online:
         return others
     return int(others * allowed / online)
@@ -135,7 +202,17 @@ def on_our_cores(others: int, allowed: int | None, online: int | None) -> int:
 class Governor:
     """Sets numba's thread count during a simulation (a context: the count before is restored
     on exit): fixed, or (auto) by :func:`others_running`. ``sample`` is the load probe (for
-    tests); ``clock`` the time source."""
+    tests); ``clock`` the time source.
+
+    Parameters
+    ----------
+    threads : int or str, optional
+        The setting (default: :func:`setting`).
+    sample : callable, optional
+        () -> int or None, the count of other running tasks (default :func:`others_running`).
+    clock : callable, optional
+        () -> seconds, the time source.
+    """
 
     def __init__(self, threads=None, sample=None, clock=time.monotonic):
         import numba
@@ -159,10 +236,28 @@ class Governor:
         self._numba.set_num_threads(self.saved)
 
     def threads_for(self, others: int) -> int:
+        """The thread count with ``others`` other running tasks: one fewer per task, at least one.
+
+        Parameters
+        ----------
+        others : int
+            Other running tasks on this process's cores.
+
+        Returns
+        -------
+        int
+            max(1, top - others), at most ``top``.
+        """
         return max(1, min(self.top, self.top - others))
 
     def tick(self, force: bool = False) -> None:
-        """Called once per iteration: re-sample the load every CHECK_SECONDS (auto only)."""
+        """Called once per iteration: re-sample the load every CHECK_SECONDS (auto only).
+
+        Parameters
+        ----------
+        force : bool, optional
+            Sample now, whatever the time since the last sample.
+        """
         if self.setting != "auto":
             return
         now = self.clock()

@@ -20,7 +20,7 @@ SPEED = "distance unit per time unit"
 SPEED2 = "(distance unit per time unit)^2"
 TIME = "time unit"
 ONE = "1"  # dimensionless, CF convention
-LABEL = "label"  # a name (algorithm, strategy, choice), not a quantity
+LABEL = "label"  # a name (algorithm, choice), not a quantity
 ITER = "iteration"
 
 #: name -> (long_name, units) on mobile networks; :data:`STATIC` overrides where static units differ
@@ -28,7 +28,6 @@ DESCRIPTIONS = {
     # coordinates
     "point": ("scenario point", ONE),
     "algorithm": ("algorithm", LABEL),
-    "strategy": ("strategy", LABEL),
     "iteration": ("iteration i", ITER),
     "run": ("Monte Carlo run j", "run"),
     "snapshot": ("snapshot iteration", ITER),
@@ -96,6 +95,9 @@ DESCRIPTIONS = {
 STATIC = {name: (long, ONE) for name, (long, units) in DESCRIPTIONS.items() if units in (DIST, DIST2)}
 
 #: derived names: suffix -> (long_name from the base's, units from the base's)
+#: the description table of each kind's results (the static one overrides where its units differ)
+TABLES = {"mobile": DESCRIPTIONS, "static": {**DESCRIPTIONS, **STATIC}}
+
 SUFFIXES = {
     "_se": (lambda long: f"standard error of {long}", lambda units: units),
     "_db": (lambda long: f"{long} in dB", lambda units: "dB"),
@@ -105,8 +107,21 @@ SUFFIXES = {
 
 def lookup(name: str, kind: str = "mobile"):
     """(long_name, units) of a variable or coordinate of a ``kind`` ('mobile' or 'static')
-    Dataset, from :data:`DESCRIPTIONS` and the suffix rules; None for a name the table lacks."""
-    table = {**DESCRIPTIONS, **STATIC} if kind == "static" else DESCRIPTIONS
+    Dataset, from :data:`DESCRIPTIONS` and the suffix rules; None for a name the table lacks.
+
+    Parameters
+    ----------
+    name : str
+        Variable or coordinate name, possibly with suffixes (``msd_db``, ``msd_se``, ``msd_run``).
+    kind : str, optional
+        'mobile' or 'static'.
+
+    Returns
+    -------
+    tuple of str or None
+        ``(long_name, units)``, or None.
+    """
+    table = TABLES[kind]
     if name in table:
         return table[name]
     for suffix, (long_rule, units_rule) in SUFFIXES.items():
@@ -120,9 +135,24 @@ def describe(ds: xr.Dataset, kind: str = "mobile", extra: dict | None = None) ->
     knows, in place, and return ``ds`` (``extra``: {name: (long_name, units)} for names only the
     caller knows, such as a study's swept fields). A different ``long_name`` already there moves
     to ``description``, so the formula it may give is kept. Names the table lacks are left as
-    they are (:func:`undescribed` lists them)."""
-    if kind not in ("mobile", "static"):
-        raise ValueError(f"describe: kind must be 'mobile' or 'static', got {kind!r}")
+    they are (:func:`undescribed` lists them).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The Dataset, changed in place.
+    kind : str, optional
+        'mobile' or 'static'.
+    extra : dict, optional
+        name -> (long_name, units), used before the table.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``ds`` itself.
+    """
+    if kind not in TABLES:
+        raise ValueError(f"describe: kind must be one of {', '.join(map(repr, TABLES))}, got {kind!r}")
     extra = extra or {}
     for name, var in ds.variables.items():
         found = extra.get(name) or lookup(name, kind)
@@ -138,7 +168,18 @@ def describe(ds: xr.Dataset, kind: str = "mobile", extra: dict | None = None) ->
 
 
 def undescribed(ds: xr.Dataset) -> list:
-    """Names of the variables and coordinates of ``ds`` without a non-empty ``long_name`` and ``units``."""
+    """Names of the variables and coordinates of ``ds`` without a non-empty ``long_name`` and ``units``.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The Dataset to check.
+
+    Returns
+    -------
+    list of str
+        Names lacking ``long_name`` or ``units``.
+    """
     return [name for name, var in ds.variables.items()
             if not (isinstance(var.attrs.get("long_name"), str) and var.attrs["long_name"]
                     and isinstance(var.attrs.get("units"), str) and var.attrs["units"])]
@@ -186,11 +227,11 @@ FIELD_UNITS = {
     },
     "static": {
         **_SHARED,
-        **dict.fromkeys(("graph.kind", "graph.adjacency_file", "data.regressors", "strategy.names", "strategy.combination",
-                         "strategy.data_sharing"), LABEL),
+        **dict.fromkeys(("graph.kind", "graph.adjacency_file", "data.regressors", "simulation.algorithms", "diffusion.combination",
+                         "diffusion.share_data", "diffusion.data_combination"), LABEL),
         "graph.nodes": "node", "graph.radius": "side of the unit square", "graph.seed": ONE, "graph.adjacency": ONE,
         **dict.fromkeys(("data.taps", "data.sigma_u2", "data.sigma_v2", "data.w_o", "data.w_o_after", "data.q2",
-                         "strategy.mu", "strategy.nu", "strategy.trim", "simulation.steady_fraction", "simulation.theory",
+                         "diffusion.mu", "diffusion.nu", "diffusion.trim", "simulation.steady_fraction", "simulation.theory",
                          "adversaries.decoy", "adversaries.bias", "adversaries.sigma"), ONE),
         "data.change_at": ITER,
     },
@@ -200,7 +241,18 @@ FIELD_UNITS = {
 def config_fields(scenario_type) -> list:
     """Every field path ('section.key') of a scenario class (:class:`diffswarm.Config`, ...); a
     section's step-rule tables are not fields of this table (each rule declares its parameters'
-    units: :func:`diffswarm.stages.stepsize.declared_units`)."""
+    units: :func:`diffswarm.stages.stepsize.declared_units`).
+
+    Parameters
+    ----------
+    scenario_type : type
+        A scenario dataclass whose fields are Section dataclasses.
+
+    Returns
+    -------
+    list of str
+        'section.key' paths, in declaration order.
+    """
     out = []
     for f in dataclasses.fields(scenario_type):
         out += [f"{f.name}.{g.name}" for g in dataclasses.fields(f.default_factory) if not g.metadata.get("tables")]
@@ -211,7 +263,20 @@ def study_coordinates(study, more=lambda path: None) -> dict:
     """{coordinate: (long_name, units)} of a study's swept dimensions, laid out as
     :func:`diffswarm.study.store.coordinates` lays them out: a coordinate of a field's values is
     named after the field and takes its units; a dimension of lists or of zipped fields is an index.
-    ``more(path)`` gives the units of paths the table lacks (a step rule's own parameters), or None."""
+    ``more(path)`` gives the units of paths the table lacks (a step rule's own parameters), or None.
+
+    Parameters
+    ----------
+    study : Study
+        The study (its ``kind`` and swept ``dims``).
+    more : callable, optional
+        path -> units or None, for paths :data:`FIELD_UNITS` lacks.
+
+    Returns
+    -------
+    dict
+        coordinate name -> (long_name, units); coordinates whose units are unknown are left out.
+    """
     units = FIELD_UNITS[study.kind]
     out = {}
     for d in study.dims:

@@ -32,7 +32,18 @@ def _require_extra() -> None:
 
 
 def build_app(preset: str = "paper"):
-    """The explorer's page for one session: a Panel layout with the Explorer at ``.explorer``."""
+    """The explorer's page for one session: a Panel layout with the Explorer at ``.explorer``.
+
+    Parameters
+    ----------
+    preset : str
+        The preset the page starts from.
+
+    Returns
+    -------
+    panel.viewable.Viewable
+        The layout.
+    """
     _require_extra()
     from .app import Explorer
 
@@ -42,7 +53,13 @@ def build_app(preset: str = "paper"):
 def warm_up() -> float:
     """Compile (or load from numba's cache) every kernel the explorer's presets use, on tiny
     problems, so that the first change in the page reruns as fast as the later ones. Returns the
-    seconds it took."""
+    seconds it took.
+
+    Returns
+    -------
+    float
+        Wall time in seconds.
+    """
     from .app import warm_up as _warm
 
     return _warm()
@@ -51,7 +68,19 @@ def warm_up() -> float:
 def serve(port: int = 5006, host: str = "127.0.0.1", show: bool = True, warm: bool = True) -> None:
     """Serve the explorer at http://host:port/ until interrupted (blocks). ``show`` opens a browser
     window; ``warm`` compiles the kernels first (:func:`warm_up`). Raises ConfigError for a port
-    outside 1..65535 or already in use, or when the extra is missing."""
+    outside 1..65535 or already in use, or when the extra is missing.
+
+    Parameters
+    ----------
+    port : int
+        TCP port, 1 to 65535.
+    host : str
+        Address to listen on (``0.0.0.0`` or ``::`` for every interface).
+    show : bool
+        Open a browser window.
+    warm : bool
+        Compile the kernels before serving.
+    """
     _require_extra()
     if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
         raise ConfigError("--port", f"must be an integer in 1..65535, got {port!r}")
@@ -84,7 +113,18 @@ def serve(port: int = 5006, host: str = "127.0.0.1", show: bool = True, warm: bo
 
 
 def cli_explore(args) -> int:
-    """``diffswarm explore [--port P] [--host H] [--no-browser]``: serve the explorer until Ctrl-C."""
+    """``diffswarm explore [--port P] [--host H] [--no-browser]``: serve the explorer until Ctrl-C.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``port``, ``host`` and ``no_browser``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     _require_extra()
     try:
         serve(port=args.port, host=args.host, show=not args.no_browser)

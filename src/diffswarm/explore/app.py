@@ -64,7 +64,13 @@ def configure_offline() -> None:
 
 def warm_up() -> float:
     """Run every mobile algorithm and each preset once on a tiny problem, so that numba's kernels are
-    compiled (or loaded from its cache) before the first page asks for a run. Returns seconds."""
+    compiled (or loaded from its cache) before the first page asks for a run. Returns seconds.
+
+    Returns
+    -------
+    float
+        Wall time in seconds.
+    """
     t0 = time.perf_counter()
     tiny = {"network.nodes": 12, "simulation.runs": 1, "simulation.iterations": 3, "simulation.snapshots": [0, 2]}
     simulate(PRESETS["paper"]().replace(**tiny, **{"simulation.algorithms": list(MOBILE_ALGORITHMS)}))
@@ -143,7 +149,13 @@ class Explorer:
 
     # -- config ----------------------------------------------------------------------------
     def load_preset(self, name: str) -> None:
-        """Set every widget to preset ``name``'s values (but 10 runs and at most 600 iterations) and rerun once."""
+        """Set every widget to preset ``name``'s values (but 10 runs and at most 600 iterations) and rerun once.
+
+        Parameters
+        ----------
+        name : str
+            A 2-D mobile preset (:data:`MOBILE_PRESETS`).
+        """
         cfg = PRESETS[name]()
         self._loading = True
         try:
@@ -157,7 +169,14 @@ class Explorer:
         self.rerun()
 
     def changes(self) -> dict:
-        """The widgets as config overrides ``{"section.field": value}``, snapshots included."""
+        """The widgets as config overrides ``{"section.field": value}``, snapshots included.
+
+        Returns
+        -------
+        dict
+            {config path: value}, with ``target.position``, ``target.velocity``,
+            ``simulation.algorithms`` and ``simulation.snapshots``.
+        """
         v = {key: w.value for key, w in self.widgets.items()}
         out = {key: val for key, val in v.items() if key.partition(".")[0] != "explore"
                and key not in ("target.x", "target.y", "target.vx", "target.vy")}
@@ -178,13 +197,25 @@ class Explorer:
         return out
 
     def config(self):
-        """The chosen preset with the widgets' values (raises ConfigError for a bad value)."""
+        """The chosen preset with the widgets' values (raises ConfigError for a bad value).
+
+        Returns
+        -------
+        Config
+            The scenario the next rerun simulates.
+        """
         return PRESETS[self.preset.value]().replace(**self.changes())
 
     # -- running ---------------------------------------------------------------------------
     def rerun(self) -> bool:
         """Simulate the widgets' config and redraw; on a DiffswarmError show it and keep the plots.
-        Returns whether it ran."""
+        Returns whether it ran.
+
+        Returns
+        -------
+        bool
+            True when it simulated and redrew.
+        """
         if self._loading:
             return False
         try:
@@ -283,7 +314,13 @@ class Explorer:
         self.curve_row.objects = curves
 
     def show_frame(self, f: int) -> None:
-        """Draw snapshot number f: every algorithm's nodes, the target and the centroid's trail."""
+        """Draw snapshot number f: every algorithm's nodes, the target and the centroid's trail.
+
+        Parameters
+        ----------
+        f : int
+            Snapshot index, clipped to the recorded ones.
+        """
         if self.ds is None:
             return
         ds = self.ds

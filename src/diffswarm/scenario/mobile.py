@@ -10,7 +10,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from ..algorithms import ALGORITHMS, names_for
+from ..algorithms import ALGORITHMS, check_combinations, names_for
 from ..errors import ConfigError
 from ..stages.motion import PULLS
 from ..stages.neighbors import BACKENDS, RULES
@@ -25,6 +25,7 @@ from .world import AdversariesSection, MobileFaultsSection
 
 @dataclass(frozen=True)
 class NetworkSection(Section):
+    """[network]: the agents, N nodes in M = 2 or 3 dimensions (model.md E8)."""
     name: ClassVar[str] = "network"
     doc: ClassVar[str] = "The agents (model.md E8)."
     nodes: int = param(50, Int(1, MAX_NODES), "N, number of agents")
@@ -33,6 +34,7 @@ class NetworkSection(Section):
 
 @dataclass(frozen=True)
 class InitialSection(Section):
+    """[initial]: the initial state x_{k,0}, v_{k,0}, w_{k,-1}, v^g_{k,-1} (model.md E14)."""
     name: ClassVar[str] = "initial"
     doc: ClassVar[str] = "The initial state x_{k,0}, v_{k,0}, w_{k,-1}, v^g_{k,-1} (model.md E14)."
     placement: str = param("box", Choice(PLACEMENTS), "'box' (cube of side size), 'disc' (disc / ball of diameter size) or 'file'")
@@ -46,12 +48,14 @@ class InitialSection(Section):
     vg: str = param("v0", Choice(("v0", "zero")), "v^g_{k,-1}: 'v0' (the node's own v_{k,0}) or 'zero'")
 
     def check(self):
+        """Refuse placement 'file' without a file (ConfigError)."""
         if self.placement == "file" and not self.file:
             raise ConfigError("initial.file", "placement 'file' needs a file of positions")
 
 
 @dataclass(frozen=True)
 class TargetSection(Section):
+    """[target]: the target w°(i) that the network estimates and pursues, and its trajectory."""
     name: ClassVar[str] = "target"
     doc: ClassVar[str] = "The target w°(i) that the network estimates and pursues; time t = i motion.dt, speeds per unit time."
     position: tuple = param((), ListOf(Real()), "w°(0), one coordinate per dimension; [] means 120 in every dimension")
@@ -69,12 +73,14 @@ class TargetSection(Section):
     capture_radius: float = param(10.0, Real(0, lo_open=True), "capture: the centroid within this distance of w°(i)")
 
     def check(self):
+        """Refuse trajectory 'waypoints' without waypoints (ConfigError)."""
         if self.trajectory == "waypoints" and not self.waypoints:
             raise ConfigError("target.waypoints", "trajectory 'waypoints' needs at least one waypoint")
 
 
 @dataclass(frozen=True)
 class SensingSection(Section):
+    """[sensing]: the measurement model, d_k(i) = u_{k,i} w° + n_k(i) with sigma^2_k(i) = kappa ||w° - x_{k,i}||^2 (model.md 1.1, E9)."""
     name: ClassVar[str] = "sensing"
     doc: ClassVar[str] = "Measurement model (model.md 1.1, E9)."
     model: str = param(
@@ -89,6 +95,7 @@ class SensingSection(Section):
 
 @dataclass(frozen=True)
 class NeighborsSection(Section):
+    """[neighbors]: the geometric neighbourhood G_{k,i}, n_nn nearest within R (model.md E11, E15)."""
     name: ClassVar[str] = "neighbors"
     doc: ClassVar[str] = "Geometric neighbourhood G_{k,i} (model.md E11, E15)."
     rule: str = param("nearest", Choice(RULES), "'nearest': the n_nn nearest others within radius; 'radius': all within radius")
@@ -100,6 +107,7 @@ class NeighborsSection(Section):
 
 @dataclass(frozen=True)
 class DiffusionSection(Section):
+    """[diffusion]: steps mu, delta and the weights A, C of the diffusion of w and v^g (model.md 1.2, 1.3, E10, E13)."""
     name: ClassVar[str] = "diffusion"
     doc: ClassVar[str] = "Diffusion of w and v^g (model.md 1.2, 1.3, E10, E13, 4)."
     mu: float = param(0.5, Real(0, lo_open=True), "mu, the fixed step size of the target estimate (atc, cta, selective, noncooperative, centralized)", row=True)
@@ -113,6 +121,7 @@ class DiffusionSection(Section):
 
 @dataclass(frozen=True)
 class StepSizeSection(Section):
+    """[stepsize]: the variable step size mu_{k,i} (alpha, beta, gamma, mu_0, mu_max, mu_min, s; model.md E2-E7) and each step rule's own parameters."""
     name: ClassVar[str] = "stepsize"
     doc: ClassVar[str] = "Step rules: the seed's distance-based variable step size (proposed, vss; model.md E2-E7), Kwong-Johnston's, and each rule's own parameters in [stepsize.RULE]."
     alpha: float = param(1.05, Real(1), "alpha, far-field growth factor: mu <- min(alpha mu, mu_max)", row=True)
@@ -126,6 +135,7 @@ class StepSizeSection(Section):
     rules: RuleValues = rule_tables()
 
     def check(self):
+        """Refuse mu_min > mu_max, and mu_0 outside [mu_min, mu_max] (ConfigError)."""
         if self.mu_min > self.mu_max:
             raise ConfigError("stepsize.mu_min", f"must be <= stepsize.mu_max ({self.mu_max:g}), got {self.mu_min:g}")
         if not self.mu_min <= self.mu0 <= self.mu_max:
@@ -134,6 +144,7 @@ class StepSizeSection(Section):
 
 @dataclass(frozen=True)
 class SelectiveSection(Section):
+    """[selective]: selective cooperation, the sigma^2-hat estimate with forgetting factor eta (model.md E4, E12)."""
     name: ClassVar[str] = "selective"
     doc: ClassVar[str] = "Selective cooperation (algorithms proposed, selective; model.md E4, E12)."
     eta: float = param(0.9, Real(0, 1, hi_open=True), "eta, forgetting factor of the noise-variance estimate sigma^2-hat", row=True)
@@ -142,6 +153,7 @@ class SelectiveSection(Section):
 
 @dataclass(frozen=True)
 class MotionSection(Section):
+    """[motion]: the motion law v = xi1 h(w - x) + xi2 v^g + xi3 delta, x <- x + dt v (model.md 1.4, E14-E16)."""
     name: ClassVar[str] = "motion"
     doc: ClassVar[str] = "Motion law v = xi1 h(w - x) + xi2 v^g + xi3 delta (+ xi_g g/|g|), x <- x + dt v (model.md 1.4, E14-E16)."
     xi1: float = param(0.8, Real(0), "xi1, weight of the pull towards the target estimate", row=True)
@@ -157,6 +169,7 @@ class MotionSection(Section):
 
 @dataclass(frozen=True)
 class SimulationSection(Section):
+    """[simulation]: the algorithms, runs, T iterations, seed, snapshots and divergence guard."""
     name: ClassVar[str] = "simulation"
     doc: ClassVar[str] = "What to run."
     algorithms: tuple = param(["atc", "proposed"], ListOf(Choice(lambda: names_for("mobile")), min_len=1),
@@ -171,6 +184,9 @@ class SimulationSection(Section):
     divergence_factor: float = param(1e8, Real(0), "a run has diverged when its MSD passes this multiple of max(its first value, 1); 0: only when it overflows")
 
     def check(self):
+        """Sort and deduplicate the snapshots; refuse a divergence factor in (0, 1), a repeated
+        algorithm and a snapshot at or past T (ConfigError).
+        """
         object.__setattr__(self, "snapshots", tuple(sorted(set(self.snapshots))))
         if 0 < self.divergence_factor < 1:
             raise ConfigError("simulation.divergence_factor", f"must be 0 (off) or >= 1, got {self.divergence_factor:g}")
@@ -220,11 +236,7 @@ class Config(Scenario):
             val = getattr(self.initial, name)
             if len(val) not in (0, M):
                 raise ConfigError(f"initial.{name}", f"must be [] or have network.dim = {M} coordinates, got {len(val)}")
-        if self.diffusion.combination == ADAPTIVE_RULE:
-            cta = [a for a in self.simulation.algorithms if ALGORITHMS[a].order == "cta"]
-            if cta:
-                raise ConfigError("diffusion.combination", "'adaptive_relative_variance' learns from psi of adapt-then-combine; "
-                                  f"it is not defined for {cta[0]!r} (remove it from simulation.algorithms)")
+        check_combinations([ALGORITHMS[a] for a in self.simulation.algorithms], self.diffusion.combination, "diffusion.combination")
 
     def _follow(self, new):
         if "network" in new and "target" not in new and len(self.target.position) != new["network"].dim:

@@ -20,7 +20,20 @@ from ..errors import ConfigError
 
 
 def integer(value, path):
-    """An integer of any integer type (int, numpy integer), or a ConfigError naming ``path``."""
+    """An integer of any integer type (int, numpy integer), or a ConfigError naming ``path``.
+
+    Parameters
+    ----------
+    value : object
+        The value to check (bool is refused).
+    path : str
+        The name reported in the error.
+
+    Returns
+    -------
+    int
+        ``operator.index(value)``.
+    """
     if isinstance(value, bool):
         raise ConfigError(path, f"must be an integer, got {value!r}")
     try:
@@ -30,7 +43,18 @@ def integer(value, path):
 
 
 def parse_set(item: str) -> tuple[str, object]:
-    """'section.key=value' -> ('section.key', value)."""
+    """'section.key=value' -> ('section.key', value).
+
+    Parameters
+    ----------
+    item : str
+        A ``--set`` assignment; the value is TOML, else a bare string.
+
+    Returns
+    -------
+    tuple
+        (key, value).
+    """
     key, sep, text = item.partition("=")
     key = key.strip()
     if not sep or "." not in key:
@@ -46,7 +70,30 @@ def apply(cfg, *, runs: int | Sequence[int] | None = None, iterations=None, seed
           algorithms_field: str = "simulation.algorithms", sets: Sequence[str] = ()):
     """(scenario, run_ids) after the overrides; every value is validated by the scenario schema.
     A new iteration count (argument or ``--set``) drops the snapshots past its end unless the
-    snapshots are set too."""
+    snapshots are set too.
+
+    Parameters
+    ----------
+    cfg : Scenario
+        The base scenario.
+    runs : int or sequence of int, optional
+        A run count (ids 0..runs-1) or explicit run ids.
+    iterations : int, optional
+        T, the iteration count.
+    seed : int, optional
+        The master seed.
+    algorithms : str or sequence of str, optional
+        The algorithms to run.
+    algorithms_field : str, optional
+        The field that holds the algorithms.
+    sets : sequence of str, optional
+        "section.key=value" assignments (:func:`parse_set`).
+
+    Returns
+    -------
+    tuple
+        (scenario, run_ids): the changed scenario and the list of run ids.
+    """
     changes = dict(parse_set(s) for s in sets)
     if algorithms is not None:
         if isinstance(algorithms, str):
@@ -76,20 +123,60 @@ def apply(cfg, *, runs: int | Sequence[int] | None = None, iterations=None, seed
 
 
 def flags(fn: str, **values) -> None:
-    """Boolean arguments of an API call: True or False, or a TypeError naming the argument."""
+    """Boolean arguments of an API call: True or False, or a TypeError naming the argument.
+
+    Parameters
+    ----------
+    fn : str
+        The API function's name, for the message.
+    **values
+        argument name -> value to check.
+
+    Raises
+    ------
+    TypeError
+        If a value is not a bool.
+    """
     for name, v in values.items():
         if not isinstance(v, (bool, np.bool_)):
             raise TypeError(f"{fn}: {name} must be True or False, got {v!r}")
 
 
 def base_dir(fn: str, value):
+    """The folder that relative file paths of a scenario are read from.
+
+    Parameters
+    ----------
+    fn : str
+        The API function's name, for the message.
+    value : str or Path or None
+        The caller's ``base_dir``.
+
+    Returns
+    -------
+    Path or None
+        ``Path(value)``, or None.
+    """
     if value is not None and not isinstance(value, (str, Path)):
         raise TypeError(f"{fn}: base_dir must be a str or Path, got {type(value).__name__}")
     return None if value is None else Path(value)
 
 
 def stages(fn: str, inputs) -> tuple:
-    """The caller's input stages: a sequence of engine stages (target.trajectory_stage(...), faults.fault_stage(...))."""
+    """The caller's input stages: a sequence of engine stages (target.trajectory_stage(...), faults.fault_stage(...)).
+
+    Parameters
+    ----------
+    fn : str
+        The API function's name, for the message.
+    inputs : sequence of Stage
+        The caller's input stages.
+
+    Returns
+    -------
+    tuple of Stage
+        The stages, checked.
+    """
     from ..core.stage import Stage
 
     if isinstance(inputs, (str, bytes)) or not hasattr(inputs, "__iter__"):
@@ -103,7 +190,18 @@ def stages(fn: str, inputs) -> tuple:
 
 
 def chunk(chunk_runs) -> int | None:
-    """A chunk size given by the caller: None (automatic) or an integer >= 1."""
+    """A chunk size given by the caller: None (automatic) or an integer >= 1.
+
+    Parameters
+    ----------
+    chunk_runs : int or None
+        Runs per batch.
+
+    Returns
+    -------
+    int or None
+        The checked chunk size, or None.
+    """
     if chunk_runs is None:
         return None
     c = integer(chunk_runs, "chunk_runs")
@@ -113,7 +211,22 @@ def chunk(chunk_runs) -> int | None:
 
 
 def scenario(cfg, kind, example: str):
-    """The caller's scenario, which must be a ``kind`` (None: the defaults)."""
+    """The caller's scenario, which must be a ``kind`` (None: the defaults).
+
+    Parameters
+    ----------
+    cfg : Scenario or None
+        The caller's scenario.
+    kind : type
+        The Scenario subclass required.
+    example : str
+        An example to show in the error.
+
+    Returns
+    -------
+    Scenario
+        ``cfg``, or ``kind()`` when it is None.
+    """
     if cfg is None:
         return kind()
     if not isinstance(cfg, kind):
@@ -122,7 +235,24 @@ def scenario(cfg, kind, example: str):
 
 
 def apply_all(points, kind, example: str, **kw):
-    """([scenario], run_ids): :func:`apply` to every point of a batch (each must be a ``kind``)."""
+    """([scenario], run_ids): :func:`apply` to every point of a batch (each must be a ``kind``).
+
+    Parameters
+    ----------
+    points : sequence of Scenario or None
+        The P points of the batch.
+    kind : type
+        The Scenario subclass each must be.
+    example : str
+        An example to show in errors.
+    **kw
+        The overrides of :func:`apply`.
+
+    Returns
+    -------
+    tuple
+        (list of P scenarios, run_ids).
+    """
     if not points:
         raise ConfigError("points", "needs at least one scenario")
     out = [apply(scenario(c, kind, example), **kw) for c in points]

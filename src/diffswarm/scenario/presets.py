@@ -7,19 +7,37 @@ from .mobile import Config
 
 def paper() -> Config:
     """The seed paper's setup with model.md's resolutions (defaults table 2.1): N = 50, M = 2,
-    w° = [120, 120], kappa = 0.01, xi = (0.8, 0.5, 0.8), 4 nearest within R = 6, mu = 0.5, 50 runs x 400."""
+    w° = [120, 120], kappa = 0.01, xi = (0.8, 0.5, 0.8), 4 nearest within R = 6, mu = 0.5, 50 runs x 400.
+
+    Returns
+    -------
+    Config
+        The scenario.
+    """
     return Config()
 
 
 def paper_3d() -> Config:
-    """The seed's setup in 3-D (model.md E8): cube [0, 10]^3, w° = [120, 120, 120] (our choice)."""
+    """The seed's setup in 3-D (model.md E8): cube [0, 10]^3, w° = [120, 120, 120] (our choice).
+
+    Returns
+    -------
+    Config
+        The scenario.
+    """
     return Config().replace(**{"network.dim": 3})
 
 
 def tu_sayed() -> Config:
     """The TU Darmstadt reproduction of Tu & Sayed 2011 (model.md 1.6, [TUD14]): noisy-position
     q-form, C = I, 10 nearest within 11, lambda = alpha = beta = gamma = 0.5, kappa = 0.0005,
-    target [100, 100], saturated pull (s_h = 1)."""
+    target [100, 100], saturated pull (s_h = 1).
+
+    Returns
+    -------
+    Config
+        The scenario.
+    """
     return Config().replace(**{
         "sensing.model": "position", "sensing.kappa": 0.0005,
         "target.position": [100.0, 100.0],
@@ -32,16 +50,28 @@ def tu_sayed() -> Config:
 
 def static():
     """A static network (model.md 3, 5.4): connected random geometric graph of 10 nodes, M = 2,
-    Gaussian regressors, sigma_v^2 = 0.1, Metropolis A, C = I, mu = 0.05; all four strategies."""
+    Gaussian regressors, sigma_v^2 = 0.1, Metropolis A, C = I, mu = 0.05; all four strategies.
+
+    Returns
+    -------
+    StaticConfig
+        The scenario.
+    """
     from .static import StaticConfig
 
-    return StaticConfig().replace(**{"strategy.mu": [0.05], "simulation.iterations": 1500, "simulation.steady_fraction": 0.5})
+    return StaticConfig().replace(**{"diffusion.mu": [0.05], "simulation.iterations": 1500, "simulation.steady_fraction": 0.5})
 
 
 def tracking():
     """A static network tracking a random walk of w° (q2 = 1e-5 per iteration): the step size that
-    minimises the tracking MSD (about 0.028 for ATC) balances noise against lag."""
-    return static().replace(**{"data.q2": 1e-5, "strategy.mu": [0.028], "strategy.names": ["noncooperative", "atc", "cta"],
+    minimises the tracking MSD (about 0.028 for ATC) balances noise against lag.
+
+    Returns
+    -------
+    StaticConfig
+        The scenario.
+    """
+    return static().replace(**{"data.q2": 1e-5, "diffusion.mu": [0.028], "simulation.algorithms": ["noncooperative", "atc", "cta"],
                                "simulation.iterations": 3000, "simulation.steady_fraction": 0.6, "simulation.runs": 100})
 
 
@@ -51,13 +81,25 @@ def _base(**changes) -> Config:
 
 def pursuit() -> Config:
     """The seed's swarm after a target that circles (radius 40, 0.015 rad per unit time: speed 0.6,
-    the swarm's cruising speed is 1.6), 600 iterations; ATC against the proposed algorithm."""
+    the swarm's cruising speed is 1.6), 600 iterations; ATC against the proposed algorithm.
+
+    Returns
+    -------
+    Config
+        The scenario.
+    """
     return _base(**{"target.trajectory": "circle", "target.radius": 40.0, "target.angular_speed": 0.015})
 
 
 def pursuit_evasive() -> Config:
     """A target that runs from the swarm's centroid at speed 1.0 (turning at most 0.5 rad per unit
-    time), starting at [60, 60]."""
+    time), starting at [60, 60].
+
+    Returns
+    -------
+    Config
+        The scenario.
+    """
     return _base(**{"target.trajectory": "evasive", "target.position": [60.0, 60.0], "target.speed": 1.0,
                     "target.max_turn": 0.5})
 
@@ -65,7 +107,13 @@ def pursuit_evasive() -> Config:
 def faults() -> Config:
     """The seed's scenario with everything failing at once: nodes 0-9 down during i = 100..249,
     random failures (p_fail 0.002, p_recover 0.02: about 9 % of the nodes down), links down with
-    probability 0.1, 5 % of the measurements with 10 x the noise."""
+    probability 0.1, 5 % of the measurements with 10 x the noise.
+
+    Returns
+    -------
+    Config
+        The scenario.
+    """
     return _base(**{"faults.nodes": list(range(10)), "faults.fail_at": 100, "faults.recover_at": 250,
                     "faults.p_fail": 0.002, "faults.p_recover": 0.02, "faults.p_link": 0.1,
                     "faults.p_outlier": 0.05, "faults.outlier_scale": 10.0, "simulation.iterations": 400,
@@ -75,7 +123,13 @@ def faults() -> Config:
 def attack() -> Config:
     """10 % of the nodes (drawn per run) share a decoy point [0, 120] instead of their estimate;
     uniform ATC, the proposed algorithm (selective cooperation), adaptive relative-variance
-    weights, and the median and trimmed-mean combiners."""
+    weights, and the median and trimmed-mean combiners.
+
+    Returns
+    -------
+    Config
+        The scenario.
+    """
     return _base(**{"adversaries.fraction": 0.1, "adversaries.attack": "decoy", "adversaries.decoy": [0.0, 120.0],
                     "simulation.algorithms": ["atc", "proposed", "atc-adaptive", "atc-median", "atc-trimmed"],
                     "simulation.iterations": 400, "simulation.snapshots": [1, 150, 300, 399]})

@@ -43,7 +43,13 @@ MAX_FILE_BYTES = 64 * 2**20
 
 class RuleValues:
     """The values given for the parameters that step rules declare, {rule: {name: value}}
-    (frozen and hashable); :meth:`get` falls back to the rule's declared default."""
+    (frozen and hashable); :meth:`get` falls back to the rule's declared default.
+
+    Parameters
+    ----------
+    tables : dict, optional
+        {rule: {name: value}}, already checked; empty tables are dropped.
+    """
 
     __slots__ = ("_items",)
 
@@ -51,10 +57,30 @@ class RuleValues:
         self._items = tuple(sorted((r, tuple(sorted(kv.items()))) for r, kv in (tables or {}).items() if kv))
 
     def as_dict(self) -> dict:
+        """The values as a plain nested dict.
+
+        Returns
+        -------
+        dict
+            {rule: {name: value}}, the given values only.
+        """
         return {r: dict(kv) for r, kv in self._items}
 
     def get(self, rule: str, name: str):
-        """The value of rule ``rule``'s parameter ``name``: as given, else its declared default."""
+        """The value of rule ``rule``'s parameter ``name``: as given, else its declared default.
+
+        Parameters
+        ----------
+        rule : str
+            A registered step rule.
+        name : str
+            One of the parameters it declares.
+
+        Returns
+        -------
+        object
+            The value.
+        """
         from ..stages.stepsize import STEP_SIZE_POLICIES
 
         given = self.as_dict().get(rule, {})
@@ -75,6 +101,13 @@ class RuleTables:
     declares parameters, and every value passes that declaration's own constraint."""
 
     def describe(self) -> str:
+        """What the constraint allows, as the message fragment of a :class:`ConfigError`.
+
+        Returns
+        -------
+        str
+            "must be a table per step rule of the parameters it declares".
+        """
         return "must be a table per step rule of the parameters it declares"
 
     def __call__(self, value, path):
@@ -103,7 +136,18 @@ class RuleTables:
 
 
 def rule_tables(doc: str = "the step rules' own parameters: a table [SECTION.RULE] each"):
-    """A section field holding :class:`RuleValues` (written as nested tables, not as one key)."""
+    """A section field holding :class:`RuleValues` (written as nested tables, not as one key).
+
+    Parameters
+    ----------
+    doc : str, optional
+        The field's one-line doc.
+
+    Returns
+    -------
+    dataclasses.Field
+        A field with a :class:`RuleValues` default and the :class:`RuleTables` constraint.
+    """
     return field(default_factory=RuleValues, metadata={"check": RuleTables(), "doc": doc, "row": False, "tables": True})
 
 
@@ -145,15 +189,39 @@ class Scenario:
     """Base of a complete scenario: a frozen dataclass whose fields are sections."""
 
     command: ClassVar[str] = "run"  # the CLI command that runs it
+    kind: ClassVar[str] = "mobile"  # the network kind of its results (diffswarm.kinds)
 
     @classmethod
     def section_types(cls) -> dict:
+        """The section classes of the scenario, by section name.
+
+        Returns
+        -------
+        dict
+            section name -> Section class.
+        """
         return {f.name: f.default_factory for f in fields(cls)}
 
     def replace(self, **changes) -> "Scenario":
         """A copy with some fields changed, addressed as ``"section.field"`` or plain section names.
 
         >>> cfg.replace(**{"motion.xi1": 0.5, "simulation.runs": 10})
+
+        Parameters
+        ----------
+        **changes
+            "section.field" -> new value; a step rule's own parameter as "section.RULE.NAME" (or
+            "section.RULE" -> {name: value}).
+
+        Returns
+        -------
+        Scenario
+            The new, validated scenario (``self`` is unchanged).
+
+        Raises
+        ------
+        ConfigError
+            If a section or key is unknown or a value is invalid.
         """
         by_section: dict[str, dict] = {}
         for key, value in changes.items():
@@ -185,7 +253,18 @@ class Scenario:
 
     @classmethod
     def from_dict(cls, data: dict) -> "Scenario":
-        """Validate a nested dict (as read from TOML); unknown sections and keys are errors."""
+        """Validate a nested dict (as read from TOML); unknown sections and keys are errors.
+
+        Parameters
+        ----------
+        data : dict
+            {section: {key: value}}; a step rule's table as {section: {RULE: {name: value}}}.
+
+        Returns
+        -------
+        Scenario
+            The validated scenario; omitted keys take their defaults.
+        """
         if not isinstance(data, dict):
             raise ConfigError("", f"a config must be a table of sections, got {type(data).__name__}")
         secs = cls.section_types()
@@ -214,6 +293,23 @@ class Scenario:
 
     @classmethod
     def from_toml(cls, text: str) -> "Scenario":
+        """Read a scenario from TOML text (see :meth:`from_dict`).
+
+        Parameters
+        ----------
+        text : str
+            The TOML document.
+
+        Returns
+        -------
+        Scenario
+            The validated scenario.
+
+        Raises
+        ------
+        ConfigError
+            If the TOML is malformed or the scenario invalid.
+        """
         try:
             data = tomllib.loads(text)
         except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: an integer of more than 4300 digits
@@ -221,6 +317,13 @@ class Scenario:
         return cls.from_dict(data)
 
     def to_dict(self) -> dict:
+        """The scenario as a nested dict of plain values (what :meth:`from_dict` reads).
+
+        Returns
+        -------
+        dict
+            {section: {key: value}}, with the rule tables as nested dicts.
+        """
         out = {}
         for f in fields(self):
             sec = getattr(self, f.name)
@@ -232,7 +335,18 @@ class Scenario:
         return out
 
     def to_toml(self, comments: bool = False) -> str:
-        """TOML text that :meth:`from_toml` reads back to an equal config."""
+        """TOML text that :meth:`from_toml` reads back to an equal config.
+
+        Parameters
+        ----------
+        comments : bool, optional
+            Add a header, each section's doc and each key's doc (and commented rule-parameter defaults).
+
+        Returns
+        -------
+        str
+            The TOML text.
+        """
         out = []
         if comments:
             out.append("# diffswarm scenario. Every key is optional; omitted keys take the default shown here.")
@@ -285,7 +399,18 @@ def _tables_toml(sec, comments: bool) -> list:
 
 def row_fields(scenario) -> dict:
     """{'section.field': value} of the per-row parameters (declared ``row=True``), the step
-    rules' declared per-row parameters as 'section.RULE.NAME'."""
+    rules' declared per-row parameters as 'section.RULE.NAME'.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+
+    Returns
+    -------
+    dict
+        'section.field' (or 'section.RULE.NAME') -> value.
+    """
     out = {}
     for s in fields(scenario):
         sec = getattr(scenario, s.name)
@@ -296,14 +421,40 @@ def row_fields(scenario) -> dict:
 
 def row_values(points, repeat: int) -> dict:
     """{bare field name: (len(points) * repeat,) array}: each point's per-row parameters, repeated
-    for its ``repeat`` rows (its algorithms x runs)."""
+    for its ``repeat`` rows (its algorithms x runs).
+
+    Parameters
+    ----------
+    points : sequence of Scenario
+        The P points of a batch.
+    repeat : int
+        Rows per point (A runs).
+
+    Returns
+    -------
+    dict
+        field name -> (P * repeat,) float array, the B per-row values.
+    """
     per_point = [row_fields(c) for c in points]
     return {path.split(".", 1)[1]: np.repeat(np.array([v[path] for v in per_point], float), repeat) for path in per_point[0]}
 
 
 def batch_key(scenario, ignore=()) -> dict:
     """{'section.field': value} of every field that is *not* per-row: scenarios can share a batch
-    only where these agree (``ignore``: fields the caller handles per point, e.g. the target)."""
+    only where these agree (``ignore``: fields the caller handles per point, e.g. the target).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    ignore : iterable of str, optional
+        Section names or 'section.field' paths to leave out.
+
+    Returns
+    -------
+    dict
+        'section.field' -> value of every fixed (not per-row) field.
+    """
     out = {}
     for s in fields(scenario):
         if s.name in ignore:
@@ -316,7 +467,22 @@ def batch_key(scenario, ignore=()) -> dict:
 
 
 def check_batchable(points, ignore=(), allowed: str = "per-row parameters") -> None:
-    """Refuse points that differ in a field that fixes array shapes or code paths (naming it)."""
+    """Refuse points that differ in a field that fixes array shapes or code paths (naming it).
+
+    Parameters
+    ----------
+    points : sequence of Scenario
+        The points of a batch.
+    ignore : iterable of str, optional
+        Sections or fields allowed to differ (see :func:`batch_key`).
+    allowed : str, optional
+        What may differ, for the message.
+
+    Raises
+    ------
+    ConfigError
+        Naming the first field in which a point differs from point 0.
+    """
     ref = batch_key(points[0], ignore)
     for p, cfg in enumerate(points[1:], 1):
         other = batch_key(cfg, ignore)
@@ -327,13 +493,41 @@ def check_batchable(points, ignore=(), allowed: str = "per-row parameters") -> N
 
 
 def read_scenario(path: str | Path, kind: type) -> Scenario:
-    """Read and validate a TOML scenario file as a ``kind`` (a :class:`Scenario` subclass)."""
+    """Read and validate a TOML scenario file as a ``kind`` (a :class:`Scenario` subclass).
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    kind : type
+        The Scenario subclass, e.g. :class:`~diffswarm.Config`.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario.
+    """
     return read_file(path, "config", kind.from_toml)
 
 
 def read_file(path: str | Path, what: str, parse):
     """``parse(text)`` of a file; a missing or unreadable file, or a parse error, is a ConfigError
-    that names the file."""
+    that names the file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (read up to MAX_FILE_BYTES, UTF-8).
+    what : str
+        What the file is, for messages ('config', 'study').
+    parse : callable
+        text -> result.
+
+    Returns
+    -------
+    object
+        ``parse(text)``.
+    """
     p = Path(path)
     try:
         with open(p, "rb") as f:

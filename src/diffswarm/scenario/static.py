@@ -1,24 +1,27 @@
 """The static-network scenario (:class:`StaticConfig`, model.md 3, 4): a fixed graph, regression
-data, the strategies to compare and their weights."""
+data, the algorithms to compare and their weights. What static and mobile networks share is spelt
+the same (``simulation.algorithms``, ``diffusion.mu``, ``diffusion.combination``,
+``diffusion.share_data``, ``diffusion.nu``, ``diffusion.trim``); a file of the old ``[strategy]``
+vocabulary is refused with the new name of its field."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from ..algorithms import ALGORITHMS, names_for
+from ..algorithms import ALGORITHMS, check_combinations, names_for
 from ..errors import ConfigError
 from ..stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
 from .schema import (MAX_ITERATIONS, MAX_RUNS, MAX_SEED, Bool, Choice, Int, ListOf, Real, RuleValues, Scenario, Section, Text,
                      param, rule_tables)
 from .world import AdversariesSection, FaultsSection
 
-STRATEGIES = names_for("static")
-DEFAULT_STRATEGIES = ("noncooperative", "atc", "cta", "centralized")
+DEFAULT_ALGORITHMS = ("noncooperative", "atc", "cta", "centralized")
 
 
 @dataclass(frozen=True)
 class GraphSection(Section):
+    """[graph]: the fixed graph of N nodes, a connected random geometric graph or a given adjacency."""
     name: ClassVar[str] = "graph"
     doc: ClassVar[str] = "The fixed graph: a connected random geometric graph from a seed, or your adjacency matrix."
     kind: str = param("geometric", Choice(("geometric", "adjacency")), "'geometric': nodes uniform in the unit square, linked within radius; 'adjacency': given below")
@@ -29,12 +32,14 @@ class GraphSection(Section):
     adjacency_file: str = param("", Text(), ".npy or .csv file with the N x N matrix (kind 'adjacency'); relative to the config file")
 
     def check(self):
+        """Refuse an adjacency given with graph.kind other than 'adjacency' (ConfigError)."""
         if self.kind != "adjacency" and (self.adjacency or self.adjacency_file):
             raise ConfigError("graph.kind", f"an adjacency is given but graph.kind is {self.kind!r}; set kind = \"adjacency\" to use it")
 
 
 @dataclass(frozen=True)
 class DataSection(Section):
+    """[data]: the regression data d_k(i) = u_{k,i} w° + v_k(i), with M taps, sigma_u^2, sigma_v^2 and w°(i) (model.md 3.0)."""
     name: ClassVar[str] = "data"
     doc: ClassVar[str] = "Regression data d_k(i) = u_{k,i} w° + v_k(i) (model.md 3.0)."
     taps: int = param(2, Int(1, 10**4), "M, the length of w°")
@@ -47,32 +52,35 @@ class DataSection(Section):
     q2: float = param(0.0, Real(0), "random walk w°(i) = w°(i-1) + q_i, q_i ~ N(0, q2 I) per iteration (0: w° fixed)", row=True)
 
     def check(self):
+        """Refuse a random walk of w° (q2 > 0) together with a jump (ConfigError)."""
         if self.q2 > 0 and self.change_at >= 0:
             raise ConfigError("data.q2", "a random walk of w° and a jump (data.change_at) cannot be combined; choose one")
 
 
 @dataclass(frozen=True)
-class StrategySection(Section):
-    name: ClassVar[str] = "strategy"
-    doc: ClassVar[str] = "Strategies and their weights (model.md 3.3, 4)."
-    names: tuple = param(list(DEFAULT_STRATEGIES), ListOf(Choice(lambda: names_for("static")), min_len=1), "any of " + ", ".join(STRATEGIES))
-    mu: tuple = param([0.01], ListOf(Real(0, lo_open=True), min_len=1), "step sizes mu_k: one value or one per node")
+class StaticDiffusionSection(Section):
+    """[diffusion]: the step sizes mu_k and the rules of A and C (model.md 3.3, 4)."""
+    name: ClassVar[str] = "diffusion"
+    doc: ClassVar[str] = "Diffusion of w: steps and weights (model.md 3.3, 4), spelt as on mobile networks."
+    mu: tuple = param([0.01], ListOf(Real(0, lo_open=True), min_len=1), "mu_k, the step sizes: one value or one per node")
     combination: str = param("metropolis", Choice(lambda: tuple(COMBINATION_RULES) + (ADAPTIVE_RULE,)), "A's rule")
-    data_sharing: str = param("none", Choice(lambda: ("none",) + tuple(COMBINATION_RULES)), "C: 'none' (C = I) or a rule for C")
+    share_data: bool = param(False, Bool(), "neighbours exchange raw data for the adapt step (C = data_combination's rule); false: C = I")
+    data_combination: str = param("", Choice(lambda: ("",) + tuple(COMBINATION_RULES)),
+                                  "C's rule when data are shared; '' means A's rule (uniform for the adaptive rule)")
     nu: float = param(0.1, Real(0, 1, lo_open=True), "nu, the forgetting factor of the adaptive relative-variance rule", row=True)
     trim: float = param(0.2, Real(0, 0.5, hi_open=True), "trimmed-mean combiner (atc-trimmed): drop this fraction of the values at each end")
 
-    def check(self):
-        if len(set(self.names)) != len(self.names):
-            raise ConfigError("strategy.names", f"lists a strategy twice: {list(self.names)}")
-        cta = [n for n in self.names if ALGORITHMS[n].order == "cta"]
-        if self.combination == ADAPTIVE_RULE and cta:
-            raise ConfigError("strategy.combination", "'adaptive_relative_variance' learns from psi of adapt-then-combine; "
-                              f"it is not defined for {cta[0]!r} (remove it from strategy.names)")
+    @property
+    def data_rule(self) -> str | None:
+        """C's rule (None: C = I)."""
+        if not self.share_data:
+            return None
+        return self.data_combination or ("uniform" if self.combination == ADAPTIVE_RULE else self.combination)
 
 
 @dataclass(frozen=True)
 class StaticStepSizeSection(Section):
+    """[stepsize]: the step rules' own parameters, one table [stepsize.RULE] each."""
     name: ClassVar[str] = "stepsize"
     doc: ClassVar[str] = "Step rules' own parameters, one table [stepsize.RULE] each (e.g. [stepsize.nlms] eps = 1e-6)."
     rules: RuleValues = rule_tables()
@@ -80,8 +88,11 @@ class StaticStepSizeSection(Section):
 
 @dataclass(frozen=True)
 class StaticSimulationSection(Section):
+    """[simulation]: the algorithms, runs, T iterations, seed, steady-state window and theory."""
     name: ClassVar[str] = "simulation"
     doc: ClassVar[str] = "What to run."
+    algorithms: tuple = param(list(DEFAULT_ALGORITHMS), ListOf(Choice(lambda: names_for("static")), min_len=1),
+                              "algorithms to compare: " + ", ".join(names_for("static")))
     runs: int = param(50, Int(1, MAX_RUNS), "Monte Carlo runs (run j uses child j of SeedSequence(seed))")
     iterations: int = param(2000, Int(1, MAX_ITERATIONS), "iterations i = 0 .. T-1")
     seed: int = param(1, Int(0, MAX_SEED), "root seed of the data")
@@ -90,8 +101,25 @@ class StaticSimulationSection(Section):
     divergence_factor: float = param(1e8, Real(0), "a run has diverged when its MSD passes this multiple of max(its first value, 1); 0: only when it overflows")
 
     def check(self):
+        """Refuse a divergence factor in (0, 1) and a repeated algorithm (ConfigError)."""
         if 0 < self.divergence_factor < 1:
             raise ConfigError("simulation.divergence_factor", f"must be 0 (off) or >= 1, got {self.divergence_factor:g}")
+        if len(set(self.algorithms)) != len(self.algorithms):
+            raise ConfigError("simulation.algorithms", f"lists an algorithm twice: {list(self.algorithms)}")
+
+
+#: the fields of the [strategy] section before static and mobile networks shared one vocabulary
+RENAMED = {"strategy.names": "simulation.algorithms", "strategy.mu": "diffusion.mu", "strategy.combination": "diffusion.combination",
+           "strategy.data_sharing": "diffusion.share_data (true or false) and diffusion.data_combination (C's rule)",
+           "strategy.nu": "diffusion.nu", "strategy.trim": "diffusion.trim"}
+
+
+def _renamed(path: str) -> ConfigError:
+    """The error for a field of the old vocabulary, naming its new one."""
+    if path in RENAMED:
+        return ConfigError(path, f"`{path}` is now `{RENAMED[path]}` (static and mobile networks share one vocabulary)")
+    return ConfigError("strategy", "the [strategy] section is gone: its fields are now simulation.algorithms and the "
+                       "[diffusion] section (" + ", ".join(f"{k} -> {v}" for k, v in RENAMED.items()) + ")")
 
 
 @dataclass(frozen=True)
@@ -99,16 +127,54 @@ class StaticConfig(Scenario):
     """A static-network scenario (``diffswarm static``)."""
 
     command: ClassVar[str] = "static"
+    kind: ClassVar[str] = "static"
 
     graph: GraphSection = field(default_factory=GraphSection)
     data: DataSection = field(default_factory=DataSection)
-    strategy: StrategySection = field(default_factory=StrategySection)
+    diffusion: StaticDiffusionSection = field(default_factory=StaticDiffusionSection)
     stepsize: StaticStepSizeSection = field(default_factory=StaticStepSizeSection)
     faults: FaultsSection = field(default_factory=FaultsSection)
     adversaries: AdversariesSection = field(default_factory=AdversariesSection)
     simulation: StaticSimulationSection = field(default_factory=StaticSimulationSection)
 
+    @classmethod
+    def from_dict(cls, data: dict) -> "StaticConfig":
+        """Validate a nested dict as :meth:`Scenario.from_dict`, refusing the old [strategy] section.
+
+        Parameters
+        ----------
+        data : dict
+            {section: {key: value}}.
+
+        Returns
+        -------
+        StaticConfig
+            The validated scenario.
+        """
+        if isinstance(data, dict) and isinstance(data.get("strategy"), dict):  # a file of the old vocabulary
+            raise _renamed(f"strategy.{next(iter(data['strategy']))}" if data["strategy"] else "strategy")
+        return super().from_dict(data)
+
+    def replace(self, **changes) -> "StaticConfig":
+        """A copy with some fields changed, as :meth:`Scenario.replace`; old [strategy] paths are refused.
+
+        Parameters
+        ----------
+        **changes
+            "section.field" -> new value.
+
+        Returns
+        -------
+        StaticConfig
+            The new, validated scenario.
+        """
+        for key in changes:
+            if key == "strategy" or key.startswith("strategy."):
+                raise _renamed(key if key in RENAMED else "strategy")
+        return super().replace(**changes)
+
     def __post_init__(self):
+        check_combinations([ALGORITHMS[n] for n in self.simulation.algorithms], self.diffusion.combination, "diffusion.combination")
         T = self.simulation.iterations
         if self.data.change_at >= T:
             raise ConfigError("data.change_at", f"must be < simulation.iterations ({T}), got {self.data.change_at}")

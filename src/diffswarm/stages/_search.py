@@ -30,17 +30,35 @@ def _insert(best_d, best_i, d2, l, K):
 def dense_nearest(x, K, R2, hint):
     """For each run and node, the K nearest others with squared distance <= R2[r] (O(N^2) per run).
 
-    x (R, N, M) -> idx (R, N, K) node indices, d2 (R, N, K) (+inf on unused slots).
-    ``hint`` (R, N, Kh), e.g. last iteration's neighbours (Kh may be 0), only prunes: when K
+    x (B, N, M) -> idx (B, N, K) node indices, d2 (B, N, K) (+inf on unused slots).
+    ``hint`` (B, N, Kh), e.g. last iteration's neighbours (Kh may be 0), only prunes: when K
     distinct hinted nodes lie within R, the largest of their d2 bounds the K-th smallest, and only
     candidates under that bound are ranked. The result is the same for any hint, since
     (d2, index) orders the candidates uniquely.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        (B, N, M) float64 positions, B batch rows.
+    K : int
+        Neighbours per node, at most N - 1.
+    R2 : numpy.ndarray
+        (B,) squared search radius R^2 per run.
+    hint : numpy.ndarray
+        (B, N, Kh) int64 candidate node indices (Kh may be 0).
+
+    Returns
+    -------
+    idx : numpy.ndarray
+        (B, N, K) int64 neighbour node indices l (k itself on unused slots).
+    d2 : numpy.ndarray
+        (B, N, K) squared distances ||x_l - x_k||^2, +inf on unused slots.
     """
-    R, N, M = x.shape
+    B, N, M = x.shape
     Kh = hint.shape[2]
-    idx = np.empty((R, N, K), np.int64)
-    d2o = np.empty((R, N, K))
-    for r in prange(R):  # scratch per run: heap allocation per node would dominate
+    idx = np.empty((B, N, K), np.int64)
+    d2o = np.empty((B, N, K))
+    for r in prange(B):  # scratch per run: heap allocation per node would dominate
         dk = np.empty(N)  # squared distances from node k (a row at a time: the loop vectorises)
         best_d = np.empty(K)
         best_i = np.empty(K, np.int64)
@@ -94,16 +112,35 @@ def dense_nearest(x, K, R2, hint):
 def dense_radius(x, R2, start):
     """All others within sqrt(R2[r]) of each node, in index order (O(N^2) per run).
 
-    With an empty ``start``, only counts: returns the count per node (R, N). Else fills the slots
+    With an empty ``start``, only counts: returns the count per node (B, N). Else fills the slots
     start[b]:start[b+1] of flat row b = r N + k (a prefix sum of those counts): nbr (L,) flat rows
-    r N + l and d2 (L,). Returns (count, nbr, d2)."""
-    R, N, M = x.shape
+    r N + l and d2 (L,). Returns (count, nbr, d2).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        (B, N, M) float64 positions, B batch rows.
+    R2 : numpy.ndarray
+        (B,) squared search radius R^2 per run.
+    start : numpy.ndarray
+        (B*N + 1,) int64 slot offsets (prefix sum of the counts), or empty to count only.
+
+    Returns
+    -------
+    count : numpy.ndarray
+        (B, N) int64 others within R of each node.
+    nbr : numpy.ndarray
+        (L,) int64 flat row r N + l of each slot (empty when counting only).
+    d2 : numpy.ndarray
+        (L,) squared distances ||x_l - x_k||^2 (empty when counting only).
+    """
+    B, N, M = x.shape
     fill = start.size > 0
     L = start[-1] if fill else 0
-    count = np.zeros((R, N), np.int64)
+    count = np.zeros((B, N), np.int64)
     nbr = np.empty(L, np.int64)
     d2o = np.empty(L)
-    for t in prange(R * N):
+    for t in prange(B * N):
         r = t // N
         k = t - r * N
         c = 0
@@ -126,7 +163,34 @@ def dense_radius(x, R2, start):
 def cell_grid(x, origin, side, pad, ext, strides):
     """Bin positions into cells: cell_m = floor((x_m - origin_m)/side) + pad, key = cell . strides,
     then a stable counting sort. Returns (order, start, xs, cells): order (N,) node ids by key,
-    start (n_cells + 1,) first sorted position of each key, xs and cells in sorted order."""
+    start (n_cells + 1,) first sorted position of each key, xs and cells in sorted order.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        (N, M) positions of one run.
+    origin : numpy.ndarray
+        (M,) the grid's lower corner.
+    side : float
+        Cell side length.
+    pad : int
+        Empty padding cells on every side.
+    ext : numpy.ndarray
+        (M,) int64 cells per axis, padding included.
+    strides : numpy.ndarray
+        (M,) int64 key strides (row-major over ``ext``).
+
+    Returns
+    -------
+    order : numpy.ndarray
+        (N,) int64 node ids sorted by cell key.
+    start : numpy.ndarray
+        (n_cells + 1,) int64 first sorted position of each key.
+    xs : numpy.ndarray
+        (N, M) positions in sorted order.
+    cells : numpy.ndarray
+        (N, M) int64 cell coordinates in sorted order.
+    """
     N, M = x.shape
     n_cells = 1
     for m in range(M):
@@ -173,6 +237,42 @@ def cells_query(xs, order, cell, start, strides, origin, side, K, R2, mode, hint
     mode 0: the K nearest within R by (d2, index), K slots per node (+inf on unused slots);
     mode 1: all within R in index order; an empty ``slot`` only counts.
     Returns idx (L,) node ids, d2 (L,) and counts (N,) (mode 1).
+
+    Parameters
+    ----------
+    xs : numpy.ndarray
+        (N, M) positions sorted by cell key.
+    order : numpy.ndarray
+        (N,) int64 node id of each sorted position.
+    cell : numpy.ndarray
+        (N, M) int64 cell coordinates of each sorted position.
+    start : numpy.ndarray
+        (n_cells + 1,) int64 first sorted position of each cell key.
+    strides : numpy.ndarray
+        (M,) int64 key strides.
+    origin : numpy.ndarray
+        (M,) the grid's lower corner.
+    side : float
+        Cell side length.
+    K : int
+        Neighbours per node (mode 0).
+    R2 : float
+        Squared search radius R^2.
+    mode : int
+        0: K nearest; 1: all within R.
+    hint : numpy.ndarray
+        (N, Kh) int64 candidate node ids (mode 0; Kh may be 0).
+    slot : numpy.ndarray
+        (N + 1,) int64 slot offsets per node id, or empty to count only (mode 1).
+
+    Returns
+    -------
+    idx : numpy.ndarray
+        (L,) int64 neighbour node ids.
+    d2 : numpy.ndarray
+        (L,) squared distances (+inf on unused slots, mode 0).
+    counts : numpy.ndarray
+        (N,) int64 others within R of each node id (mode 1; zeros in mode 0).
     """
     N, M = xs.shape
     Kc = max(K, 1)

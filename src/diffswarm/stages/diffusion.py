@@ -29,6 +29,28 @@ def adapt_lms(w, u, d, table, c_self, c_nbr, mu):
     """psi_k = w_k + mu_k sum_{l in N_k} c_lk u_l^T (d_l - u_l w_k)      (seed eq. (eqwup)).
 
     w (B, N, M) estimates w_{k,i-1}; u (B, N, M) row regressors; d (B, N); mu (B, N).
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        (B, N, M) estimates w_{k,i-1}.
+    u : numpy.ndarray
+        (B, N, M) row regressors u_{k,i}.
+    d : numpy.ndarray
+        (B, N) data d_k(i).
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    c_self : numpy.ndarray
+        (B, N) c_kk (times the gains g_k when the step rule gives them).
+    c_nbr : numpy.ndarray
+        (L,) c_lk on the slots (the zero view of C = I skips the neighbour sums).
+    mu : numpy.ndarray
+        (B, N) step sizes mu_k.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, N, M) psi_k.
     """
     B, N, M = w.shape
     out = adapt_lms_rows(rows(w), rows(u), rows(d), *table.csr(), rows(c_self), _slots(c_nbr), rows(mu))
@@ -39,6 +61,26 @@ def adapt_identity(w, q, table, c_self, c_nbr, mu):
     """psi_k = w_k + mu_k sum_{l in N_k} c_lk (q_l - w_k)    (identity regressor: q-form, and v^g).
 
     For the centre-of-gravity velocity, w = v^g_{k,i-1}, q = v_{l,i} and mu = delta (model.md 1.3).
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        (B, N, M) estimates w_{k,i-1} (or v^g_{k,i-1}).
+    q : numpy.ndarray
+        (B, N, M) data q_{k,i} (or velocities v_{k,i}).
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    c_self : numpy.ndarray
+        (B, N) c_kk.
+    c_nbr : numpy.ndarray
+        (L,) c_lk on the slots.
+    mu : float or numpy.ndarray
+        Step sizes: (B, N), (B, 1) or one value.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, N, M) psi_k.
     """
     B, N, M = w.shape
     if np.shape(mu) != (B, N):  # a step per row (B, 1), or one for all
@@ -51,7 +93,26 @@ def adapt_identity(w, q, table, c_self, c_nbr, mu):
 
 def combine(psi, table, a_self, a_nbr, sent=None):
     """w_k = a_kk psi_k + sum_{l in N_k} a_lk psi'_l  (A left-stochastic: column k is node k's weights);
-    psi'_l is what node l shares (``sent``: forged on adversaries; None: psi itself)."""
+    psi'_l is what node l shares (``sent``: forged on adversaries; None: psi itself).
+
+    Parameters
+    ----------
+    psi : numpy.ndarray
+        (B, N, M) intermediate estimates psi_k.
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the slots.
+    sent : numpy.ndarray, optional
+        (B, N, M) what the nodes share; None: ``psi``.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, N, M) w_k.
+    """
     B, N, M = psi.shape
     own = rows(psi)
     return combine_rows(own, own if sent is None else rows(sent), *table.csr(), rows(a_self), _slots(a_nbr)).reshape(B, N, M)
@@ -59,7 +120,32 @@ def combine(psi, table, a_self, a_nbr, sent=None):
 
 def combine_both(psi, psi_v, table, a_self, a_nbr, sent=None):
     """:func:`combine` of w's psi (shared as ``sent``) and of v^g's with the same weights, in one
-    pass over the table (the same numbers as two calls)."""
+    pass over the table (the same numbers as two calls).
+
+    w_k = a_kk psi_k + sum_l a_lk psi'_l,   v^g_k = a_kk psi^v_k + sum_l a_lk psi^v_l
+
+    Parameters
+    ----------
+    psi : numpy.ndarray
+        (B, N, M) w's intermediate estimates psi_k.
+    psi_v : numpy.ndarray
+        (B, N, M) v^g's intermediate estimates.
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the slots.
+    sent : numpy.ndarray, optional
+        (B, N, M) what the nodes share of w's psi; None: ``psi``.
+
+    Returns
+    -------
+    w : numpy.ndarray
+        (B, N, M) combined w_k.
+    vg : numpy.ndarray
+        (B, N, M) combined v^g_k.
+    """
     B, N, M = psi.shape
     own = rows(psi)
     w, vg = combine2_rows(own, own if sent is None else rows(sent), rows(psi_v), *table.csr(), rows(a_self), _slots(a_nbr))
@@ -84,7 +170,26 @@ def robust_combine(psi, table, combiner, trim, sent=None):
     median: the middle value (the mean of the two middle ones for even n);
     trimmed_mean: the mean after dropping the floor(trim n) smallest and largest values.
 
-    Unweighted; cost O(M n log n) per node (a sort per coordinate) against O(M n) for weights."""
+    Unweighted; cost O(M n log n) per node (a sort per coordinate) against O(M n) for weights.
+
+    Parameters
+    ----------
+    psi : numpy.ndarray
+        (B, N, M) intermediate estimates psi_k.
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    combiner : str
+        'median' or 'trimmed_mean'.
+    trim : float
+        Share trimmed from each end (trimmed_mean).
+    sent : numpy.ndarray, optional
+        (B, N, M) what the nodes share; None: ``psi``.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, N, M) w_k.
+    """
     B, N, M = psi.shape
     own = rows(psi)
     t = 0.5 if combiner == "median" else float(trim)
@@ -100,7 +205,28 @@ def _centre(w):
 def centralized(w, obs, form, mu, alive=None, gain=None):
     """w <- w_c + mu-bar (1/N) sum_l g_l u_l^T (d_l - u_l w_c) for every node (w_c: the centre's
     estimate; ``gain`` g (B, N), None: 1); with ``alive`` (B, N) the centre hears, and averages
-    over, the live nodes only."""
+    over, the live nodes only.
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        (B, N, M) estimates; node 0's copy is the centre's w_c.
+    obs : Observation
+        This iteration's data.
+    form : type
+        The data form (u-form or q-form) giving the mean gradient.
+    mu : numpy.ndarray
+        (B, N) step sizes; mu-bar is their mean (over the live nodes).
+    alive : numpy.ndarray, optional
+        (B, N) bool, the nodes the centre hears; None: all.
+    gain : numpy.ndarray, optional
+        (B, N) data gains g_l; None: 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, N, M) the centre's new estimate at every node.
+    """
     B, N, M = w.shape
     wc = _centre(w)
     if alive is None:
@@ -113,7 +239,24 @@ def centralized(w, obs, form, mu, alive=None, gain=None):
 
 
 def centralized_identity(w, q, delta, alive=None):
-    """v^g <- v^g_c + delta (1/N) sum_l (v_l - v^g_c) for every node (delta per row; live nodes only)."""
+    """v^g <- v^g_c + delta (1/N) sum_l (v_l - v^g_c) for every node (delta per row; live nodes only).
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        (B, N, M) v^g_{k,i-1}; node 0's copy is the centre's v^g_c.
+    q : numpy.ndarray
+        (B, N, M) velocities v_{l,i}.
+    delta : float or numpy.ndarray
+        Step delta, one value or (B,) per row.
+    alive : numpy.ndarray, optional
+        (B, N) bool, the nodes the centre hears; None: all.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, N, M) the centre's new v^g at every node.
+    """
     B, N, M = w.shape
     wc = _centre(w)
     delta = np.reshape(delta, (-1, 1, 1)) if np.ndim(delta) else delta
@@ -133,7 +276,30 @@ def centralized_identity(w, q, delta, alive=None):
 def combine_rows(psi, sent, start, nbr, valid, a_self, a_nbr):
     """w_b = a_self[b] psi_b + sum_s a_nbr[s] sent[nbr[s]]   (psi (B, M)) — the combine step.
 
-    Every sum here starts with node b's own term, then its neighbours in slot order."""
+    Every sum here starts with node b's own term, then its neighbours in slot order.
+
+    Parameters
+    ----------
+    psi : numpy.ndarray
+        (B, M) psi_b of the flat rows (B = batch rows x N here).
+    sent : numpy.ndarray
+        (B, M) what each flat row shares.
+    start : numpy.ndarray
+        (B + 1,) int64 slot offsets of the flat rows.
+    nbr : numpy.ndarray
+        (L,) int64 flat row of each slot's neighbour.
+    valid : numpy.ndarray
+        (L,) bool, whether each slot is used.
+    a_self : numpy.ndarray
+        (B,) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk, or empty for A = I.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, M) w_b.
+    """
     B, M = psi.shape
     out = np.empty((B, M))
     skip = a_nbr.size == 0  # A = I: no neighbour terms
@@ -149,7 +315,34 @@ def combine_rows(psi, sent, start, nbr, valid, a_self, a_nbr):
 
 @njit(parallel=True, cache=True, nogil=True)
 def combine2_rows(psi, sent, psi_v, start, nbr, valid, a_self, a_nbr):
-    """:func:`combine_rows` of (psi, sent) and of (psi_v, psi_v) at once: one pass over the slots."""
+    """:func:`combine_rows` of (psi, sent) and of (psi_v, psi_v) at once: one pass over the slots.
+
+    Parameters
+    ----------
+    psi : numpy.ndarray
+        (B, M) w's psi_b of the flat rows.
+    sent : numpy.ndarray
+        (B, M) what each flat row shares of w's psi.
+    psi_v : numpy.ndarray
+        (B, M) v^g's intermediate estimates.
+    start : numpy.ndarray
+        (B + 1,) int64 slot offsets of the flat rows.
+    nbr : numpy.ndarray
+        (L,) int64 flat row of each slot's neighbour.
+    valid : numpy.ndarray
+        (L,) bool, whether each slot is used.
+    a_self : numpy.ndarray
+        (B,) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk, or empty for A = I.
+
+    Returns
+    -------
+    out : numpy.ndarray
+        (B, M) combined w_b.
+    out_v : numpy.ndarray
+        (B, M) combined v^g_b.
+    """
     B, M = psi.shape
     out = np.empty((B, M))
     out_v = np.empty((B, M))
@@ -170,7 +363,30 @@ def combine2_rows(psi, sent, psi_v, start, nbr, valid, a_self, a_nbr):
 
 @njit(parallel=True, cache=True, nogil=True)
 def robust_rows(psi, sent, start, nbr, valid, trim, median):
-    """Coordinate-wise median or trimmed mean of {psi_b} ∪ {sent[nbr[s]] : valid} per flat row b."""
+    """Coordinate-wise median or trimmed mean of {psi_b} ∪ {sent[nbr[s]] : valid} per flat row b.
+
+    Parameters
+    ----------
+    psi : numpy.ndarray
+        (B, M) psi_b of the flat rows.
+    sent : numpy.ndarray
+        (B, M) what each flat row shares.
+    start : numpy.ndarray
+        (B + 1,) int64 slot offsets of the flat rows.
+    nbr : numpy.ndarray
+        (L,) int64 flat row of each slot's neighbour.
+    valid : numpy.ndarray
+        (L,) bool, whether each slot is used.
+    trim : float
+        Share trimmed from each end (at most (n - 1)/2 values per end).
+    median : bool
+        Take the median instead of the trimmed mean.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, M) w_b.
+    """
     B, M = psi.shape
     out = np.empty((B, M))
     for b in prange(B):
@@ -199,7 +415,32 @@ def robust_rows(psi, sent, start, nbr, valid, trim, median):
 
 @njit(parallel=True, cache=True, nogil=True)
 def adapt_identity_rows(w, q, start, nbr, valid, c_self, c_nbr, mu):
-    """psi_b = w_b + mu_b [c_self[b] (q_b - w_b) + sum_s c_nbr[s] (q[nbr[s]] - w_b)]."""
+    """psi_b = w_b + mu_b [c_self[b] (q_b - w_b) + sum_s c_nbr[s] (q[nbr[s]] - w_b)].
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        (B, M) w_b of the flat rows.
+    q : numpy.ndarray
+        (B, M) data q_b.
+    start : numpy.ndarray
+        (B + 1,) int64 slot offsets of the flat rows.
+    nbr : numpy.ndarray
+        (L,) int64 flat row of each slot's neighbour.
+    valid : numpy.ndarray
+        (L,) bool, whether each slot is used.
+    c_self : numpy.ndarray
+        (B,) c_kk.
+    c_nbr : numpy.ndarray
+        (L,) c_lk, or empty for C = I.
+    mu : numpy.ndarray
+        (B,) step sizes mu_b.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, M) psi_b.
+    """
     B, M = q.shape
     out = np.empty((B, M))
     skip = c_nbr.size == 0  # C = I: no neighbour terms
@@ -215,7 +456,34 @@ def adapt_identity_rows(w, q, start, nbr, valid, c_self, c_nbr, mu):
 
 @njit(parallel=True, cache=True, nogil=True)
 def adapt_lms_rows(w, u, d, start, nbr, valid, c_self, c_nbr, mu):
-    """psi_b = w_b + mu_b sum_{l in {b} + N_b} c_lb u_l^T (d_l - u_l w_b)   — the LMS adapt step."""
+    """psi_b = w_b + mu_b sum_{l in {b} + N_b} c_lb u_l^T (d_l - u_l w_b)   — the LMS adapt step.
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        (B, M) w_b of the flat rows.
+    u : numpy.ndarray
+        (B, M) row regressors u_b.
+    d : numpy.ndarray
+        (B,) data d_b.
+    start : numpy.ndarray
+        (B + 1,) int64 slot offsets of the flat rows.
+    nbr : numpy.ndarray
+        (L,) int64 flat row of each slot's neighbour.
+    valid : numpy.ndarray
+        (L,) bool, whether each slot is used.
+    c_self : numpy.ndarray
+        (B,) c_bb.
+    c_nbr : numpy.ndarray
+        (L,) c_lb, or empty for C = I.
+    mu : numpy.ndarray
+        (B,) step sizes mu_b.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, M) psi_b.
+    """
     B, M = w.shape
     out = np.empty((B, M))
     skip = c_nbr.size == 0  # C = I: no neighbour terms
@@ -249,6 +517,39 @@ class Operators:
     :class:`~diffswarm.stages.orders.Estimates` (w, v^g). The learned weights of the adaptive
     rule are learned by the first ``combine`` of an iteration, from the psi it combines and
     w_{i-1}, and used for v^g too; ``memory`` is then the updated pair memory.
+
+    Parameters
+    ----------
+    w_prev : numpy.ndarray
+        (B, N, M) w_{k,i-1}.
+    v : numpy.ndarray or None
+        (B, N, M) velocities v_{k,i} (v^g's data; None on static networks).
+    obs : Observation
+        This iteration's data.
+    table : Table
+        The combining neighbourhoods N_{k,i}\\{k}.
+    a, c : tuple of numpy.ndarray
+        (self (B, N), slots (L,)) weights of A and C (a None for the adaptive rule).
+    mu : numpy.ndarray
+        (B, N) step sizes mu_{k,i}.
+    gain : numpy.ndarray or None
+        (B, N) data gains g_l (None: 1).
+    memory : numpy.ndarray or None
+        (B, N, N) the adaptive rule's pair memory.
+    alive : numpy.ndarray or None
+        (B, N) bool live nodes (None: all).
+    forge : callable or None
+        What adversaries share instead of their w.
+    form : type
+        The data form (u-form or q-form).
+    delta : float or numpy.ndarray
+        v^g's step delta.
+    nu : numpy.ndarray or None
+        (B, 1) the adaptive rule's forgetting factor.
+    combiner : str
+        'weights', 'adaptive', 'median' or 'trimmed_mean'.
+    trim : float
+        The trimmed mean's share.
     """
 
     def __init__(self, w_prev, v, obs, table, a, c, mu, gain, memory, alive, forge, form, delta, nu, combiner, trim):
@@ -265,13 +566,37 @@ class Operators:
         return c_self * self.gain, c_nbr if no_neighbour_weights(c_nbr) else c_nbr * self.table.gather(self.gain)
 
     def adapt(self, x: Estimates) -> Estimates:
-        """psi = x + mu sum_l c_lk g_l u_l^T (d_l - u_l x); v^g: x + delta sum_l c_lk (v_l - x)."""
+        """psi = x + mu sum_l c_lk g_l u_l^T (d_l - u_l x); v^g: x + delta sum_l c_lk (v_l - x).
+
+        Parameters
+        ----------
+        x : Estimates
+            (w, v^g), each (B, N, M).
+
+        Returns
+        -------
+        Estimates
+            (psi, psi^v).
+        """
         w = self.form.adapt(x.w, self.obs, self.table, *self._c_w(), self.mu)
         vg = None if x.vg is None else adapt_identity(x.vg, self.v, self.table, *self.c, self.delta)
         return Estimates(w, vg)
 
     def combine(self, x: Estimates) -> Estimates:
-        """sum_l a_lk x_l (w: the algorithm's combiner; forged values from adversaries)."""
+        """sum_l a_lk x_l (w: the algorithm's combiner; forged values from adversaries).
+
+        w_k = a_kk x_k + sum_{l in N_k} a_lk x'_l (x'_l: what l shares), or the median / trimmed mean for w.
+
+        Parameters
+        ----------
+        x : Estimates
+            (w, v^g), each (B, N, M).
+
+        Returns
+        -------
+        Estimates
+            The combined (w, v^g).
+        """
         if self.combiner == "adaptive" and not self._learned:
             from .weights import adaptive_relative_variance
 
@@ -289,7 +614,20 @@ class Operators:
         return Estimates(combine(x.w, self.table, *self.a, sent=sent))
 
     def centralized(self, x: Estimates) -> Estimates:
-        """The fusion centre's step for w and v^g (nodes send data, so forged estimates do not reach it)."""
+        """The fusion centre's step for w and v^g (nodes send data, so forged estimates do not reach it).
+
+        w <- w_c + mu-bar (1/N) sum_l g_l u_l^T (d_l - u_l w_c),   v^g <- v^g_c + delta (1/N) sum_l (v_l - v^g_c)
+
+        Parameters
+        ----------
+        x : Estimates
+            (w, v^g), each (B, N, M).
+
+        Returns
+        -------
+        Estimates
+            The centre's (w, v^g) at every node.
+        """
         w = centralized(x.w, self.obs, self.form, self.mu, self.alive, self.gain)
         return Estimates(w, None if x.vg is None else centralized_identity(x.vg, self.v, self.delta, self.alive))
 
@@ -311,6 +649,16 @@ def diffuse(w, vg, v, obs, table, a, c, mu, gain, memory, faults, *, form, delta
     groups : list
         [((order, combiner), rows)]: a registered order, and 'weights' (A), 'adaptive' (A
         learned from psi), 'median' or 'trimmed_mean' (for w; v^g always combines with A).
+    v : (B, N, M) or None
+        v_{k,i}, the data of v^g's adapt step (None on static networks).
+    form : type
+        The data form (u-form or q-form) whose adapt step w uses.
+    delta : float or (B, 1)
+        v^g's step delta.
+    nu : (B, 1) or None
+        The adaptive rule's forgetting factor nu.
+    trim : float, optional
+        The share the trimmed mean drops from each end.
 
     Returns
     -------

@@ -45,6 +45,22 @@ FAILED_MOTION = ("stop", "drift")
 
 @dataclass(frozen=True)
 class Availability:
+    """What fails at one iteration (see the module docstring); None in a field: nothing of that kind.
+
+    Parameters
+    ----------
+    alive : numpy.ndarray, optional
+        (B, N) bool, the nodes that sense and communicate.
+    link_up : callable, optional
+        ``link_up(table) -> (L,) bool``, the table's links that are up.
+    noise_scale : numpy.ndarray, optional
+        (B, N) factor on each node's measurement noise.
+    adversary : numpy.ndarray, optional
+        (B, N) bool, the nodes that share forged estimates.
+    forge : callable, optional
+        ``forge(values (B, N, M)) -> (B, N, M)``, what the nodes share (forged on adversaries).
+    """
+
     alive: np.ndarray | None = None  # (B, N) bool
     link_up: object = None  # callable(table) -> (B, N, K) bool: which of the table's links are up
     noise_scale: np.ndarray | None = None  # (B, N) factor on each node's measurement noise
@@ -52,7 +68,13 @@ class Availability:
     forge: object = None  # callable(values (B, N, M)) -> what the nodes share (forged on adversaries)
 
     def counted(self) -> np.ndarray | None:
-        """(B, N) the nodes the metrics average over: alive and honest (None: all)."""
+        """(B, N) the nodes the metrics average over: alive and honest (None: all).
+
+        Returns
+        -------
+        numpy.ndarray or None
+            (B, N) bool, or None when every node counts.
+        """
         if self.adversary is None:
             return self.alive
         honest = ~self.adversary
@@ -63,7 +85,25 @@ NOTHING_FAILS = Availability()
 
 
 def merge(a: Availability, b: Availability) -> Availability:
-    """Both availabilities at once: a node is alive (a link up, a node honest) if it is so in both."""
+    """Both availabilities at once: a node is alive (a link up, a node honest) if it is so in both.
+
+    alive and link states are and-ed, noise factors multiplied, adversaries or-ed.
+
+    Parameters
+    ----------
+    a, b : Availability
+        The two parts.
+
+    Returns
+    -------
+    Availability
+        Their combination.
+
+    Raises
+    ------
+    ValueError
+        When both carry a ``forge`` (two attack models).
+    """
     if b is NOTHING_FAILS:
         return a
     if a is NOTHING_FAILS:
@@ -90,13 +130,45 @@ def merge(a: Availability, b: Availability) -> Availability:
 
 @fault_model("none")
 def none(i, ctx):
-    """Every node alive, every link up, no corrupted data."""
+    """Every node alive, every link up, no corrupted data.
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    ctx : InputContext
+        The rows, per-run draws and the stage's memory.
+
+    Returns
+    -------
+    Availability
+        NOTHING_FAILS.
+    """
     return NOTHING_FAILS
 
 
 @fault_model("scheduled")
 def scheduled(i, ctx, *, nodes, at, recover=-1):
-    """Nodes ``nodes`` fail at iteration ``at`` and, if ``recover`` >= 0, come back at ``recover``."""
+    """Nodes ``nodes`` fail at iteration ``at`` and, if ``recover`` >= 0, come back at ``recover``.
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    ctx : InputContext
+        The rows, per-run draws and the stage's memory.
+    nodes : sequence of int
+        The failing nodes.
+    at : int
+        Iteration of the failure.
+    recover : int, optional
+        Iteration of the recovery; -1: never.
+
+    Returns
+    -------
+    Availability
+        ``alive`` (B, N).
+    """
     alive = np.ones((ctx.B, ctx.N), bool)
     if i >= at and (recover < 0 or i < recover):
         alive[:, list(nodes)] = False
@@ -107,7 +179,24 @@ def scheduled(i, ctx, *, nodes, at, recover=-1):
 def markov(i, ctx, *, p_fail, p_recover):
     """Each node an on/off Markov chain, stepped every iteration from 'all alive' at i = -1: a live
     node fails with probability p_fail, a failed one recovers with probability p_recover
-    (N uniforms per run and iteration from the run's input stream)."""
+    (N uniforms per run and iteration from the run's input stream).
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    ctx : InputContext
+        The rows, per-run draws and the stage's memory.
+    p_fail : float or numpy.ndarray
+        Failure probability per iteration (scalar or (B, 1)).
+    p_recover : float or numpy.ndarray
+        Recovery probability per iteration (scalar or (B, 1)).
+
+    Returns
+    -------
+    Availability
+        ``alive`` (B, N), the chains' states.
+    """
     up = ctx.memory.get("up")
     if up is None:
         up = np.ones((ctx.B, ctx.N), bool)
@@ -122,7 +211,22 @@ def links(i, ctx, *, p):
     """Each link absent with probability p per iteration, the same in both directions: link (k, l)
     of run j at iteration i is down when U(key_j, i, min(k, l), max(k, l)) < p, U a counter-based
     uniform (splitmix64 of the run's key, the iteration and the pair) and key_j one 64-bit draw of
-    the run's input stream. No N x N array: a table decides only its own slots."""
+    the run's input stream. No N x N array: a table decides only its own slots.
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    ctx : InputContext
+        The rows, per-run draws and the stage's memory.
+    p : float or numpy.ndarray
+        Link-loss probability, one value or one per row ((B,) or (B, 1)).
+
+    Returns
+    -------
+    Availability
+        ``link_up``, deciding each slot of a table.
+    """
     key = ctx.memory.get("key")
     if key is None:
         key = ctx.memory["key"] = ctx.per_run(lambda g: g.integers(0, 2**63, dtype=np.uint64))
@@ -137,7 +241,24 @@ def links(i, ctx, *, p):
 
 @fault_model("outliers")
 def outliers(i, ctx, *, p, scale):
-    """A node's measurement noise is scaled by ``scale`` with probability p (each node and iteration)."""
+    """A node's measurement noise is scaled by ``scale`` with probability p (each node and iteration).
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    ctx : InputContext
+        The rows, per-run draws and the stage's memory.
+    p : float or numpy.ndarray
+        Outlier probability (scalar or (B, 1)).
+    scale : float or numpy.ndarray
+        Noise factor of an outlier (scalar or (B, 1)).
+
+    Returns
+    -------
+    Availability
+        ``noise_scale`` (B, N).
+    """
     u = ctx.uniform(ctx.N)
     return Availability(noise_scale=np.where(u < p, np.asarray(scale, float), 1.0))
 
@@ -149,7 +270,34 @@ def attack(i, ctx, *, kind, nodes=(), fraction=0.0, decoy=None, bias=None, sigma
 
     decoy: psi_l = decoy (a fixed false point);  bias: psi_l + bias;  noise: psi_l + sigma z, z ~ N(0, I)
 
-    instead of their intermediate estimate, while they sense, adapt and move honestly."""
+    instead of their intermediate estimate, while they sense, adapt and move honestly.
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    ctx : InputContext
+        The rows, per-run draws and the stage's memory.
+    kind : str
+        'decoy', 'bias' or 'noise'.
+    nodes : sequence of int, optional
+        The adversaries; empty: draw ``fraction`` of the nodes per run.
+    fraction : float, optional
+        Share of adversaries when ``nodes`` is empty.
+    decoy : array_like, optional
+        (M,) the false point of 'decoy'.
+    bias : array_like, optional
+        (M,) the offset of 'bias'.
+    sigma : float, optional
+        Noise standard deviation of 'noise'.
+    start : int, optional
+        First iteration of the attack.
+
+    Returns
+    -------
+    Availability
+        ``adversary`` (B, N) and, from ``start``, ``forge``.
+    """
     liars = ctx.memory.get("liars")
     if liars is None:
         liars = np.zeros((ctx.B, ctx.N), bool)
@@ -180,7 +328,26 @@ def attack(i, ctx, *, kind, nodes=(), fraction=0.0, decoy=None, bias=None, sigma
 @njit(parallel=True, cache=True, nogil=True)
 def link_uniforms(start, nbr, N, key, i):
     """U in [0, 1) for every slot s of a table (CSR ``start``, ``nbr``; flat row b = r N + k,
-    neighbour nbr[s] = r N + l) from (key[r], i, min(k, l), max(k, l))."""
+    neighbour nbr[s] = r N + l) from (key[r], i, min(k, l), max(k, l)).
+
+    Parameters
+    ----------
+    start : numpy.ndarray
+        (B*N + 1,) int64 row offsets.
+    nbr : numpy.ndarray
+        (L,) int64 flat row of each slot's neighbour.
+    N : int
+        Nodes per batch row.
+    key : numpy.ndarray
+        (B,) uint64 key per batch row.
+    i : numpy.uint64
+        Iteration.
+
+    Returns
+    -------
+    numpy.ndarray
+        (L,) uniforms, the same for (k, l) and (l, k).
+    """
     out = np.empty(nbr.size)
     for t in prange(start.size - 1):
         r = t // N
@@ -208,20 +375,66 @@ def _mix(z):
 
 @writes('faults')
 def reset():
-    """The first input stage of every iteration: nothing fails until a fault stage says so."""
+    """The first input stage of every iteration: nothing fails until a fault stage says so.
+
+    Returns
+    -------
+    dict
+        ``faults``: NOTHING_FAILS.
+    """
     return {"faults": NOTHING_FAILS}
 
 
 @writes('faults', 'memory')
 def availability(i, rows, w, x, faults, memory, *, fn, params, purpose):
-    """A fault stage: this iteration's :class:`Availability` of model ``fn``, added to ``faults``."""
+    """A fault stage: this iteration's :class:`Availability` of model ``fn``, added to ``faults``.
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    rows : Rows
+        Who each batch row is (point, algorithm, run).
+    w : numpy.ndarray
+        (B, N, M) estimates (for N and M).
+    x : numpy.ndarray or None
+        (B, N, M) positions x_{k,i} (None on static networks).
+    faults : Availability
+        What the earlier stages of the iteration decided.
+    memory : dict or None
+        The stage's memory from the last call.
+    fn : callable
+        The fault model.
+    params : dict
+        Its keyword parameters.
+    purpose : int
+        Stream id of the model's draws.
+
+    Returns
+    -------
+    dict
+        ``faults``: :func:`merge` of ``faults`` and the model's part; ``memory``: the stage's memory.
+    """
     memory = {} if memory is None else memory
     ctx = InputContext(rows, w.shape[1], w.shape[2], memory, purpose, x=x, alive=faults.alive)
     return {"faults": merge(faults, fn(i, ctx, **params)), "memory": memory}
 
 
 def fault_stage(name: str, **params):
-    """The stage of fault model ``name`` with its parameters, for ``simulate(..., inputs=[...])``."""
+    """The stage of fault model ``name`` with its parameters, for ``simulate(..., inputs=[...])``.
+
+    Parameters
+    ----------
+    name : str
+        A registered fault model.
+    **params
+        The model's keyword parameters.
+
+    Returns
+    -------
+    Stage
+        The bound stage (see :func:`diffswarm.core.stage.stage`).
+    """
     from ..core.stage import stage as bind
 
     title = label("faults", name, params)
@@ -232,7 +445,24 @@ def fault_stage(name: str, **params):
 def from_config(faults, adversaries, params: dict, M: int) -> list:
     """The fault stages a scenario's ``faults`` and ``adversaries`` sections ask for (none by
     default); ``params``: the batch's per-row values (p_fail, p_link, ... as (B,) arrays). A
-    random model runs when any row asks for it (rows with probability 0 then draw and do nothing)."""
+    random model runs when any row asks for it (rows with probability 0 then draw and do nothing).
+
+    Parameters
+    ----------
+    faults : object
+        The scenario's ``faults`` section.
+    adversaries : object
+        The scenario's ``adversaries`` section.
+    params : dict
+        Per-row values, each (B,).
+    M : int
+        Dimension (of the decoy and bias points).
+
+    Returns
+    -------
+    list
+        The fault stages, possibly empty.
+    """
     col = lambda name: params[name][:, None]  # noqa: E731
     out = []
     if faults.nodes:
@@ -251,7 +481,18 @@ def from_config(faults, adversaries, params: dict, M: int) -> list:
 
 
 def with_reset(inputs) -> tuple:
-    """The input stages preceded by :func:`reset` (none without inputs: faults stay NOTHING_FAILS)."""
+    """The input stages preceded by :func:`reset` (none without inputs: faults stay NOTHING_FAILS).
+
+    Parameters
+    ----------
+    inputs : iterable of Stage
+        The input stages.
+
+    Returns
+    -------
+    tuple
+        (reset, *inputs), or () when there are none.
+    """
     from ..core.stage import stage as bind
 
     inputs = tuple(inputs)

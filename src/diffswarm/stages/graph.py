@@ -13,7 +13,31 @@ from .neighbors import Table
 
 def random_geometric_graph(N: int, radius: float, seed: int, attempts: int = 1000) -> tuple[np.ndarray, np.ndarray]:
     """(adjacency, positions) of a connected random geometric graph: nodes uniform in [0, 1]^2,
-    linked when within ``radius``; attempt a draws from SeedSequence(seed, spawn_key=(a,))."""
+    linked when within ``radius``; attempt a draws from SeedSequence(seed, spawn_key=(a,)).
+
+    Parameters
+    ----------
+    N : int
+        Nodes.
+    radius : float
+        Link radius in the unit square.
+    seed : int
+        Root seed.
+    attempts : int, optional
+        Draws tried before giving up.
+
+    Returns
+    -------
+    adjacency : numpy.ndarray
+        (N, N) bool, symmetric, zero diagonal.
+    positions : numpy.ndarray
+        (N, 2) node positions.
+
+    Raises
+    ------
+    ConfigError
+        When no draw is connected.
+    """
     for a in range(attempts):
         x = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(a,))).random((N, 2))
         adj = np.linalg.norm(x[:, None] - x[None], axis=-1) <= radius
@@ -24,6 +48,18 @@ def random_geometric_graph(N: int, radius: float, seed: int, attempts: int = 100
 
 
 def connected(adj: np.ndarray) -> bool:
+    """Whether the graph of an adjacency matrix is connected (depth-first search from node 0).
+
+    Parameters
+    ----------
+    adj : numpy.ndarray
+        (N, N) bool adjacency.
+
+    Returns
+    -------
+    bool
+        True when every node is reachable from node 0.
+    """
     N = adj.shape[0]
     seen = np.zeros(N, bool)
     seen[0] = True
@@ -37,7 +73,27 @@ def connected(adj: np.ndarray) -> bool:
 
 
 def load_adjacency(inline, file: str, base_dir: Path | None = None) -> np.ndarray:
-    """A validated adjacency (square, 0/1, symmetric, connected) from a file (.npy or CSV) or inline rows."""
+    """A validated adjacency (square, 0/1, symmetric, connected) from a file (.npy or CSV) or inline rows.
+
+    Parameters
+    ----------
+    inline : sequence of sequences or None
+        The matrix's rows, used when ``file`` is empty.
+    file : str
+        Path of a .npy or CSV file ('' for none).
+    base_dir : pathlib.Path, optional
+        Directory a relative ``file`` is resolved against.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, N) bool adjacency with a zero diagonal.
+
+    Raises
+    ------
+    ConfigError
+        When the matrix is missing, unreadable or invalid.
+    """
     if file:
         p = Path(file)
         if not p.is_absolute() and base_dir is not None:
@@ -68,9 +124,22 @@ def load_adjacency(inline, file: str, base_dir: Path | None = None) -> np.ndarra
     return adj
 
 
-def table_of(adj: np.ndarray, R: int = 1) -> Table:
-    """The neighbour table (index order) of an adjacency matrix, repeated for R rows."""
+def table_of(adj: np.ndarray, B: int = 1) -> Table:
+    """The neighbour table (index order) of an adjacency matrix, repeated for B rows.
+
+    Parameters
+    ----------
+    adj : numpy.ndarray
+        (N, N) bool adjacency.
+    B : int, optional
+        Batch rows.
+
+    Returns
+    -------
+    Table
+        Symmetric, all-valid table of N_k\\{k} over B x N flat rows.
+    """
     N = adj.shape[0]
     k, l = np.nonzero(adj)  # row-major: by k, then l (index order)
     sizes = np.bincount(k, minlength=N)
-    return Table.from_rows(np.tile(sizes, R), np.tile(l, R), R, N, symmetric=True)
+    return Table.from_rows(np.tile(sizes, B), np.tile(l, B), B, N, symmetric=True)

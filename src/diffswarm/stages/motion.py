@@ -28,6 +28,41 @@ def move(w, x, vg, geom, sig2, *, xi1, xi2, xi3, xi_g, dt, r, s_h, h, normalize_
     """(v_{k,i+1}, x_{k,i+1}) from the new estimates w_{k,i}, v^g_{k,i} and positions x_{k,i}.
 
     xi1 ... s_h: (B,) per row; h: 'unit' or 'saturated'; normalize_spacing: divide delta by |G_k| - 1.
+
+    v_{k,i+1} = xi1 h(w_{k,i} - x_{k,i}) + xi2 v^g_{k,i} + xi3 delta_{k,i} [+ xi_g g_{k,i}/||g_{k,i}||]
+    x_{k,i+1} = x_{k,i} + dt v_{k,i+1}
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        (B, N, M) target estimates w_{k,i}.
+    x : numpy.ndarray
+        (B, N, M) positions x_{k,i}.
+    vg : numpy.ndarray
+        (B, N, M) centroid-velocity estimates v^g_{k,i}.
+    geom : Geometry
+        The geometric neighbourhoods G_{k,i} and their distances.
+    sig2 : numpy.ndarray
+        (B, N) noise variances sigma^2_k(i) (for the g term).
+    xi1, xi2, xi3, xi_g : numpy.ndarray
+        (B,) weights of the target pull, velocity alignment, spacing and noise-gradient terms.
+    dt : numpy.ndarray
+        (B,) time step.
+    r : numpy.ndarray
+        (B,) desired spacing r.
+    s_h : numpy.ndarray
+        (B,) saturation distance of the 'saturated' pull.
+    h : str
+        'unit' or 'saturated'.
+    normalize_spacing : bool
+        Divide delta by |G_k| - 1.
+
+    Returns
+    -------
+    v : numpy.ndarray
+        (B, N, M) velocities v_{k,i+1}.
+    x : numpy.ndarray
+        (B, N, M) positions x_{k,i+1}.
     """
     B, N, M = x.shape
     v, xn = motion_rows(rows(w), rows(x), rows(vg), *geom.table.csr(), geom.dist, rows(sig2),
@@ -42,8 +77,45 @@ def motion_rows(w, x, vg, start, nbr, valid, dist, sig2, xi1, xi2, xi3, xi_g, r,
     v_b = xi1 h(w_b - x_b) + xi2 v^g_b + xi3 delta_b [+ xi_g g_b/||g_b||],   x_b <- x_b + dt v_b
     delta_b = sum_l (||x_l - x_b|| - r)(x_l - x_b)/||x_l - x_b||  (optionally / |G_b|)
     g_b = -sum_l (sig2_l - sig2_b)(x_l - x_b)/||x_l - x_b||;  coincident neighbours are skipped.
-    ``dist`` (L,) holds ||x_l - x_b|| per slot from the neighbour search; the weights are (R,) per
-    batch row. Returns (v_new, x_new)."""
+    ``dist`` (L,) holds ||x_l - x_b|| per slot from the neighbour search; the weights are (B,) per
+    batch row. Returns (v_new, x_new).
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        (B*N, M) target estimates w_b.
+    x : numpy.ndarray
+        (B*N, M) positions x_b.
+    vg : numpy.ndarray
+        (B*N, M) centroid-velocity estimates v^g_b.
+    start, nbr, valid : numpy.ndarray
+        The geometric table in CSR form (see :meth:`Table.csr`).
+    dist : numpy.ndarray
+        (L,) ||x_l - x_b|| per slot.
+    sig2 : numpy.ndarray
+        (B*N,) noise variances sigma^2_b.
+    xi1, xi2, xi3, xi_g : numpy.ndarray
+        (B,) weights per batch row (xi_g <= 0 disables the g term).
+    r : numpy.ndarray
+        (B,) desired spacing r.
+    saturate : bool
+        Use the saturated pull h (else the unit pull).
+    s_h : numpy.ndarray
+        (B,) saturation distance.
+    normalize : bool
+        Divide delta by the number of used slots.
+    dt : numpy.ndarray
+        (B,) time step.
+    N : int
+        Nodes per batch row.
+
+    Returns
+    -------
+    v_new : numpy.ndarray
+        (B*N, M) velocities v_{k,i+1}.
+    x_new : numpy.ndarray
+        (B*N, M) positions x_{k,i+1}.
+    """
     B, M = x.shape
     v = np.empty((B, M))
     xn = np.empty((B, M))
@@ -94,7 +166,41 @@ def motion_rows(w, x, vg, start, nbr, valid, dist, sig2, xi1, xi2, xi3, xi_g, r,
 
 @writes('v_next', 'x_next')
 def motion(w, x, v, vg, geom, rank_var, faults, *, xi1, xi2, xi3, xi_g, dt, r, s_h, h, normalize_spacing, failed="stop"):
-    """Step 8: v_{k,i+1} and x_{k,i+1}; a node that is not alive stops or drifts (``failed``)."""
+    """Step 8: v_{k,i+1} and x_{k,i+1}; a node that is not alive stops or drifts (``failed``).
+
+    v_{k,i+1} = xi1 h(w_{k,i} - x_{k,i}) + xi2 v^g_{k,i} + xi3 delta_{k,i} [+ xi_g g_{k,i}/||g_{k,i}||],
+    x_{k,i+1} = x_{k,i} + dt v_{k,i+1} (see :func:`move`).
+
+    Parameters
+    ----------
+    w : numpy.ndarray
+        (B, N, M) target estimates w_{k,i}.
+    x : numpy.ndarray
+        (B, N, M) positions x_{k,i}.
+    v : numpy.ndarray
+        (B, N, M) current velocities v_{k,i} (kept by drifting failed nodes).
+    vg : numpy.ndarray
+        (B, N, M) centroid-velocity estimates v^g_{k,i}.
+    geom : Geometry
+        The geometric neighbourhoods G_{k,i}.
+    rank_var : numpy.ndarray
+        (B, N) noise variances sigma^2_k(i).
+    faults : Availability
+        The iteration's failures (``alive``: (B, N) bool or None).
+    xi1, xi2, xi3, xi_g, dt, r, s_h : numpy.ndarray
+        (B,) per-row weights and constants, as in :func:`move`.
+    h : str
+        'unit' or 'saturated'.
+    normalize_spacing : bool
+        Divide delta by |G_k| - 1.
+    failed : str, optional
+        'stop' (x stays, v = 0) or 'drift' (keeps v) for nodes that are not alive.
+
+    Returns
+    -------
+    dict
+        ``v_next``, ``x_next``: (B, N, M) v_{k,i+1} and x_{k,i+1}.
+    """
     alive = faults.alive
     if alive is not None:  # the spacing law among live nodes only
         t = available(geom.table, alive)

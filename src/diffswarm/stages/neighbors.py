@@ -54,31 +54,78 @@ class Table:
 
     @property
     def n_slots(self) -> int:
+        """The number of slots L, used or not."""
         return self.nbr.size
 
     @cached_property
     def sizes(self) -> np.ndarray:
-        """Slots per flat row (B*N,), used or not."""
+        """Slots per flat row (B*N,), used or not.
+
+        Returns
+        -------
+        numpy.ndarray
+            (B*N,) int64, start[b+1] - start[b].
+        """
         return np.diff(self.start)
 
     @cached_property
     def count(self) -> np.ndarray:
-        """|N_k| - 1, the number of *other* nodes in each neighbourhood, shape (B, N)."""
+        """|N_k| - 1, the number of *other* nodes in each neighbourhood, shape (B, N).
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, N) int64, the used slots of each node.
+        """
         return row_count(self.start, self.valid).reshape(self.B, self.N)
 
     def csr(self):
-        """(start, nbr, valid): the arrays the compiled kernels take."""
+        """(start, nbr, valid): the arrays the compiled kernels take.
+
+        Returns
+        -------
+        start : numpy.ndarray
+            (B*N + 1,) int64 row offsets.
+        nbr : numpy.ndarray
+            (L,) int64 flat row of each slot's neighbour.
+        valid : numpy.ndarray
+            (L,) bool, whether each slot is used.
+        """
         return self.start, self.nbr, self.valid
 
     def row_sum(self, values: np.ndarray) -> np.ndarray:
         """sum over each flat row's slots, in slot order (B*N,); ``values`` (L,) (zero where unused).
 
-        A slot-order sum: a row's result does not depend on the other rows of its batch."""
+        A slot-order sum: a row's result does not depend on the other rows of its batch.
+
+        Parameters
+        ----------
+        values : numpy.ndarray
+            (L,) per-slot values, zero on unused slots.
+
+        Returns
+        -------
+        numpy.ndarray
+            (B*N,) the sum over each flat row's slots.
+        """
         return row_sum(self.start, values)
 
     def own(self, values: np.ndarray, unused=None) -> np.ndarray:
         """values[r, k, ...] of each slot's owner k: shape (L, ...); with ``unused`` (a number),
-        that number on the unused slots instead."""
+        that number on the unused slots instead.
+
+        Parameters
+        ----------
+        values : numpy.ndarray
+            (B, N, ...) per-node values.
+        unused : float, optional
+            Value put on the unused slots; None keeps the owner's value.
+
+        Returns
+        -------
+        numpy.ndarray
+            (L, ...) the owner's value on each slot.
+        """
         v = values.reshape(self.B * self.N, *values.shape[2:])
         if v.ndim == 1 and v.dtype == np.float64:
             return spread(self.start, v, self.valid, np.nan if unused is None else float(unused), unused is not None)
@@ -88,11 +135,33 @@ class Table:
         return out
 
     def gather(self, values: np.ndarray) -> np.ndarray:
-        """values[r, l, ...] of each slot's neighbour l: shape (L, ...)."""
+        """values[r, l, ...] of each slot's neighbour l: shape (L, ...).
+
+        Parameters
+        ----------
+        values : numpy.ndarray
+            (B, N, ...) per-node values.
+
+        Returns
+        -------
+        numpy.ndarray
+            (L, ...) the neighbour's value on each slot.
+        """
         return values.reshape(self.B * self.N, *values.shape[2:])[self.nbr]
 
     def of_rows(self, values: np.ndarray) -> np.ndarray:
-        """A per-batch-row value (B,) on each slot: shape (L,)."""
+        """A per-batch-row value (B,) on each slot: shape (L,).
+
+        Parameters
+        ----------
+        values : numpy.ndarray
+            (B,) one value per batch row (float or bool).
+
+        Returns
+        -------
+        numpy.ndarray
+            (L,) the row's value on each of its slots.
+        """
         if values.dtype == np.float64:
             per_node = np.repeat(values, self.N)
             return spread(self.start, per_node, self.valid, 0.0, False)
@@ -100,11 +169,35 @@ class Table:
 
     def restrict(self, keep: np.ndarray, symmetric: bool = False) -> "Table":
         """The sub-table of slots where ``keep`` (L,) holds; the slots stay where they are.
-        ``symmetric``: keep decides a link the same way from both ends (the table stays symmetric)."""
+        ``symmetric``: keep decides a link the same way from both ends (the table stays symmetric).
+
+        Parameters
+        ----------
+        keep : numpy.ndarray
+            (L,) bool, the slots to keep valid.
+        symmetric : bool, optional
+            True when ``keep`` is symmetric in the link's two ends.
+
+        Returns
+        -------
+        Table
+            The same slots, with ``valid & keep``.
+        """
         return Table(self.start, self.nbr, self.valid & keep, self.B, self.N, self.symmetric and symmetric)
 
     def slots(self, rows) -> np.ndarray:
-        """Slot indices (in order) of some batch rows (a slice or an index array)."""
+        """Slot indices (in order) of some batch rows (a slice or an index array).
+
+        Parameters
+        ----------
+        rows : slice or numpy.ndarray
+            Batch rows, indexing ``range(B)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            int64 indices of the rows' slots, in slot order.
+        """
         r = np.arange(self.B)[rows]
         lo, hi = self.start[r * self.N], self.start[(r + 1) * self.N]
         if r.size and np.all(r[1:] == r[:-1] + 1):  # a contiguous block of rows
@@ -112,7 +205,18 @@ class Table:
         return np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)]) if r.size else np.zeros(0, np.int64)
 
     def select(self, rows) -> "Table":
-        """The table of some batch rows (a slice or an index array), renumbered 0 .. len - 1."""
+        """The table of some batch rows (a slice or an index array), renumbered 0 .. len - 1.
+
+        Parameters
+        ----------
+        rows : slice or numpy.ndarray
+            Batch rows, indexing ``range(B)``.
+
+        Returns
+        -------
+        Table
+            The sub-table of those rows, with B = their number.
+        """
         r = np.arange(self.B)[rows]
         s = self.slots(rows)
         sizes = self.sizes.reshape(self.B, self.N)[r].reshape(-1)
@@ -123,7 +227,15 @@ class Table:
 
     def padded(self):
         """(idx (B, N, K), valid (B, N, K)) with K the largest row size and node indices l
-        (unused slots point at k itself): the table as dense arrays, for inspection and tests."""
+        (unused slots point at k itself): the table as dense arrays, for inspection and tests.
+
+        Returns
+        -------
+        idx : numpy.ndarray
+            (B, N, K) int64 node index l of each slot (k itself on unused slots).
+        valid : numpy.ndarray
+            (B, N, K) bool, whether each slot is used.
+        """
         B, N = self.B, self.N
         sizes = self.sizes
         K = int(sizes.max()) if sizes.size else 0
@@ -140,14 +252,46 @@ class Table:
 
     @classmethod
     def from_padded(cls, idx: np.ndarray, valid: np.ndarray) -> "Table":
-        """The table of dense arrays idx, valid (B, N, K) of node indices (K slots per node)."""
+        """The table of dense arrays idx, valid (B, N, K) of node indices (K slots per node).
+
+        Parameters
+        ----------
+        idx : numpy.ndarray
+            (B, N, K) int node index l of each slot.
+        valid : numpy.ndarray
+            (B, N, K) bool, whether each slot is used.
+
+        Returns
+        -------
+        Table
+            A table with K slots per flat row (L = B N K).
+        """
         B, N, K = idx.shape
         nbr = (idx + (np.arange(B) * N)[:, None, None]).reshape(-1)
         return cls(np.arange(B * N + 1, dtype=np.int64) * K, nbr, np.ascontiguousarray(valid).reshape(-1), B, N)
 
     @classmethod
     def from_rows(cls, sizes: np.ndarray, local: np.ndarray, B: int, N: int, symmetric: bool = False) -> "Table":
-        """All-valid table from slots per flat row (B*N,) and each slot's node index l (L,)."""
+        """All-valid table from slots per flat row (B*N,) and each slot's node index l (L,).
+
+        Parameters
+        ----------
+        sizes : numpy.ndarray
+            (B*N,) int, slots per flat row.
+        local : numpy.ndarray
+            (L,) int, node index l (within its batch row) of each slot.
+        B : int
+            Batch rows.
+        N : int
+            Nodes per row.
+        symmetric : bool, optional
+            Whether l in N_k exactly when k in N_l.
+
+        Returns
+        -------
+        Table
+            The table, every slot valid.
+        """
         start = np.zeros(B * N + 1, np.int64)
         np.cumsum(sizes, out=start[1:])
         nbr = local.astype(np.int64, copy=False)
@@ -156,14 +300,40 @@ class Table:
         return cls(start, nbr, np.ones(nbr.size, bool), B, N, symmetric)
 
     @classmethod
-    def empty(cls, R: int, N: int) -> "Table":
-        """No neighbours at all (A = C = I)."""
-        return cls(np.zeros(R * N + 1, np.int64), np.zeros(0, np.int64), np.zeros(0, bool), R, N)
+    def empty(cls, B: int, N: int) -> "Table":
+        """No neighbours at all (A = C = I).
+
+        Parameters
+        ----------
+        B : int
+            Batch rows.
+        N : int
+            Nodes per row.
+
+        Returns
+        -------
+        Table
+            A table with no slots (L = 0).
+        """
+        return cls(np.zeros(B * N + 1, np.int64), np.zeros(0, np.int64), np.zeros(0, bool), B, N)
 
 
 @njit(cache=True, nogil=True)  # the light per-slot kernels are serial: memory-bound, and 3x faster to compile
 def row_sum(start, values):
-    """out[b] = sum_{s in start[b]:start[b+1]} values[s], in slot order."""
+    """out[b] = sum_{s in start[b]:start[b+1]} values[s], in slot order.
+
+    Parameters
+    ----------
+    start : numpy.ndarray
+        (B*N + 1,) int64 row offsets.
+    values : numpy.ndarray
+        (L,) per-slot values.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B*N,) per-row sums, of ``values``' dtype.
+    """
     n = start.size - 1
     out = np.zeros(n, values.dtype)
     for b in range(n):
@@ -176,7 +346,26 @@ def row_sum(start, values):
 
 @njit(parallel=True, cache=True, nogil=True)
 def spread(start, values, valid, fill, use_fill):
-    """out[s] = values[b] on the slots s of flat row b (``fill`` on unused slots if ``use_fill``)."""
+    """out[s] = values[b] on the slots s of flat row b (``fill`` on unused slots if ``use_fill``).
+
+    Parameters
+    ----------
+    start : numpy.ndarray
+        (B*N + 1,) int64 row offsets.
+    values : numpy.ndarray
+        (B*N,) float per-row values.
+    valid : numpy.ndarray
+        (L,) bool, whether each slot is used.
+    fill : float
+        Value for the unused slots.
+    use_fill : bool
+        Put ``fill`` on the unused slots (else they get the row's value too).
+
+    Returns
+    -------
+    numpy.ndarray
+        (L,) float per-slot values.
+    """
     out = np.empty(start[-1])
     for b in prange(start.size - 1):
         v = values[b]
@@ -187,7 +376,20 @@ def spread(start, values, valid, fill, use_fill):
 
 @njit(cache=True, nogil=True)
 def row_count(start, valid):
-    """out[b] = the number of used slots of flat row b."""
+    """out[b] = the number of used slots of flat row b.
+
+    Parameters
+    ----------
+    start : numpy.ndarray
+        (B*N + 1,) int64 row offsets.
+    valid : numpy.ndarray
+        (L,) bool, whether each slot is used.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B*N,) int64 counts, |N_k| - 1.
+    """
     n = start.size - 1
     out = np.zeros(n, np.int64)
     for b in range(n):
@@ -211,7 +413,25 @@ RULES = ("nearest", "radius")
 
 
 def choose_backend(N: int, backend: str = "auto") -> str:
-    """'auto': dense up to DENSE_MAX_NODES nodes, cell lists above."""
+    """'auto': dense up to DENSE_MAX_NODES nodes, cell lists above.
+
+    Parameters
+    ----------
+    N : int
+        Nodes per row.
+    backend : str, optional
+        'auto' or one of :data:`BACKENDS`.
+
+    Returns
+    -------
+    str
+        The backend to use: 'dense', 'cells' or 'kdtree'.
+
+    Raises
+    ------
+    ValueError
+        For an unknown backend.
+    """
     if backend == "auto":
         return "dense" if N <= DENSE_MAX_NODES else "cells"
     if backend not in BACKENDS:
@@ -225,6 +445,31 @@ def geometric(x: np.ndarray, rule: str, radius, n_nn: int, backend: str = "auto"
 
     ``hint``, e.g. the previous iteration's table, only speeds up the nearest search (dense and
     cells); the result does not depend on it.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        (B, N, M) positions x_{k,i}.
+    rule : str
+        'nearest' (the n_nn nearest within R) or 'radius' (all within R).
+    radius : float or numpy.ndarray
+        R, a scalar or (B,) per row.
+    n_nn : int
+        Neighbours kept by the nearest rule (ignored by the radius rule).
+    backend : str, optional
+        'auto', 'dense', 'cells' or 'kdtree' (see :func:`choose_backend`).
+    hint : Table, optional
+        A previous table of the same (B, N), used as the nearest search's starting guess.
+
+    Returns
+    -------
+    Geometry
+        The table of G_{k,i}\\{k} and its per-slot distances ||x_l - x_k|| (L,).
+
+    Raises
+    ------
+    ValueError
+        For an unknown rule or backend.
     """
     B, N, _ = x.shape
     if rule not in RULES:
@@ -262,7 +507,22 @@ def geometric(x: np.ndarray, rule: str, radius, n_nn: int, backend: str = "auto"
 
 def selective(table: Table, sig2: np.ndarray, rows: np.ndarray | None = None) -> Table:
     """Keep neighbour j of node k only where sig2_j <= sig2_k (seed eq. (nnei), model.md E12);
-    ``rows`` (R,) bool limits the filter to those rows (the others keep their whole table)."""
+    ``rows`` (B,) bool limits the filter to those rows (the others keep their whole table).
+
+    Parameters
+    ----------
+    table : Table
+        The neighbourhoods to filter.
+    sig2 : numpy.ndarray
+        (B, N) the nodes' noise variances sigma^2_k (or their ranking proxy).
+    rows : numpy.ndarray, optional
+        (B,) bool, the rows the filter applies to; None: all rows.
+
+    Returns
+    -------
+    Table
+        The restricted table N^sel_{k,i}\\{k}.
+    """
     keep = table.gather(sig2) <= table.own(sig2)
     if rows is not None:
         keep |= table.of_rows(~rows)
@@ -273,7 +533,22 @@ def available(table: Table, alive: np.ndarray | None = None, link_up=None) -> Ta
     """The sub-table of links whose both ends are ``alive`` (B, N) and that are up; None means all.
     ``link_up(table) -> (L,) bool`` decides each slot's link from the node identities, the same
     from both ends (a link is up or down), so a link's state does not depend on where it sits in
-    the table. A node that is not alive hears nobody and is heard by nobody."""
+    the table. A node that is not alive hears nobody and is heard by nobody.
+
+    Parameters
+    ----------
+    table : Table
+        The neighbourhoods.
+    alive : numpy.ndarray, optional
+        (B, N) bool, the nodes that work this iteration; None: all.
+    link_up : callable, optional
+        ``link_up(table) -> (L,) bool``, the links that are up; None: all.
+
+    Returns
+    -------
+    Table
+        The restricted (symmetric when ``table`` is) table; ``table`` itself when nothing fails.
+    """
     if alive is None and link_up is None:
         return table
     keep = np.ones(table.n_slots, bool)
@@ -286,7 +561,28 @@ def available(table: Table, alive: np.ndarray | None = None, link_up=None) -> Ta
 
 @writes('geom', 'links')
 def geometric_neighbourhoods(x, geom, *, rule, radius, n_nn, backend):
-    """Step 4a: G_{k,i} from the positions x_{k,i}; the previous ``geom`` is the nearest search's hint."""
+    """Step 4a: G_{k,i} from the positions x_{k,i}; the previous ``geom`` is the nearest search's hint.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        (B, N, M) positions x_{k,i}.
+    geom : Geometry or None
+        The previous iteration's geometry (None at the start).
+    rule : str
+        'nearest' or 'radius'.
+    radius : float or numpy.ndarray
+        R, a scalar or (B,) per row.
+    n_nn : int
+        Neighbours kept by the nearest rule.
+    backend : str
+        The search backend (see :func:`choose_backend`).
+
+    Returns
+    -------
+    dict
+        ``geom``: the new :class:`Geometry`; ``links``: its table.
+    """
     hint = geom.table if geom is not None and rule == "nearest" else None
     g = geometric(x, rule, radius, n_nn, backend, hint)
     return {"geom": g, "links": g.table}
@@ -296,7 +592,26 @@ def geometric_neighbourhoods(x, geom, *, rule, radius, n_nn, backend):
 def combining_neighbourhoods(links, rank_var, faults, *, selective_rows, cooperative_rows):
     """Step 4b: N_{k,i} per row: the available links (``reachable``: who could talk this iteration),
     filtered by the selective rule on the rows of selective algorithms, and emptied on the rows of
-    non-cooperative ones."""
+    non-cooperative ones.
+
+    Parameters
+    ----------
+    links : Table
+        The geometric (or fixed-graph) links.
+    rank_var : numpy.ndarray
+        (B, N) the noise variances sigma^2_k the selective rule ranks by.
+    faults : Availability
+        The iteration's failures (``alive``, ``link_up``).
+    selective_rows : numpy.ndarray
+        (B,) bool, rows that apply the selective rule.
+    cooperative_rows : numpy.ndarray
+        (B,) bool, rows that cooperate (the others get no neighbours).
+
+    Returns
+    -------
+    dict
+        ``table``: N_{k,i}\\{k}; ``reachable``: the available links before the selection.
+    """
     reachable = table = available(links, faults.alive, faults.link_up)
     if selective_rows.any():
         table = selective(table, rank_var, rows=selective_rows)

@@ -62,11 +62,33 @@ class Recursion:
     network: Callable | None = None
 
     def matrices(self, A: np.ndarray) -> tuple:
-        """(X, Y, Z) as N x N arrays for the combination matrix ``A``."""
+        """(X, Y, Z) as N x N arrays for the combination matrix ``A``.
+
+        Parameters
+        ----------
+        A : numpy.ndarray
+            (N, N) combination matrix A = [a_lk].
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            (X, Y, Z), each (N, N).
+
+        Raises
+        ------
+        ValueError
+            For an unknown name or a function that does not return an (N, N) array.
+        """
         return tuple(_node_matrix(m, A) for m in (self.X, self.Y, self.Z))
 
     def describe(self) -> str:
-        """The recursion in words, e.g. ``B_i = A^T - A^T M R_i`` (I factors left out)."""
+        """The recursion in words, e.g. ``B_i = A^T - A^T M R_i`` (I factors left out).
+
+        Returns
+        -------
+        str
+            The formula B_i = X - Y M R_i Z.
+        """
         names = [m if isinstance(m, str) else getattr(m, "__name__", "f(A)") for m in (self.X, self.Y, self.Z)]
         left = "" if names[1] == "I" else f"{names[1]} "
         right = "" if names[2] == "I" else f" {names[2]}"
@@ -119,6 +141,11 @@ def order(name: str, *, recursion: Recursion | None = None, fusion_centre: bool 
         Its error recursion; without one the theory does not describe it.
     fusion_centre, combines_psi : bool
         See :class:`Order`.
+
+    Returns
+    -------
+    callable
+        A decorator registering ``update`` and returning it unchanged.
     """
 
     def deco(fn):
@@ -154,24 +181,80 @@ def _centre_network(A, C, mu):
 
 @order("atc", recursion=Recursion(X="A^T", Y="A^T", Z="I"), combines_psi=True)
 def atc(x, op):
-    """Adapt then combine: psi = adapt(w), w <- combine(psi)."""
+    """Adapt then combine: psi = adapt(w), w <- combine(psi).
+
+    psi_k = w_k + mu_k sum_l c_lk u_l^T (d_l - u_l w_k),   w_k <- sum_l a_lk psi_l
+
+    Parameters
+    ----------
+    x : Estimates
+        (w_{k,i-1}, v^g_{k,i-1}), each (B, N, M).
+    op : Operators
+        This iteration's adapt and combine operators.
+
+    Returns
+    -------
+    Estimates
+        (w_{k,i}, v^g_{k,i}).
+    """
     return op.combine(op.adapt(x))
 
 
 @order("cta", recursion=Recursion(X="A^T", Y="I", Z="A^T"))
 def cta(x, op):
-    """Combine then adapt: phi = combine(w), w <- adapt(phi)."""
+    """Combine then adapt: phi = combine(w), w <- adapt(phi).
+
+    phi_k = sum_l a_lk w_l,   w_k <- phi_k + mu_k sum_l c_lk u_l^T (d_l - u_l phi_k)
+
+    Parameters
+    ----------
+    x : Estimates
+        (w_{k,i-1}, v^g_{k,i-1}), each (B, N, M).
+    op : Operators
+        This iteration's adapt and combine operators.
+
+    Returns
+    -------
+    Estimates
+        (w_{k,i}, v^g_{k,i}).
+    """
     return op.adapt(op.combine(x))
 
 
 @order("consensus", recursion=Recursion(X="A^T", Y="I", Z="I"))
 def consensus(x, op):
     """Consensus LMS (Tu & Sayed 2012): w_k <- sum_l a_lk w_l + mu_k sum_l c_lk u_l^T (d_l - u_l w_k),
-    the combination and the gradient both at w_{i-1}."""
+    the combination and the gradient both at w_{i-1}.
+
+    Parameters
+    ----------
+    x : Estimates
+        (w_{k,i-1}, v^g_{k,i-1}), each (B, N, M).
+    op : Operators
+        This iteration's adapt and combine operators.
+
+    Returns
+    -------
+    Estimates
+        (w_{k,i}, v^g_{k,i}).
+    """
     return op.combine(x) + op.adapt(x) - x
 
 
 @order("centralized", recursion=Recursion(X="A^T", Y="A^T", Z="I", network=_centre_network), fusion_centre=True)
 def centralized(x, op):
-    """A fusion centre: w <- w_c + mu-bar (1/N) sum_l u_l^T (d_l - u_l w_c) at every node."""
+    """A fusion centre: w <- w_c + mu-bar (1/N) sum_l u_l^T (d_l - u_l w_c) at every node.
+
+    Parameters
+    ----------
+    x : Estimates
+        (w_{k,i-1}, v^g_{k,i-1}), each (B, N, M).
+    op : Operators
+        This iteration's operators (its ``centralized`` step).
+
+    Returns
+    -------
+    Estimates
+        The centre's estimate at every node.
+    """
     return op.centralized(x)

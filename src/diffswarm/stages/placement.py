@@ -30,7 +30,26 @@ PLACEMENTS = ("box", "disc", "file")
 
 
 def positions(U: np.ndarray, *, placement: str, centre, size: float, file_positions=None) -> np.ndarray:
-    """x_{k,0} (R, N, M) from uniforms U (R, N, M)."""
+    """x_{k,0} (runs, N, M) from uniforms U (runs, N, M).
+
+    Parameters
+    ----------
+    U : numpy.ndarray
+        (runs, N, M) uniforms on [0, 1), one row per run.
+    placement : str
+        'box', 'disc' or 'file'.
+    centre : sequence of float
+        Centre c (M,); empty: c = size/2 in every coordinate.
+    size : float
+        Side L of the box, or diameter of the disc.
+    file_positions : numpy.ndarray, optional
+        (N, M) positions of the 'file' placement.
+
+    Returns
+    -------
+    numpy.ndarray
+        (runs, N, M) initial positions x_{k,0}.
+    """
     M = U.shape[-1]
     c = np.full(M, size / 2.0) if len(centre) == 0 else np.asarray(centre, float)
     if placement == "box":
@@ -49,7 +68,29 @@ def positions(U: np.ndarray, *, placement: str, centre, size: float, file_positi
 
 
 def read_positions(path: str, N: int, M: int, base_dir: Path | None = None) -> np.ndarray:
-    """An N x M array of initial positions from a .npy or CSV file, validated."""
+    """An N x M array of initial positions from a .npy or CSV file, validated.
+
+    Parameters
+    ----------
+    path : str
+        The .npy or CSV file.
+    N : int
+        Nodes.
+    M : int
+        Dimension.
+    base_dir : pathlib.Path, optional
+        Directory a relative ``path`` is resolved against.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, M) finite positions.
+
+    Raises
+    ------
+    ConfigError
+        When the file is unreadable, of the wrong shape or not finite.
+    """
     p = Path(path)
     if not p.is_absolute() and base_dir is not None:
         p = base_dir / p
@@ -66,26 +107,86 @@ def read_positions(path: str, N: int, M: int, base_dir: Path | None = None) -> n
 
 
 def initial_draws(gens, N: int, M: int):
-    """(U, Z) of every run, in run order: the placement uniforms (R, N, M), then the velocity normals (R, N, M)."""
+    """(U, Z) of every run, in run order: the placement uniforms (runs, N, M), then the velocity normals (runs, N, M).
+
+    Parameters
+    ----------
+    gens : sequence of numpy.random.Generator
+        One generator per run.
+    N : int
+        Nodes.
+    M : int
+        Dimension.
+
+    Returns
+    -------
+    U : numpy.ndarray
+        (runs, N, M) placement uniforms.
+    Z : numpy.ndarray
+        (runs, N, M) standard normals for the velocity directions.
+    """
     U = np.stack([g.random((N, M)) for g in gens])
     Z = np.stack([g.standard_normal((N, M)) for g in gens])
     return U, Z
 
 
 def fixed_uniforms(seed: int, N: int, M: int) -> np.ndarray:
-    """The placement uniforms (N, M) of ``draw = "fixed"``: one stream for all runs."""
+    """The placement uniforms (N, M) of ``draw = "fixed"``: one stream for all runs.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the shared stream (``initial.seed``).
+    N : int
+        Nodes.
+    M : int
+        Dimension.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, M) uniforms on [0, 1).
+    """
     return shared_generator(seed).random((N, M))
 
 
 def velocities(Z: np.ndarray, *, speed: float) -> np.ndarray:
-    """v_{k,0}: random directions (normalised normals) of the given speed."""
+    """v_{k,0}: random directions (normalised normals) of the given speed.
+
+    v_{k,0} = speed Z_k / ||Z_k||
+
+    Parameters
+    ----------
+    Z : numpy.ndarray
+        (runs, N, M) standard normals.
+    speed : float
+        Initial speed ||v_{k,0}||.
+
+    Returns
+    -------
+    numpy.ndarray
+        (runs, N, M) initial velocities v_{k,0}.
+    """
     v = Z.copy()
     v *= speed / norm(v)[..., None]
     return v
 
 
 def estimates(shape, *, w) -> np.ndarray:
-    """w_{k,-1}: zero ([]), or the given point for every node."""
+    """w_{k,-1}: zero ([]), or the given point for every node.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        Output shape, e.g. (runs, N, M).
+    w : sequence of float
+        The initial estimate (M,), or empty for zero.
+
+    Returns
+    -------
+    numpy.ndarray
+        The initial estimates w_{k,-1}, of shape ``shape``.
+    """
     if len(w) == 0:
         return np.zeros(shape)
     return np.broadcast_to(np.asarray(w, float), shape).copy()

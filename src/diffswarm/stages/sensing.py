@@ -33,6 +33,22 @@ from .diffusion import adapt_identity, adapt_lms
 
 @dataclass(frozen=True)
 class Observation:
+    """One iteration's data of every node; the u-form fills ``u`` and ``d``, the q-form ``q``.
+
+    Parameters
+    ----------
+    sig2_true : numpy.ndarray
+        (B, N) true noise variance sigma^2_k(i).
+    dn : numpy.ndarray, optional
+        (B, N) measured range (used by far_test = "range").
+    u : numpy.ndarray, optional
+        (B, N, M) row regressors u_{k,i} (u-form).
+    d : numpy.ndarray, optional
+        (B, N) data d_k(i) (u-form).
+    q : numpy.ndarray, optional
+        (B, N, M) noisy target positions q_{k,i} (q-form).
+    """
+
     sig2_true: np.ndarray  # (B, N) true noise variance sigma^2_k(i)
     dn: np.ndarray | None = None  # (B, N) measured range (used by far_test = "range")
     u: np.ndarray | None = None  # (B, N, M) row regressors (u-form)
@@ -40,7 +56,18 @@ class Observation:
     q: np.ndarray | None = None  # (B, N, M) noisy target positions (q-form)
 
     def select(self, rows) -> "Observation":
-        """The observation of some batch rows."""
+        """The observation of some batch rows.
+
+        Parameters
+        ----------
+        rows : slice or numpy.ndarray
+            Batch rows (a slice, an index or a bool array).
+
+        Returns
+        -------
+        Observation
+            Every field restricted to those rows (``self`` for ``slice(None)``).
+        """
         if isinstance(rows, slice) and rows == slice(None):
             return self
         return Observation(*(take_rows(getattr(self, f), rows) for f in ("sig2_true", "dn", "u", "d", "q")))
@@ -118,7 +145,33 @@ class RangeDirection(_UForm):
 
     @staticmethod
     def observe(x, w_o, z, kappa, sigma_theta, eps, noise_scale=None) -> Observation:
-        """kappa, sigma_theta: (B,) per row; w_o (B, M)."""
+        """kappa, sigma_theta: (B,) per row; w_o (B, M).
+
+        rho_k = ||w° - x_k||, u_k = (w° - x_k)^T / rho_k (with angle noise), d^n_k = rho_k + sqrt(kappa) rho_k z_0,
+        d_k = d^n_k + u_k x_k = u_k w° + n_k, sigma^2_k(i) = kappa rho_k^2.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            (B, N, M) positions x_{k,i}.
+        w_o : numpy.ndarray
+            (B, M) target w°(i).
+        z : numpy.ndarray
+            (B, N, M) standard normals.
+        kappa : numpy.ndarray
+            (B,) noise factor kappa.
+        sigma_theta : numpy.ndarray
+            (B,) angle-noise standard deviation (radians), on the azimuth [and elevation].
+        eps : float
+            Distance below which a node is at the target (u = 0, d = 0).
+        noise_scale : numpy.ndarray, optional
+            (B, N) factor on each node's noise (None: no corruption).
+
+        Returns
+        -------
+        Observation
+            ``u``, ``d``, ``dn`` and ``sig2_true`` (s^2 kappa rho^2 under a noise factor s).
+        """
         B, N, M = x.shape
         u, d, dn, rho = range_observe(rows(x), np.ascontiguousarray(w_o, float), rows(_scaled(z, noise_scale)),
                                       np.sqrt(kappa), np.ascontiguousarray(sigma_theta, float), eps, N)
@@ -134,6 +187,33 @@ class NoisyPosition(_QForm):
 
     @staticmethod
     def observe(x, w_o, z, kappa, sigma_theta, eps, noise_scale=None) -> Observation:
+        """The noisy target position of every node (Tu & Sayed's q-form).
+
+        q_{k,i} = w° + eta_{k,i}, eta_{k,i} = sqrt(kappa) rho_k z_k ~ N(0, kappa rho_k^2 I_M),
+        rho_k = ||w° - x_k||, sigma^2_k(i) = M kappa rho_k^2.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            (B, N, M) positions x_{k,i}.
+        w_o : numpy.ndarray
+            (B, M) target w°(i).
+        z : numpy.ndarray
+            (B, N, M) standard normals.
+        kappa : numpy.ndarray
+            (B,) noise factor kappa.
+        sigma_theta : numpy.ndarray
+            (B,) angle-noise standard deviation (radians) (unused).
+        eps : float
+            Distance below which a node is at the target (unused).
+        noise_scale : numpy.ndarray, optional
+            (B, N) factor on each node's noise (None: no corruption).
+
+        Returns
+        -------
+        Observation
+            ``q``, ``dn`` = ||q_k - x_k|| and ``sig2_true``.
+        """
         w_o = w_o[:, None, :]
         r = w_o - x
         rho = norm(r)
@@ -157,6 +237,25 @@ class Regression:
         self.sqrt_sv = np.sqrt(self.sigma_v2)
 
     def observe(self, w_o, z, noise_scale=None) -> Observation:
+        """This iteration's regression data of every node.
+
+        d_k(i) = u_{k,i} w° + v_k(i), v_k(i) = sigma_v z_M (u-form),
+        or q_{k,i} = w° + sigma_v z_{0..M-1} ('identity').
+
+        Parameters
+        ----------
+        w_o : numpy.ndarray
+            (B, M) target w°(i).
+        z : numpy.ndarray
+            (B, N, M + 1) standard normals: the regressor, then the noise.
+        noise_scale : numpy.ndarray, optional
+            (B, N) factor on each node's noise (None: no corruption).
+
+        Returns
+        -------
+        Observation
+            ``u`` and ``d`` (or ``q``), and ``sig2_true`` = sigma_v^2 (times s^2 under a noise factor s).
+        """
         M = z.shape[-1] - 1
         sv = self.sqrt_sv if noise_scale is None else self.sqrt_sv * noise_scale
         sig2 = _corrupted(np.broadcast_to(self.sigma_v2, z.shape[:2]), noise_scale)
@@ -181,7 +280,36 @@ def range_observe(x, w_o, z, sqrt_kappa, sigma_theta, eps, N):
 
     rho = ||w° - x||, u = (w° - x)^T/rho [angle noise sigma_theta z_1 (, z_2) on azimuth (, elevation)],
     d^n = rho + sqrt(kappa) rho z_0, d = d^n + u x. Nodes closer than eps to w° get u = 0, d = 0.
-    w_o (R, M), sqrt_kappa and sigma_theta (R,) per batch row r. Returns u (B, M), d, dn, rho (B,)."""
+    w_o (B, M), sqrt_kappa and sigma_theta (B,) per batch row r. Returns u (B, M), d, dn, rho (B,).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        (B, M) positions of the flat rows (B = R N here).
+    w_o : numpy.ndarray
+        (B, M) target w°(i) per batch row.
+    z : numpy.ndarray
+        (B, M) standard normals.
+    sqrt_kappa : numpy.ndarray
+        (B,) sqrt(kappa).
+    sigma_theta : numpy.ndarray
+        (B,) angle-noise standard deviation.
+    eps : float
+        Distance below which a node is at the target.
+    N : int
+        Nodes per batch row.
+
+    Returns
+    -------
+    u : numpy.ndarray
+        (B, M) regressors u_k.
+    d : numpy.ndarray
+        (B,) data d_k.
+    dn : numpy.ndarray
+        (B,) measured ranges d^n_k.
+    rho : numpy.ndarray
+        (B,) true ranges rho_k.
+    """
     B, M = x.shape
     u = np.empty((B, M))
     d = np.empty(B)
@@ -227,19 +355,78 @@ def range_observe(x, w_o, z, sqrt_kappa, sigma_theta, eps, N):
 
 @writes('obs')
 def sense(x, w_o, z, faults, *, model, kappa, sigma_theta, eps):
-    """Step 1 (mobile): the observation of every node at x_{k,i} of the target w°(i)."""
+    """Step 1 (mobile): the observation of every node at x_{k,i} of the target w°(i).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        (B, N, M) positions x_{k,i}.
+    w_o : numpy.ndarray
+        (B, M) target w°(i).
+    z : numpy.ndarray
+        (B, N, M) standard normals.
+    faults : Availability
+        The iteration's failures (``noise_scale``).
+    model : type
+        :class:`RangeDirection` or :class:`NoisyPosition`.
+    kappa, sigma_theta : numpy.ndarray
+        (B,) noise factor and angle noise.
+    eps : float
+        Distance below which a node is at the target.
+
+    Returns
+    -------
+    dict
+        ``obs``: the :class:`Observation`.
+    """
     return {"obs": model.observe(x, w_o, z, kappa, sigma_theta, eps, faults.noise_scale)}
 
 
 @writes('obs')
 def measure(w_o, z, faults, *, data: Regression):
-    """Step 1 (static): this iteration's regression data."""
+    """Step 1 (static): this iteration's regression data.
+
+    d_k(i) = u_{k,i} w° + v_k(i) (see :meth:`Regression.observe`).
+
+    Parameters
+    ----------
+    w_o : numpy.ndarray
+        (B, M) target w°(i).
+    z : numpy.ndarray
+        (B, N, M + 1) standard normals.
+    faults : Availability
+        The iteration's failures (``noise_scale``).
+    data : Regression
+        The data model.
+
+    Returns
+    -------
+    dict
+        ``obs``: the :class:`Observation`.
+    """
     return {"obs": data.observe(w_o, z, faults.noise_scale)}
 
 
 @writes('e2')
 def a_priori_error(obs, w, *, form):
-    """Step 2: e_k(i)^2 at the node's own data and w_{k,i-1} (model.md E3)."""
+    """Step 2: e_k(i)^2 at the node's own data and w_{k,i-1} (model.md E3).
+
+    e_k(i)^2 = (d_k(i) - u_{k,i} w_{k,i-1})^2 (u-form) or ||q_{k,i} - w_{k,i-1}||^2 (q-form).
+
+    Parameters
+    ----------
+    obs : Observation
+        This iteration's data.
+    w : numpy.ndarray
+        (B, N, M) estimates w_{k,i-1}.
+    form : type
+        The data form (u-form or q-form) giving the error.
+
+    Returns
+    -------
+    dict
+        ``e2``: (B, N) e_k(i)^2.
+    """
     return {"e2": form.error2(obs, w)}
 
 
@@ -249,7 +436,30 @@ def noise_variance(i, e2, sig2, obs, faults, *, eta, oracle):
     with sigma^2-hat_{k,-1} := e_k(0)^2. ``rank_var`` is what the selective rule, the
     variance-based weights and the noise gradient rank nodes by: the estimate, or the true
     variance when ``oracle`` (selective.oracle_variance). A failed node senses nothing: its
-    estimate stays."""
+    estimate stays.
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    e2 : numpy.ndarray
+        (B, N) e_k(i)^2.
+    sig2 : numpy.ndarray
+        (B, N) sigma^2-hat_{k,i-1}.
+    obs : Observation
+        This iteration's data (its ``sig2_true``).
+    faults : Availability
+        The iteration's failures (``alive``).
+    eta : float or numpy.ndarray
+        Forgetting factor eta (scalar or (B, 1)).
+    oracle : bool
+        Rank by the true variance sigma^2_k(i).
+
+    Returns
+    -------
+    dict
+        ``sig2``: (B, N) sigma^2-hat_{k,i}; ``rank_var``: (B, N) the variance nodes are ranked by.
+    """
     new = e2 if i == 0 else eta * sig2 + (1.0 - eta) * e2
     sig2 = new if faults.alive is None or i == 0 else np.where(faults.alive, new, sig2)
     return {"sig2": sig2, "rank_var": obs.sig2_true if oracle else sig2}

@@ -121,6 +121,12 @@ def policy(name: str, *, lms_theory: bool = False, **declared):
     **declared
         The rule's own parameters, each ``param(default, constraint, doc, row=...)``; the
         function takes them as keyword-only arguments.
+
+    Returns
+    -------
+    callable
+        A decorator registering ``fn(mu_prev, ctx, *, ...)`` and returning it unchanged; it raises
+        TypeError when a declared parameter is not a keyword-only parameter of ``fn``.
     """
 
     def deco(fn):
@@ -134,7 +140,18 @@ def policy(name: str, *, lms_theory: bool = False, **declared):
 
 
 def parameters(fn) -> tuple[str, ...]:
-    """The keyword-only parameters a rule (or any stage function) asks for."""
+    """The keyword-only parameters a rule (or any stage function) asks for.
+
+    Parameters
+    ----------
+    fn : callable
+        The function.
+
+    Returns
+    -------
+    tuple of str
+        Its keyword-only parameter names, in order.
+    """
     return tuple(n for n, p in inspect.signature(fn).parameters.items() if p.kind is p.KEYWORD_ONLY)
 
 
@@ -180,7 +197,18 @@ def rule_arguments(name: str, rows, per_row: dict, fields, tables, field: str) -
 
 def declared_units(path: str) -> str | None:
     """The units of a step rule's own parameter 'stepsize.RULE.NAME' (its declaration's, else "1"),
-    or None when ``path`` names none."""
+    or None when ``path`` names none.
+
+    Parameters
+    ----------
+    path : str
+        A config path, e.g. 'stepsize.nlms.eps'.
+
+    Returns
+    -------
+    str or None
+        The parameter's units, or None.
+    """
     parts = path.split(".")
     if len(parts) != 3 or parts[0] != "stepsize" or parts[1] not in STEP_SIZE_POLICIES:
         return None
@@ -190,7 +218,22 @@ def declared_units(path: str) -> str | None:
 
 @policy("fixed", lms_theory=True)
 def fixed(mu_prev, ctx: StepContext, *, mu):
-    """mu_{k,i} = mu_k (the baseline's constant step; one value per row or per node)."""
+    """mu_{k,i} = mu_k (the baseline's constant step; one value per row or per node).
+
+    Parameters
+    ----------
+    mu_prev : numpy.ndarray
+        (B, N) mu_{k,i-1}.
+    ctx : StepContext
+        What each node knows at this point.
+    mu : float or numpy.ndarray
+        mu_k, (B, 1) or (B, N).
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, N) mu_{k,i}.
+    """
     out = np.empty_like(mu_prev)
     out[...] = mu
     return out
@@ -203,7 +246,24 @@ def nlms(mu_prev, ctx: StepContext, *, mu, eps):
 
         psi_k = w_k + mu_k sum_l c_lk u_l^T (d_l - u_l w_k) / (eps + ||u_l||^2),
 
-    i.e. the gain g_l = 1 / (eps + ||u_{l,i}||^2) on node l's data (per neighbour term when data are shared)."""
+    i.e. the gain g_l = 1 / (eps + ||u_{l,i}||^2) on node l's data (per neighbour term when data are shared).
+
+    Parameters
+    ----------
+    mu_prev : numpy.ndarray
+        (B, N) mu_{k,i-1}.
+    ctx : StepContext
+        What each node knows at this point.
+    mu : float or numpy.ndarray
+        mu_k, (B, 1) or (B, N).
+    eps : float or numpy.ndarray
+        Regularisation eps, (B, 1).
+
+    Returns
+    -------
+    Step
+        ``mu``: (B, N) mu_{k,i}; ``gain``: (B, N) g_l.
+    """
     return Step(fixed(mu_prev, ctx, mu=mu), 1.0 / (eps + ctx.u2))
 
 
@@ -214,6 +274,30 @@ def distance(mu_prev, ctx: StepContext, *, alpha, beta, gamma, mu_min, mu_max, s
     far_k(i) = ||w_{k,i-1} - x_{k,i}||^2 > s   (far_test "estimate"; "range": (d^n_k)^2 > s)
     mu_{k,i} = min(alpha mu_{k,i-1}, mu_max)                          if far
              = clip(beta mu_{k,i-1} + gamma e_k(i)^2, mu_min, mu_max)  otherwise
+
+    Parameters
+    ----------
+    mu_prev : numpy.ndarray
+        (B, N) mu_{k,i-1}.
+    ctx : StepContext
+        What each node knows at this point.
+    alpha : float or numpy.ndarray
+        Growth factor alpha in the far field, (B, 1).
+    beta : float or numpy.ndarray
+        Forgetting factor beta in the near field, (B, 1).
+    gamma : float or numpy.ndarray
+        Error gain gamma, (B, 1).
+    mu_min, mu_max : float or numpy.ndarray
+        Step bounds, (B, 1).
+    s : float or numpy.ndarray
+        Far-field threshold on the squared distance, (B, 1).
+    far_test : str
+        'estimate' (||w_{k,i-1} - x_{k,i}||^2) or 'range' ((d^n_k)^2).
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, N) mu_{k,i}.
     """
     if far_test == "estimate":
         far = sq_norm(ctx.w - ctx.x) > s
@@ -226,7 +310,28 @@ def distance(mu_prev, ctx: StepContext, *, alpha, beta, gamma, mu_min, mu_max, s
 
 @policy("kwong_johnston")
 def kwong_johnston(mu_prev, ctx: StepContext, *, beta, gamma, mu_min, mu_max):
-    """Kwong-Johnston VSS-LMS (model.md 3.7): mu = clip(beta mu + gamma e^2, mu_min, mu_max) everywhere."""
+    """Kwong-Johnston VSS-LMS (model.md 3.7): mu = clip(beta mu + gamma e^2, mu_min, mu_max) everywhere.
+
+    mu_{k,i} = clip(beta mu_{k,i-1} + gamma e_k(i)^2, mu_min, mu_max)
+
+    Parameters
+    ----------
+    mu_prev : numpy.ndarray
+        (B, N) mu_{k,i-1}.
+    ctx : StepContext
+        What each node knows at this point.
+    beta : float or numpy.ndarray
+        Forgetting factor beta, (B, 1).
+    gamma : float or numpy.ndarray
+        Error gain gamma, (B, 1).
+    mu_min, mu_max : float or numpy.ndarray
+        Step bounds, (B, 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, N) mu_{k,i}.
+    """
     return np.clip(beta * mu_prev + gamma * ctx.e2, mu_min, mu_max)
 
 

@@ -29,19 +29,72 @@ trajectory = TRAJECTORIES.register  # the decorator: @trajectory("name")
 
 @trajectory("static")
 def static(i, w_prev, ctx):
-    """w°(i) = w° (the seed's target, and a static network's unknown)."""
+    """w°(i) = w° (the seed's target, and a static network's unknown).
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    w_prev : numpy.ndarray
+        (B, M) w°(i-1) (the start at i = 0).
+    ctx : InputContext
+        The rows, swarm, time step and per-run draws.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, M) w°(i).
+    """
     return w_prev
 
 
 @trajectory("jump")
 def jump(i, w_prev, ctx, *, w_before, w_after, change_at):
-    """w°(i) = w_before for i < change_at, w_after from then on (tracking a sudden change)."""
+    """w°(i) = w_before for i < change_at, w_after from then on (tracking a sudden change).
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    w_prev : numpy.ndarray
+        (B, M) w°(i-1) (the start at i = 0).
+    ctx : InputContext
+        The rows, swarm, time step and per-run draws.
+    w_before : array_like
+        (M,) or (B, M) target before the change.
+    w_after : array_like
+        (M,) or (B, M) target from the change on.
+    change_at : int
+        Iteration of the change.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, M) w°(i).
+    """
     return w_after if i >= change_at else w_before
 
 
 @trajectory("constant_velocity")
 def constant_velocity(i, w_prev, ctx, *, velocity):
-    """w°(0) = the start, w°(i) = w°(i-1) + dt v° (a target that cruises)."""
+    """w°(0) = the start, w°(i) = w°(i-1) + dt v° (a target that cruises).
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    w_prev : numpy.ndarray
+        (B, M) w°(i-1) (the start at i = 0).
+    ctx : InputContext
+        The rows, swarm, time step and per-run draws.
+    velocity : array_like
+        (M,) or (B, M) target velocity v°, per unit time.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, M) w°(i).
+    """
     return w_prev + np.asarray(velocity, float) * ctx.dt if i > 0 else w_prev
 
 
@@ -49,7 +102,28 @@ def constant_velocity(i, w_prev, ctx, *, velocity):
 def circle(i, w_prev, ctx, *, radius, omega, centre=None):
     """w°(t) = c + radius (cos omega t, sin omega t[, 0]), t = i dt: a circle in the first two
     coordinates, omega in radians per unit time; c = centre, or (None) start - (radius, 0[, 0]) so
-    that the circle starts where the target stands."""
+    that the circle starts where the target stands.
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    w_prev : numpy.ndarray
+        (B, M) w°(i-1) (the start at i = 0).
+    ctx : InputContext
+        The rows, swarm, time step and per-run draws.
+    radius : float or numpy.ndarray
+        Circle radius (scalar or (B, 1)).
+    omega : float or numpy.ndarray
+        Angular speed in radians per unit time (scalar or (B, 1)).
+    centre : array_like, optional
+        (M,) or (B, M) centre c; None: start - (radius, 0[, 0]).
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, M) w°(i).
+    """
     start = _start(ctx, w_prev)
     if centre is None:
         c = start.copy()
@@ -66,7 +140,28 @@ def circle(i, w_prev, ctx, *, radius, omega, centre=None):
 def waypoints(i, w_prev, ctx, *, waypoints, speed, loop):
     """Piecewise linear from the start through ``waypoints`` (P, M) at ``speed``: w°(t) is the
     point at arc length speed t (t = i dt) along the path; at its end the target stays (or, with
-    ``loop``, heads back to the start and goes round again)."""
+    ``loop``, heads back to the start and goes round again).
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    w_prev : numpy.ndarray
+        (B, M) w°(i-1) (the start at i = 0).
+    ctx : InputContext
+        The rows, swarm, time step and per-run draws.
+    waypoints : array_like
+        (P, M) points after the start.
+    speed : float or numpy.ndarray
+        Speed along the path (scalar or (B, 1)).
+    loop : bool
+        Return to the start and repeat.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, M) w°(i).
+    """
     start = _start(ctx, w_prev)
     pts = np.asarray(waypoints, float)
     B = w_prev.shape[0]
@@ -95,7 +190,24 @@ def _start(ctx, w_prev):
 @trajectory("random_walk")
 def random_walk(i, w_prev, ctx, *, q2):
     """w°(i) = w°(i-1) + q_i, q_i ~ N(0, q2 I) (the tracking model; q2 per coordinate and iteration),
-    q_i from the run's input stream, the same for every algorithm of the run."""
+    q_i from the run's input stream, the same for every algorithm of the run.
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    w_prev : numpy.ndarray
+        (B, M) w°(i-1) (the start at i = 0).
+    ctx : InputContext
+        The rows, swarm, time step and per-run draws.
+    q2 : float or numpy.ndarray
+        Step variance per coordinate and iteration (scalar or (B, 1)).
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, M) w°(i).
+    """
     return w_prev + np.sqrt(q2) * ctx.normal(ctx.M)
 
 
@@ -104,7 +216,28 @@ def evasive(i, w_prev, ctx, *, speed, max_turn, flee_from="centroid"):
     """Runs away at ``speed`` from the live nodes' centroid (or the nearest live node), turning at
     most ``max_turn`` radians per unit time: heading h_i = h_{i-1} rotated towards the escape
     direction (w°(i-1) - c)/||.|| by min(angle, max_turn dt); w°(i) = w°(i-1) + speed dt h_i
-    (w°(0) = the start; the first heading is the escape direction)."""
+    (w°(0) = the start; the first heading is the escape direction).
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    w_prev : numpy.ndarray
+        (B, M) w°(i-1) (the start at i = 0).
+    ctx : InputContext
+        The rows, swarm, time step and per-run draws.
+    speed : float or numpy.ndarray
+        Target speed (scalar or (B, 1)).
+    max_turn : float
+        Largest turn rate, radians per unit time.
+    flee_from : str, optional
+        'centroid' (of the live nodes) or 'nearest' (live node).
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, M) w°(i).
+    """
     if i == 0 or ctx.x is None:
         return w_prev
     B = w_prev.shape[0]
@@ -149,7 +282,27 @@ def _turn(h, d, max_angle):
 
 def from_config(tg, params: dict, dt) -> list:
     """The trajectory stage a scenario's ``target`` section asks for (none for 'static');
-    ``params``: the batch's per-row values (speed, q2, angular_speed as (B,) arrays)."""
+    ``params``: the batch's per-row values (speed, q2, angular_speed as (B,) arrays).
+
+    Parameters
+    ----------
+    tg : object
+        The scenario's ``target`` section.
+    params : dict
+        Per-row values, each (B,).
+    dt : float or numpy.ndarray
+        Time step, one value or (B, 1).
+
+    Returns
+    -------
+    list
+        The trajectory stage, or an empty list for 'static'.
+
+    Raises
+    ------
+    ConfigError
+        For a registered trajectory that needs parameters the config cannot give.
+    """
     col = lambda name: params[name][:, None]  # noqa: E731
     name = tg.trajectory
     kw = {
@@ -174,14 +327,60 @@ def from_config(tg, params: dict, dt) -> list:
 
 
 def initial(position, B: int) -> np.ndarray:
-    """w°(-1) for every row, (B, M)."""
+    """w°(-1) for every row, (B, M).
+
+    Parameters
+    ----------
+    position : array_like
+        (M,) or (B, M) start position.
+    B : int
+        Batch rows.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, M) contiguous start positions.
+    """
     w = np.asarray(position, float)
     return np.ascontiguousarray(np.broadcast_to(w, (B, w.shape[-1])))
 
 
 @writes('w_o', 'v_o', 'memory')
 def advance(i, w_o, v_o, w, x, faults, rows, memory, *, fn, params, dt, purpose):
-    """The trajectory stage: w°(i) (B, M) from w°(i-1), and the target's velocity (w°(i) - w°(i-1))/dt."""
+    """The trajectory stage: w°(i) (B, M) from w°(i-1), and the target's velocity (w°(i) - w°(i-1))/dt.
+
+    Parameters
+    ----------
+    i : int
+        Iteration.
+    w_o : numpy.ndarray
+        (B, M) w°(i-1).
+    v_o : numpy.ndarray or None
+        (B, M) the target's last velocity.
+    w : numpy.ndarray
+        (B, N, M) the nodes' estimates (for N and the context).
+    x : numpy.ndarray or None
+        (B, N, M) node positions x_{k,i} (None on static networks).
+    faults : Availability
+        The iteration's failures (``alive``).
+    rows : Rows
+        Who each batch row is (point, algorithm, run).
+    memory : dict or None
+        The stage's memory from the last call.
+    fn : callable
+        The trajectory.
+    params : dict
+        Its keyword parameters.
+    dt : float or numpy.ndarray
+        Time step, one value or (B, 1).
+    purpose : int
+        Stream id of the trajectory's draws (see :func:`~diffswarm.core.inputs.purpose_of`).
+
+    Returns
+    -------
+    dict
+        ``w_o``: (B, M) w°(i); ``v_o``: (B, M) its velocity; ``memory``: the stage's memory.
+    """
     memory = {} if memory is None else memory
     ctx = InputContext(rows, w.shape[1], w_o.shape[1], memory, purpose, x=x, alive=faults.alive, dt=dt, v_prev=v_o)
     w = np.ascontiguousarray(np.broadcast_to(fn(i, w_o, ctx, **params), w_o.shape), dtype=float)
@@ -190,7 +389,22 @@ def advance(i, w_o, v_o, w, x, faults, rows, memory, *, fn, params, dt, purpose)
 
 def trajectory_stage(name: str, dt=1.0, **params):
     """The stage of trajectory ``name`` with its parameters (``dt``: the time step, per row (B, 1)
-    or one value), for ``simulate(..., inputs=[...])``."""
+    or one value), for ``simulate(..., inputs=[...])``.
+
+    Parameters
+    ----------
+    name : str
+        A registered trajectory.
+    dt : float or numpy.ndarray, optional
+        Time step, one value or (B, 1).
+    **params
+        The trajectory's keyword parameters.
+
+    Returns
+    -------
+    Stage
+        The bound stage (see :func:`diffswarm.core.stage.stage`).
+    """
     from ..core.stage import stage as bind
 
     title = label("target", name, params)

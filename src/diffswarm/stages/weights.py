@@ -1,10 +1,10 @@
 """Combination rules (model.md section 4) on neighbour tables.
 
-A rule returns node k's weights over its neighbourhood: ``a_self`` (R, N) for a_kk and ``a_nbr``
+A rule returns node k's weights over its neighbourhood: ``a_self`` (B, N) for a_kk and ``a_nbr``
 (L,) for a_lk on the table's slots (0 on unused slots). Column k of A is node k's weights,
 so every rule is **left-stochastic**: a_kk + sum_l a_lk = 1. n_k = |N_k| counts k itself.
 
-``var`` (R, N) is the per-node noise measure that variance-based rules use
+``var`` (B, N) is the per-node noise measure that variance-based rules use
 (gamma_l^2 = mu_l^2 sigma_l^2 Tr R_l, model.md section 4).
 
 A new rule is a function ``(table, var) -> (a_self, a_nbr)`` registered with :func:`rule`; per-node
@@ -33,6 +33,22 @@ from ..errors import ConfigError
 
 @dataclass(frozen=True)
 class Rule:
+    """A registered combination rule (see :func:`rule`).
+
+    Parameters
+    ----------
+    name : str
+        Its name in the config.
+    fn : callable
+        ``fn(table, var) -> (a_self, a_nbr)``.
+    needs_var : bool
+        Whether it needs the per-node variances ``var``.
+    symmetric : bool
+        Whether its Perron-vector property needs a symmetric neighbourhood.
+    doc : str
+        The function's docstring.
+    """
+
     name: str
     fn: Callable
     needs_var: bool
@@ -46,7 +62,22 @@ _VAR_FLOOR = 1e-300
 
 
 def rule(name: str, needs_var: bool = False, symmetric: bool = False):
-    """Register a combination rule under ``name``."""
+    """Register a combination rule under ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The rule's name in the config.
+    needs_var : bool, optional
+        The rule needs the per-node variances ``var``.
+    symmetric : bool, optional
+        Its Perron-vector property needs a symmetric neighbourhood.
+
+    Returns
+    -------
+    callable
+        A decorator registering ``fn(table, var) -> (a_self, a_nbr)`` and returning it unchanged.
+    """
 
     def deco(fn):
         COMBINATION_RULES[name] = Rule(name, fn, needs_var, symmetric, (fn.__doc__ or "").strip())
@@ -56,7 +87,29 @@ def rule(name: str, needs_var: bool = False, symmetric: bool = False):
 
 
 def combination_weights(name: str, table, var=None):
-    """(a_self, a_nbr) of rule ``name`` for ``table``."""
+    """(a_self, a_nbr) of rule ``name`` for ``table``.
+
+    Parameters
+    ----------
+    name : str
+        A registered rule.
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    var : numpy.ndarray, optional
+        (B, N) per-node noise measure gamma_l^2 (variance-based rules only).
+
+    Returns
+    -------
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the table's slots.
+
+    Raises
+    ------
+    ValueError
+        When the rule needs ``var`` and none is given.
+    """
     r = COMBINATION_RULES[name]
     if r.needs_var and var is None:
         raise ValueError(f"combination rule {name!r} needs per-node variances")
@@ -83,7 +136,7 @@ def fill_diagonal(a_nbr, table):
 
     Returns
     -------
-    (a_self (R, N), a_nbr (L,))
+    (a_self (B, N), a_nbr (L,))
     """
     a_nbr = np.where(table.valid, a_nbr, 0.0)
     return 1.0 - _row_sum(a_nbr, table), a_nbr
@@ -97,35 +150,110 @@ def _normalised(score_self, score_nbr, table):
 
 @rule("uniform")
 def uniform(table, var=None):
-    """a_lk = 1/n_k (averaging rule; the seed's 1/|N_k|)."""
+    """a_lk = 1/n_k (averaging rule; the seed's 1/|N_k|).
+
+    Parameters
+    ----------
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    var : numpy.ndarray or None
+        (B, N) per-node noise measure gamma_l^2 (unused).
+
+    Returns
+    -------
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the table's slots (0 on unused slots).
+    """
     n = _degree(table)
     return 1.0 / n, table.own(1.0 / n, unused=0.0)
 
 
 @rule("max_degree", symmetric=True)
 def max_degree(table, var=None):
-    """a_lk = 1/n_max with n_max the largest n_k of the run; a_kk = 1 - (n_k - 1)/n_max."""
+    """a_lk = 1/n_max with n_max the largest n_k of the run; a_kk = 1 - (n_k - 1)/n_max.
+
+    Parameters
+    ----------
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    var : numpy.ndarray or None
+        (B, N) per-node noise measure gamma_l^2 (unused).
+
+    Returns
+    -------
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the table's slots (0 on unused slots).
+    """
     n_max = _degree(table).max(axis=1)  # per run
     return fill_diagonal(table.of_rows(1.0 / n_max), table)
 
 
 @rule("metropolis", symmetric=True)
 def metropolis(table, var=None):
-    """a_lk = 1/max(n_k, n_l); a_kk fills the column."""
+    """a_lk = 1/max(n_k, n_l); a_kk fills the column.
+
+    Parameters
+    ----------
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    var : numpy.ndarray or None
+        (B, N) per-node noise measure gamma_l^2 (unused).
+
+    Returns
+    -------
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the table's slots (0 on unused slots).
+    """
     n = _degree(table)
     return fill_diagonal(1.0 / np.maximum(table.own(n), table.gather(n)), table)
 
 
 @rule("relative_degree")
 def relative_degree(table, var=None):
-    """a_lk = n_l / sum_{m in N_k} n_m (l = k included)."""
+    """a_lk = n_l / sum_{m in N_k} n_m (l = k included).
+
+    Parameters
+    ----------
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    var : numpy.ndarray or None
+        (B, N) per-node noise measure gamma_l^2 (unused).
+
+    Returns
+    -------
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the table's slots (0 on unused slots).
+    """
     n = _degree(table)
     return _normalised(n, table.gather(n), table)
 
 
 @rule("relative_degree_variance", needs_var=True)
 def relative_degree_variance(table, var):
-    """a_lk = n_l sigma_l^-2 / sum_{m in N_k} n_m sigma_m^-2."""
+    """a_lk = n_l sigma_l^-2 / sum_{m in N_k} n_m sigma_m^-2.
+
+    Parameters
+    ----------
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    var : numpy.ndarray
+        (B, N) per-node noise measure gamma_l^2.
+
+    Returns
+    -------
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the table's slots (0 on unused slots).
+    """
     n = _degree(table)
     s = n / np.maximum(var, _VAR_FLOOR)
     return _normalised(s, table.gather(s), table)
@@ -133,14 +261,44 @@ def relative_degree_variance(table, var):
 
 @rule("relative_variance", needs_var=True)
 def relative_variance(table, var):
-    """a_lk = gamma_l^-2 / sum_{m in N_k} gamma_m^-2."""
+    """a_lk = gamma_l^-2 / sum_{m in N_k} gamma_m^-2.
+
+    Parameters
+    ----------
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    var : numpy.ndarray
+        (B, N) per-node noise measure gamma_l^2.
+
+    Returns
+    -------
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the table's slots (0 on unused slots).
+    """
     s = 1.0 / np.maximum(var, _VAR_FLOOR)
     return _normalised(s, table.gather(s), table)
 
 
 @rule("hastings", needs_var=True, symmetric=True)
 def hastings(table, var):
-    """a_lk = sigma_k^2 / max(n_k sigma_k^2, n_l sigma_l^2); Perron vector p_k ~ sigma_k^-2."""
+    """a_lk = sigma_k^2 / max(n_k sigma_k^2, n_l sigma_l^2); Perron vector p_k ~ sigma_k^-2.
+
+    Parameters
+    ----------
+    table : Table
+        The neighbourhoods N_k\\{k}.
+    var : numpy.ndarray
+        (B, N) per-node noise measure gamma_l^2.
+
+    Returns
+    -------
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the table's slots (0 on unused slots).
+    """
     n = _degree(table)
     v = np.maximum(var, _VAR_FLOOR)
     nv = n * v
@@ -149,7 +307,26 @@ def hastings(table, var):
 
 def from_matrix(Mx: np.ndarray, table, B: int):
     """(self, neighbour) weights of a dense matrix on a (fixed-graph) table: column k of Mx is node
-    k's weights; every row of the batch gets the same weights."""
+    k's weights; every row of the batch gets the same weights.
+
+    a_kk = Mx[k, k], a_lk = Mx[l, k] on the slot of l in N_k.
+
+    Parameters
+    ----------
+    Mx : numpy.ndarray
+        (N, N) left-stochastic weight matrix (A or C).
+    table : Table
+        The fixed graph's table (the same in every row).
+    B : int
+        Batch rows.
+
+    Returns
+    -------
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the table's slots.
+    """
     N = table.N
     first = table.select(slice(0, 1))  # the graph's table (the same in every row)
     l, k = first.nbr, np.repeat(np.arange(N), first.sizes)
@@ -166,7 +343,27 @@ ADAPTIVE_MEMORY_LIMIT = 2 * 1024**3
 
 def adaptive_memory(B: int, N: int, field: str = "diffusion.combination") -> np.ndarray:
     """The initial pair memory gamma^2_lk: NaN = the pair (k, l) was never linked; refused (naming
-    ``field``) when its B N^2 values pass ADAPTIVE_MEMORY_LIMIT."""
+    ``field``) when its B N^2 values pass ADAPTIVE_MEMORY_LIMIT.
+
+    Parameters
+    ----------
+    B : int
+        Batch rows.
+    N : int
+        Nodes.
+    field : str, optional
+        The config field named in the error.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, N, N) all NaN.
+
+    Raises
+    ------
+    ConfigError
+        When the memory would pass ADAPTIVE_MEMORY_LIMIT bytes.
+    """
     need = B * N * N * 8
     if need > ADAPTIVE_MEMORY_LIMIT:
         raise ConfigError(field, f"'{ADAPTIVE_RULE}' keeps one value per pair of nodes: {B} rows x {N}^2 pairs need "
@@ -184,6 +381,30 @@ def adaptive_relative_variance(table, psi, w_prev, memory, nu, shared=None):
     iteration keeps its value, so a neighbour that leaves and returns resumes its memory.
     memory (B, N, N) is memory[b, k, l] = gamma^2_lk; nu (B, 1). ``shared``: the psi_l the neighbours
     sent (forged by adversaries; None: psi). Returns (a_self, a_nbr, memory).
+
+    Parameters
+    ----------
+    table : Table
+        The neighbourhoods N_{k,i}\\{k}.
+    psi : numpy.ndarray
+        (B, N, M) intermediate estimates psi_k.
+    w_prev : numpy.ndarray
+        (B, N, M) estimates w_{k,i-1}.
+    memory : numpy.ndarray
+        (B, N, N) gamma^2_lk(i-1) as memory[b, k, l] (NaN: never linked).
+    nu : numpy.ndarray
+        (B, 1) forgetting factor nu.
+    shared : numpy.ndarray, optional
+        (B, N, M) the psi_l the neighbours sent (None: ``psi``).
+
+    Returns
+    -------
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the table's slots.
+    memory : numpy.ndarray
+        (B, N, N) gamma^2_lk(i), a new array.
     """
     B, N = table.B, table.N
     diag = np.arange(N)
@@ -206,7 +427,24 @@ def adaptive_relative_variance(table, psi, w_prev, memory, nu, shared=None):
 
 
 def as_matrix(a_self: np.ndarray, a_nbr: np.ndarray, table, run: int = 0) -> np.ndarray:
-    """The dense N x N matrix A (column k = node k's weights) of one run, for theory and tests."""
+    """The dense N x N matrix A (column k = node k's weights) of one run, for theory and tests.
+
+    Parameters
+    ----------
+    a_self : numpy.ndarray
+        (B, N) a_kk.
+    a_nbr : numpy.ndarray
+        (L,) a_lk on the table's slots.
+    table : Table
+        The neighbourhoods.
+    run : int, optional
+        The batch row.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, N) A = [a_lk] of that row.
+    """
     N = a_self.shape[1]
     A = np.zeros((N, N))
     s = table.slots(slice(run, run + 1))
@@ -221,7 +459,26 @@ def as_matrix(a_self: np.ndarray, a_nbr: np.ndarray, table, run: int = 0) -> np.
 def fixed_weights(table, faults, *, a, c):
     """Step 6a (static): the fixed A and C of the graph. When links are missing this iteration
     (failed nodes or links), the weight of each missing link goes to the node itself, so every
-    column still sums to one; with nothing failing, A and C as they are."""
+    column still sums to one; with nothing failing, A and C as they are.
+
+    a_kk <- a_kk + sum_{l: link (l, k) down} a_lk, a_lk <- 0 on the links that are down (likewise c).
+
+    Parameters
+    ----------
+    table : Table
+        This iteration's neighbourhoods (links that are down are unused slots).
+    faults : Availability
+        The iteration's failures.
+    a : tuple of numpy.ndarray
+        (a_self (B, N), a_nbr (L,)) of the graph's A.
+    c : tuple of numpy.ndarray
+        (c_self (B, N), c_nbr (L,)) of the graph's C.
+
+    Returns
+    -------
+    dict
+        ``a``, ``c``: the (self, neighbour) weights of A and C.
+    """
     if faults.alive is None and faults.link_up is None:
         return {"a": a, "c": c}
     return {"a": _keep_mass(a, table), "c": _keep_mass(c, table)}
@@ -235,12 +492,36 @@ def _keep_mass(w, table):
 
 def identity_weights(table):
     """A = I (or C = I) on a table: a_kk = 1, no neighbour weights (a read-only zero view that
-    costs no memory, and that the adapt kernels recognise to skip the neighbour sums)."""
+    costs no memory, and that the adapt kernels recognise to skip the neighbour sums).
+
+    Parameters
+    ----------
+    table : Table
+        The neighbourhoods.
+
+    Returns
+    -------
+    a_self : numpy.ndarray
+        (B, N) ones.
+    a_nbr : numpy.ndarray
+        (L,) read-only zeros (stride 0).
+    """
     return np.ones((table.B, table.N)), np.broadcast_to(np.zeros(1), (table.n_slots,))
 
 
 def no_neighbour_weights(a_nbr) -> bool:
-    """Is ``a_nbr`` the zero view of :func:`identity_weights`?"""
+    """Is ``a_nbr`` the zero view of :func:`identity_weights`?
+
+    Parameters
+    ----------
+    a_nbr : numpy.ndarray
+        (L,) neighbour weights.
+
+    Returns
+    -------
+    bool
+        True for the zero-stride zero view.
+    """
     return a_nbr.ndim == 1 and a_nbr.strides == (0,) and (a_nbr.size == 0 or a_nbr[0] == 0.0)
 
 
@@ -248,7 +529,24 @@ def no_neighbour_weights(a_nbr) -> bool:
 def mixing_weights(table, mu, rank_var, *, groups):
     """Step 6a (mobile): A and C per row from the current neighbourhoods. ``groups``:
     [((rule, share_data), rows)]; variance-based rules use gamma_l^2 = mu_l^2 sigma^2_l. The
-    adaptive rule's A is learned in the combine step (None here); its C is uniform."""
+    adaptive rule's A is learned in the combine step (None here); its C is uniform.
+
+    Parameters
+    ----------
+    table : Table
+        The combining neighbourhoods N_{k,i}\\{k}.
+    mu : numpy.ndarray
+        (B, N) step sizes mu_k.
+    rank_var : numpy.ndarray
+        (B, N) noise variances sigma^2_k.
+    groups : list
+        [((rule, share_data), rows)]: the rule of A and whether C shares data (else C = I), per row group.
+
+    Returns
+    -------
+    dict
+        ``a``: (a_self (B, N), a_nbr (L,)) or None (adaptive rule everywhere); ``c``: (c_self, c_nbr).
+    """
     if len(groups) == 1:
         (rule, share), rows = groups[0]
         return dict(zip(("a", "c"), _weights(rule, share, table, mu, rank_var)))

@@ -19,7 +19,26 @@ from ..errors import ConfigError
 def difference(ds: xr.Dataset, variable: str, dim: str, a, b) -> xr.Dataset:
     """The paired difference ``variable`` at ``dim = a`` minus at ``dim = b``, run by run:
     ``mean``, ``se`` (standard error of the paired mean), ``se_unpaired`` (what independent runs
-    would give) and ``z = mean / se`` (NaN where the SE is zero up to rounding). ``ds`` must come from ``open_study(..., runs=True)``."""
+    would give) and ``z = mean / se`` (NaN where the SE is zero up to rounding). ``ds`` must come from ``open_study(..., runs=True)``.
+
+    d_j = x_j(a) - x_j(b); mean = (1/R) sum_j d_j, se = std(d_j) / sqrt(R).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study opened with per-run values (``<variable>_run`` over (..., run)).
+    variable : str
+        The variable, without the ``_run`` suffix (e.g. ``"msd"``).
+    dim : str
+        The dimension compared along (an axis of the study, or ``algorithm``).
+    a, b
+        The two values of ``dim``.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``mean``, ``se``, ``se_unpaired`` and ``z`` over the remaining dimensions of the variable.
+    """
     name = f"{variable}_run"
     if name not in ds:
         have = [v[:-4] for v in ds.data_vars if v.endswith("_run")]
@@ -50,7 +69,20 @@ def difference(ds: xr.Dataset, variable: str, dim: str, a, b) -> xr.Dataset:
 
 def pareto_front(cost, error) -> np.ndarray:
     """Mask of the points no other point beats on both ``cost`` and ``error`` (lower is better;
-    a point with a non-finite value is never on the front)."""
+    a point with a non-finite value is never on the front).
+
+    Parameters
+    ----------
+    cost : array_like
+        Cost of each point (e.g. messages per iteration); flattened.
+    error : array_like
+        Error of each point (e.g. steady MSD), the same size.
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        Flat mask, True on the front.
+    """
     cost, error = np.asarray(cost, float).ravel(), np.asarray(error, float).ravel()
     ok = np.isfinite(cost) & np.isfinite(error)
     front = np.zeros(cost.shape, bool)

@@ -53,7 +53,25 @@ def _workers(workers) -> int:
 
 def make_executor(kind: str, workers=None, scheduler: str | None = None, threads: int | None = None):
     """(executor, close, n_workers) for ``inline``, ``processes`` or ``dask`` (a LocalCluster of
-    ``workers`` single-threaded worker processes, or the scheduler at ``scheduler``)."""
+    ``workers`` single-threaded worker processes, or the scheduler at ``scheduler``).
+
+    Parameters
+    ----------
+    kind : {"inline", "processes", "dask"}
+        The executor.
+    workers : int, optional
+        Worker processes (default: the CPU count).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``dask`` only).
+    threads : int, optional
+        Numba threads per process worker (default 1).
+
+    Returns
+    -------
+    tuple
+        ``(executor, close, n_workers)``: an object with ``submit``, a function releasing it, and the
+        number of workers.
+    """
     if kind == "inline":
         if scheduler:
             raise ConfigError("--scheduler", "needs --executor dask")
@@ -102,6 +120,34 @@ def sweep(study, out: str | Path | None = None, executor=None, *, resume: bool =
     ``distributed.Client(...).get_executor()``). resume: continue the study in ``out``, computing
     only the tasks not marked done. Results are the same bits whatever the executor, the workers
     and the runs per task: run j of every point is child j of SeedSequence(seed).
+
+    Parameters
+    ----------
+    study : Study, str or pathlib.Path
+        The study, or its file.
+    out : str or pathlib.Path, optional
+        The study folder (default: a temporary one).
+    executor : str or concurrent.futures.Executor, optional
+        Where tasks run (default inline).
+    resume : bool
+        Continue the study in ``out``.
+    force : bool
+        Replace an existing study folder.
+    workers : int, optional
+        Worker processes of an executor made here.
+    scheduler : str, optional
+        Dask scheduler address.
+    threads : int, optional
+        Numba threads per worker.
+    progress : bool
+        Show a progress bar.
+    runs_per_task : int, optional
+        Runs per task (default: ``settings.runs_per_task``, else chosen from the workers).
+
+    Returns
+    -------
+    xarray.Dataset
+        The study's results, as :func:`diffswarm.study.open_study`.
     """
     if isinstance(study, (str, Path)):
         study = load_study(study)
@@ -121,7 +167,24 @@ def run(study: Study, out: Path, executor=None, *, resume=False, force=False, wo
         threads=None, progress=False, runs_per_task=None, window_size=None) -> dict:
     """Compute the study's missing tasks into ``out``; returns {'computed', 'skipped', 'seconds'}.
     ``window_size``: tasks in flight on a caller's executor (default: all of them; on the
-    executors made here, 2 per worker)."""
+    executors made here, 2 per worker).
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    out : pathlib.Path
+        The study folder.
+    executor, resume, force, workers, scheduler, threads, progress, runs_per_task
+        As in :func:`sweep`.
+    window_size : int, optional
+        Tasks in flight at once.
+
+    Returns
+    -------
+    dict
+        ``computed`` and ``skipped`` task counts and the wall time ``seconds``.
+    """
     own = executor is None or isinstance(executor, str)
     kind = "inline" if executor is None else executor
     if own and kind not in EXECUTORS:
@@ -133,18 +196,23 @@ def run(study: Study, out: Path, executor=None, *, resume=False, force=False, wo
     if runs_per_task is None:
         runs_per_task = study.settings.runs_per_task
     guess_workers = 1 if kind == "inline" else (_workers(workers) if own else (workers or os.cpu_count() or 1))
-    rpt = runs_per_task or planning.auto_runs_per_task(study, guess_workers)
-    if not (resume and store.is_study(Path(out))):
-        planning.check_memory(study, rpt)  # every group's task, before the folder is made
+    resuming = resume and store.is_study(Path(out))
+    if resuming:  # the stored plan's chunking of the runs stands (a changed runs_per_task computes nothing new)
+        rpt = store.read_meta(Path(out))["runs_per_task"]
+    else:
+        rpt = runs_per_task or planning.auto_runs_per_task(study, guess_workers)
+    plan = planning.make(study, rpt)  # once: carried to the store and, task by task, to the workers
+    if not resuming:
+        planning.check_memory(study, plan)  # every group's task, before the folder is made
     # the executor first: a scheduler that cannot be reached is refused before the folder is made
     ex, close, n_workers = make_executor(kind, workers, scheduler, threads) if own else (executor, lambda: None, 0)
     closers = [close]
     try:
-        meta = store.open_or_create(Path(out), study, rpt, resume, force)
+        store.open_or_create(Path(out), study, plan, resume, force)
     except BaseException:
         close()
         raise
-    all_tasks = planning.tasks(study, meta["runs_per_task"])
+    all_tasks = plan.tasks
     finished = store.done(out)
     todo = [t for t in all_tasks if t.id not in finished]
     t0 = time.perf_counter()
@@ -190,7 +258,7 @@ def _drive(study, out, ex, todo, total, threads, progress, retry, remake, window
                     t = queue.pop(0)
                     started[t.id] = time.perf_counter()
                     store.set_running(out, [u.id for u in futures.values()] + [t.id], total)  # before: inline runs it now
-                    futures[ex.submit(run_task, study, t.group, t.runs, threads)] = t
+                    futures[ex.submit(run_task, study, t, threads)] = t
                 store.set_running(out, [t.id for t in futures.values()], total)
 
             try:

@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 
 from ..core.stats import db
 from .analysis import difference, pareto_front
+from ..kinds import KINDS
 
 _MARKERS = ("*", "o", "^", "s", "x", "D", "v", "P", "<", ">")
 
@@ -37,6 +38,18 @@ def _label(a):
 
 
 def study_dims(ds) -> list:
+    """The names of the study's dimensions (its axes and zipped groups), in the study file's order.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results (:func:`diffswarm.study.open_study`).
+
+    Returns
+    -------
+    list of str
+        The dimension names.
+    """
     return json.loads(ds.attrs["dims"])
 
 
@@ -48,7 +61,22 @@ def _base_value(ds, dim):
 
 def hold(ds, keep, at=None):
     """(selection, description): every study dimension not in ``keep`` at ``at[dim]`` or at the
-    grid value nearest the base scenario's."""
+    grid value nearest the base scenario's.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results (:func:`diffswarm.study.open_study`).
+    keep : sequence of str
+        The dimensions left free.
+    at : dict, optional
+        {dim: value} for held dimensions.
+
+    Returns
+    -------
+    tuple
+        ``(selection, description)``: {dim: value} for ``Dataset.sel`` and its text for a title.
+    """
     at = dict(at or {})
     sel, words = {}, []
     for d in study_dims(ds):
@@ -69,7 +97,22 @@ def hold(ds, keep, at=None):
 
 
 def point_label(ds, d, j: int) -> str:
-    """'dim = value' at index ``j`` of study dimension ``d``; a zipped group names its axes."""
+    """'dim = value' at index ``j`` of study dimension ``d``; a zipped group names its axes.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results (:func:`diffswarm.study.open_study`).
+    d : str
+        A study dimension.
+    j : int
+        Index along it.
+
+    Returns
+    -------
+    str
+        The label.
+    """
     names = labels(ds, d)
     if names is None:
         return f"{d} = {fmt(ds[d].values[j])}"
@@ -91,7 +134,20 @@ def _values(ds, variable):
 
 def labels(ds, dim) -> list | None:
     """Tick labels of a dimension whose coordinate is an index (a zipped group, or list values):
-    each axis's value at that index; None for a dimension with plain values."""
+    each axis's value at that index; None for a dimension with plain values.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results (:func:`diffswarm.study.open_study`).
+    dim : str
+        A study dimension.
+
+    Returns
+    -------
+    list of str or None
+        One label per index.
+    """
     c = ds[dim]
     if not str(c.attrs.get("long_name", "")).startswith("index along"):
         return None
@@ -103,6 +159,18 @@ def labels(ds, dim) -> list | None:
 
 
 def fmt(v):
+    """A value as text: ``%g`` for numbers, ``str`` otherwise.
+
+    Parameters
+    ----------
+    v : object
+        The value.
+
+    Returns
+    -------
+    str
+        Its text.
+    """
     return f"{v:g}" if isinstance(v, (int, float, np.number)) else str(v)
 
 
@@ -120,7 +188,28 @@ FRACTIONS = ("captured", "diverged")
 
 def profile(ds, variable: str, axis: str, *, at=None, algorithms=None, title: str | None = None) -> Figure:
     """``variable`` (e.g. msd_steady, captured, messages) against study dimension ``axis``; a point
-    whose value is +inf (diverged) is marked at the top of the panel."""
+    whose value is +inf (diverged) is marked at the top of the panel.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results (:func:`diffswarm.study.open_study`).
+    variable : str
+        The variable (with ``<variable>_se`` for the bars; MSD in dB).
+    axis : str
+        The study dimension on the x axis.
+    at : dict, optional
+        {dim: value} for the held dimensions (default: nearest the base scenario).
+    algorithms : sequence of str, optional
+        The algorithms drawn (default all).
+    title : str, optional
+        The title (default: the variable and where the others are held).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     sel, held = hold(ds, [axis], at)
     sub = ds.sel(sel)
     fig = Figure(figsize=(6.4, 4.2))
@@ -170,7 +259,28 @@ def profile(ds, variable: str, axis: str, *, at=None, algorithms=None, title: st
 def heatmap(ds, variable: str, x: str, y: str, *, at=None, algorithms=None, runs: bool | None = None) -> Figure:
     """``variable`` over dimensions ``x`` and ``y``: a panel per algorithm, and (when ``ds`` has
     per-run values and two or more algorithms) the paired difference of the second minus the
-    first, hatched where |z| < 2."""
+    first, hatched where |z| < 2.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results (:func:`diffswarm.study.open_study`).
+    variable : str
+        The variable (``<variable>_db`` is drawn for the MSD).
+    x, y : str
+        The study dimensions on the axes.
+    at : dict, optional
+        {dim: value} for the other dimensions.
+    algorithms : sequence of str, optional
+        The algorithms drawn (default all).
+    runs : bool, optional
+        Draw the paired-difference panel (default: when per-run values exist).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     sel, held = hold(ds, [x, y], at)
     algs = list(algorithms or ds.algorithm.values)
     pair = len(algs) >= 2 and f"{variable}_run" in ds and (runs is None or runs)
@@ -220,12 +330,34 @@ def _ticks(ax, sub, x, y):
 
 
 def environment(ds) -> list:
-    """The study's environment dimensions (``study.environment``): trade-offs are drawn per value."""
+    """The study's environment dimensions (``study.environment``): trade-offs are drawn per value.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results (:func:`diffswarm.study.open_study`).
+
+    Returns
+    -------
+    list of str
+        The environment dimensions.
+    """
     return list(json.loads(ds.attrs["study"])["settings"].get("environment", []))
 
 
 def environments(ds) -> list:
-    """[{dim: value}] over the environment dimensions' grid ([{}] when there are none)."""
+    """[{dim: value}] over the environment dimensions' grid ([{}] when there are none).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results (:func:`diffswarm.study.open_study`).
+
+    Returns
+    -------
+    list of dict
+        Every combination of the environment dimensions' values.
+    """
     import itertools
 
     env = environment(ds)
@@ -233,14 +365,44 @@ def environments(ds) -> list:
 
 
 def describe_at(at) -> str:
-    """'dim = value, ...' of a selection {dim: value}."""
+    """'dim = value, ...' of a selection {dim: value}.
+
+    Parameters
+    ----------
+    at : dict
+        {dim: value}.
+
+    Returns
+    -------
+    str
+        The text.
+    """
     return ", ".join(f"{k} = {fmt(v)}" for k, v in at.items())
 
 
 def tradeoff(ds, error: str = "msd_steady", cost: str = "messages", *, at=None, algorithms=None) -> Figure:
     """``error`` (dB for the MSD) against ``cost`` over every point and algorithm (with ``at``
     {dim: value}: those with these values only, e.g. one noise level), with the Pareto front of
-    all of them (lower is better on both axes) as a line through its points."""
+    all of them (lower is better on both axes) as a line through its points.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results (:func:`diffswarm.study.open_study`).
+    error : str
+        The error variable (y axis).
+    cost : str
+        The cost variable (x axis).
+    at : dict, optional
+        {dim: value} restricting the points.
+    algorithms : sequence of str, optional
+        The algorithms drawn (default all).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     algs = list(algorithms or ds.algorithm.values)
     if at:
         ds = ds.sel(at)
@@ -282,13 +444,30 @@ def write_figures(ds, out, formats=("png",), dpi: int = 120) -> list:
     """The standard figures of a study into folder ``out``: a profile of the steady MSD (and, for a
     mobile study, of the fraction of runs that capture and of the messages) against every
     dimension, a heat map when there are two (or over ``study.heatmap``), and the trade-off for a mobile study (one per value
-    of the environment dimensions). Returns the paths written."""
+    of the environment dimensions). Returns the paths written.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results (:func:`diffswarm.study.open_study`).
+    out : str or pathlib.Path
+        The folder of the files.
+    formats : sequence of str
+        File formats.
+    dpi : int
+        Resolution in dots per inch.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
     from pathlib import Path
 
     out = Path(out)
     dims = [d for d in study_dims(ds) if ds.sizes[d] > 1]
     figs = {}
-    mobile = ds.attrs.get("kind") == "mobile"
+    mobile = KINDS[ds.attrs["kind"]].has_capture  # a pursued target: capture, messages and the trade-off
     for d in dims:
         figs[f"fig_msd_steady_vs_{_safe(d)}"] = profile(ds, "msd_steady", d)
         if mobile:

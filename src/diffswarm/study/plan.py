@@ -22,39 +22,107 @@ from .spec import Study
 
 @dataclass(frozen=True)
 class Group:
-    """Grid indices fixed on the non-batchable dimensions (None on the batchable ones)."""
+    """Grid indices fixed on the non-batchable dimensions (None on the batchable ones), and the
+    region of the grid they leave: (start, stop) per dimension."""
 
     id: int
     fixed: tuple
+    region: tuple
 
-    def region(self, study: Study) -> tuple:
-        """(start, stop) per dimension."""
-        return tuple((0, n) if f is None else (f, f + 1) for f, n in zip(self.fixed, study.shape))
+    def indices(self) -> list:
+        """The grid indices of the group's points, in C order over the region.
 
-    def indices(self, study: Study) -> list:
-        """The grid indices of the group's points, in C order over the region."""
-        return list(itertools.product(*(range(a, b) for a, b in self.region(study))))
+        Returns
+        -------
+        list of tuple of int
+            One grid index per point.
+        """
+        return list(itertools.product(*(range(a, b) for a, b in self.region)))
 
 
 @dataclass(frozen=True)
 class Task:
-    """One unit of work: a group's points x runs [r0, r1) of 0..runs-1."""
+    """One unit of work: a group's points x runs [r0, r1) of 0..runs-1 (it carries its group, so
+    that whoever runs or stores it needs no plan of its own)."""
 
     id: str
-    group: int
+    group: Group
     runs: tuple
 
 
-def batchable_paths(study: Study) -> set:
-    from ..mobile import PER_POINT
-    from ..static import STATIC_PER_POINT
+@dataclass(frozen=True)
+class Plan:
+    """A study's plan, computed once (:func:`make`): which dimensions batch, the groups, the runs
+    per task and the tasks, group-major with runs in order."""
 
-    per_point = STATIC_PER_POINT if study.kind == "static" else PER_POINT
-    return set(row_fields(study.base)) | set(per_point)
+    batchable: tuple
+    groups: tuple
+    runs_per_task: int
+    tasks: tuple
+
+    def regions(self) -> dict:
+        """{task id: [[start, stop] per dimension]}: what a store keeps of the plan.
+
+        Returns
+        -------
+        dict
+            The regions by task id.
+        """
+        return {t.id: [list(r) for r in t.group.region] for t in self.tasks}
+
+
+def make(study: Study, runs_per_task: int) -> Plan:
+    """The plan of ``study`` with ``runs_per_task`` runs per task.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    runs_per_task : int
+        Runs per task.
+
+    Returns
+    -------
+    Plan
+        The batchable flags, the groups and the tasks (group-major, runs in order).
+    """
+    flags = batchable(study)
+    gs = groups(study, flags)
+    R = study.runs
+    tasks = tuple(Task(f"g{g.id:05d}-r{r0:07d}", g, (r0, min(R, r0 + runs_per_task))) for g in gs for r0 in range(0, R, runs_per_task))
+    return Plan(flags, tuple(gs), runs_per_task, tasks)
+
+
+def batchable_paths(study: Study) -> set:
+    """The field paths that points of one batch may set each on its own: the scenario schema's
+    per-row fields and the network kind's per-point fields.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+
+    Returns
+    -------
+    set of str
+        The field paths.
+    """
+    return set(row_fields(study.base)) | set(study.network.per_point)
 
 
 def batchable(study: Study) -> tuple:
-    """Per dimension: whether its points can share a batch."""
+    """Per dimension: whether its points can share a batch.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+
+    Returns
+    -------
+    tuple of bool
+        One flag per study dimension.
+    """
     ok = batchable_paths(study)
 
     def fits(path):
@@ -63,53 +131,77 @@ def batchable(study: Study) -> tuple:
     return tuple(all(fits(a.path) for a in d.axes) for d in study.dims)
 
 
-def groups(study: Study) -> list:
-    flags = batchable(study)
+def groups(study: Study, flags: tuple | None = None) -> list:
+    """The groups of the study's grid: one per combination of indices on the non-batchable dimensions,
+    each spanning the whole of every batchable one.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    flags : tuple of bool, optional
+        Per dimension, whether it batches (default :func:`batchable`).
+
+    Returns
+    -------
+    list of Group
+        The groups, in C order of their fixed indices.
+    """
+    flags = batchable(study) if flags is None else flags
     ranges = [[None] if b else range(n) for b, n in zip(flags, study.shape)]
-    return [Group(g, fixed) for g, fixed in enumerate(itertools.product(*ranges))]
+    out = []
+    for g, fixed in enumerate(itertools.product(*ranges)):
+        region = tuple((0, n) if f is None else (f, f + 1) for f, n in zip(fixed, study.shape))
+        out.append(Group(g, fixed, region))
+    return out
 
 
 def auto_runs_per_task(study: Study, workers: int = 1) -> int:
     """Runs per task: the engine's memory-bounded chunk for the largest group, and, with several
-    ``workers``, small enough that each gets at least two tasks when the runs allow it."""
-    gs = groups(study)
-    rows = max(len(g.indices(study)) for g in gs) * len(study.algorithms)
-    if study.kind == "static":
-        c = max(1, 8_000_000 // max(1, rows * 64 * study.base.data.taps))
-    else:
-        from ..mobile import default_chunk
+    ``workers``, small enough that each gets at least two tasks when the runs allow it.
 
-        c = min(default_chunk(study.point(g.indices(study)[0]), study.runs, rows) for g in gs)
+    Parameters
+    ----------
+    study : Study
+        The study.
+    workers : int
+        Number of workers.
+
+    Returns
+    -------
+    int
+        Runs per task, between 1 and ``study.runs``.
+    """
+    gs = groups(study)
+    rows = max(len(g.indices()) for g in gs) * len(study.algorithms)
+    c = min(study.network.default_chunk(study.point(g.indices()[0]), study.runs, rows) for g in gs)
     want = 2 * workers if workers > 1 else 1  # inline: the largest batch the memory allows
     if len(gs) < want:
         c = min(c, math.ceil(study.runs / math.ceil(want / len(gs))))
     return int(max(1, min(study.runs, c)))
 
 
-def check_memory(study: Study, runs_per_task: int) -> None:
-    """The memory pre-flight of every group's task, before anything runs."""
+def check_memory(study: Study, plan: Plan) -> None:
+    """The memory pre-flight of every group's task, before anything runs.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    plan : Plan
+        Its plan.
+
+    Raises
+    ------
+    ConfigError
+        When a task would need more memory than the budget (hint: ``runs_per_task``).
+    """
     from ..core import budget
 
-    for g in groups(study):
-        ix = g.indices(study)
-        cfg = study.point(ix[0])
-        if study.kind == "static":
-            from ..static import memory_needed
-
-            N = cfg.graph.nodes if cfg.graph.kind == "geometric" else 0
-            parts, fields = memory_needed(cfg, N, len(ix), runs_per_task, keep_runs=True)
-        else:
-            from ..mobile import memory_needed
-
-            parts, fields = memory_needed(cfg, len(ix), runs_per_task, keep_runs=True)
+    for g in plan.groups:
+        ix = g.indices()
+        parts, fields = study.network.memory_needed(study.point(ix[0]), len(ix), plan.runs_per_task, keep_runs=True)
         budget.check(parts, fields, hint="runs_per_task")
 
 
-def tasks(study: Study, runs_per_task: int) -> list:
-    """Every task of the study (group-major, runs in order)."""
-    R = study.runs
-    return [Task(f"g{g.id:05d}-r{r0:07d}", g.id, (r0, min(R, r0 + runs_per_task)))
-            for g in groups(study) for r0 in range(0, R, runs_per_task)]
-
-
-__all__ = ["Group", "Task", "auto_runs_per_task", "batchable", "groups", "tasks"]
+__all__ = ["Group", "Plan", "Task", "auto_runs_per_task", "batchable", "check_memory", "groups", "make"]

@@ -28,7 +28,22 @@ def _where(ds, flat_index, dims=None, ignored=()):
 
 def unused(ds, algorithm, variables=("msd_steady", "messages")) -> set:
     """Dimensions along which ``algorithm``'s values are identical bit for bit (e.g. the proposed
-    algorithm's step-size parameters, for ATC): common random numbers make this exact."""
+    algorithm's step-size parameters, for ATC): common random numbers make this exact.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results.
+    algorithm : str
+        The algorithm.
+    variables : sequence of str
+        The variables compared.
+
+    Returns
+    -------
+    set of str
+        The study dimensions it does not depend on.
+    """
     out = set()
     for d in study_dims(ds):
         if ds.sizes.get(d, 1) < 2:
@@ -46,7 +61,28 @@ def unused(ds, algorithm, variables=("msd_steady", "messages")) -> set:
 
 def compare(ds, a: str, ref: str, error: str = "msd_steady", cost: str = "messages") -> dict:
     """Per point: the paired difference of ``error`` (a - ref, linear), its z, and whether ``a``
-    sends fewer messages; and counts over the grid."""
+    sends fewer messages; and counts over the grid.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results with per-run values (``runs=True``).
+    a : str
+        The algorithm compared.
+    ref : str
+        The reference algorithm.
+    error : str
+        The error variable.
+    cost : str
+        The cost variable (messages per iteration).
+
+    Returns
+    -------
+    dict
+        Flat arrays over the grid: ``z``, ``mean``, ``gain_db`` (dB of ref minus dB of a), ``lower``,
+        ``higher``, ``undecided`` and, with the cost, ``cheaper``, ``saving``; and ``points``, the
+        grid size.
+    """
     d = difference(ds, error, "algorithm", a, ref)
     dims = study_dims(ds)
     z = d["z"].transpose(*dims).values.ravel()
@@ -112,6 +148,24 @@ def _against_reference(ds, algs, error, cost) -> list:
 
 
 def summary(ds, error: str = "msd_steady", cost: str = "messages") -> str:
+    """The summary.md of a study: the axes, the tasks done, divergences, the dimensions each algorithm
+    does not depend on, each algorithm against the first (paired z over common random numbers) and
+    the Pareto front of error against cost.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results (per-run values for the paired comparisons).
+    error : str
+        The error variable.
+    cost : str
+        The cost variable.
+
+    Returns
+    -------
+    str
+        The Markdown text.
+    """
     study = json.loads(ds.attrs["study"])
     dims = study_dims(ds)
     algs = list(ds.algorithm.values)

@@ -4,7 +4,7 @@ A study is TOML with two tables::
 
     [study]
     base = "paper"                    # a preset, or a scenario file (relative to the study file)
-    algorithms = ["atc", "proposed"]  # (static: the strategies)
+    algorithms = ["atc", "proposed"]
     runs = 50                         # Monte Carlo runs per point
     seed = 1
     keep = "summaries"                # or "curves": also the per-run curves named in `curves`
@@ -35,6 +35,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from .. import kinds
 from ..errors import ConfigError
 from ..scenario import presets
 from ..scenario.mobile import Config
@@ -45,7 +46,7 @@ from ..scenario.static import StaticConfig
 MAX_POINTS = 100_000
 
 #: fields a study sets itself (runs, seed, algorithms) and fields that a study does not record
-NOT_AXES = ("simulation.runs", "simulation.seed", "simulation.algorithms", "strategy.names", "simulation.snapshots")
+NOT_AXES = ("simulation.runs", "simulation.seed", "simulation.algorithms", "simulation.snapshots")
 
 SUMMARIES = ("summaries", "curves")
 
@@ -60,12 +61,16 @@ RESERVED = {"algorithm", "run", "at", "iteration", "mean", "se", "se_unpaired", 
 
 @dataclass(frozen=True)
 class StudySection(Section):
+    """The ``[study]`` table of a study file: the base scenario, the algorithms, runs and seed of every
+    point, the runs per task, what is kept per run, and the figures' environment and heat-map
+    dimensions (each field's doc is in :func:`example`).
+    """
     name: ClassVar[str] = "study"
     doc: ClassVar[str] = "The base scenario, the runs per point and what to keep."
     base: str = param("paper", Text(), "a preset name (diffswarm config --preset ...) or a scenario file, relative to this file")
     kind: str = param("auto", Choice(("auto", "mobile", "static")),
-                      "auto: a preset's kind, or static when the file has a [strategy], [data] or [graph] section")
-    algorithms: tuple = param((), ListOf(Text()), "algorithms (static: strategies) to run at every point; [] = the base's")
+                      "auto: a preset's kind, or static when the file has a [data] or [graph] section")
+    algorithms: tuple = param((), ListOf(Text()), "algorithms to run at every point; [] = the base's")
     runs: int = param(0, Int(0, 10**7), "Monte Carlo runs per point; 0 = the base's simulation.runs")
     seed: int = param(-1, Int(-1, MAX_SEED), "root seed: run j is child j of SeedSequence(seed) at every point; -1 = the base's")
     runs_per_task: int = param(0, Int(0, 10**7), "runs per task (a task is a group of points x a chunk of runs); 0 = automatic")
@@ -110,39 +115,81 @@ class Study:
     source: str = dataclasses.field(default="", compare=False)  # the study file's text, when read from one
 
     @property
+    def network(self):
+        """The base scenario's kind (:class:`diffswarm.kinds.Kind`)."""
+        from .. import kinds
+
+        return kinds.of(self.base)
+
+    @property
     def kind(self) -> str:
-        return "static" if isinstance(self.base, StaticConfig) else "mobile"
+        """The base scenario's kind name, ``"mobile"`` or ``"static"``."""
+        return self.network.name
 
     @property
     def algorithms(self) -> tuple:
-        return tuple(self.base.strategy.names if self.kind == "static" else self.base.simulation.algorithms)
+        """The algorithms run at every point."""
+        return tuple(self.base.simulation.algorithms)
 
     @property
     def runs(self) -> int:
+        """Monte Carlo runs per point."""
         return self.base.simulation.runs
 
     @property
     def seed(self) -> int:
+        """The root seed: run j is child j of SeedSequence(seed) at every point."""
         return self.base.simulation.seed
 
     @property
     def shape(self) -> tuple:
+        """The grid's shape: the length of every dimension."""
         return tuple(len(d) for d in self.dims)
 
     @property
     def axes(self) -> tuple:
+        """Every swept axis, dimension by dimension."""
         return tuple(a for d in self.dims for a in d.axes)
 
     def point(self, index: tuple):
-        """The scenario at grid index ``index`` (one integer per dimension)."""
+        """The scenario at grid index ``index`` (one integer per dimension).
+
+        Parameters
+        ----------
+        index : tuple of int
+            The grid index.
+
+        Returns
+        -------
+        Config or StaticConfig
+            The base scenario with the axes' values at ``index``.
+        """
         changes = {a.path: a.values[j] for d, j in zip(self.dims, index) for a in d.axes}
         return self.base.replace(**changes) if changes else self.base
 
     def points(self):
-        """[(index, scenario)] over the whole grid, in C order."""
+        """[(index, scenario)] over the whole grid, in C order.
+
+        Returns
+        -------
+        list of tuple
+            ``(index, scenario)`` per grid point.
+        """
         return [(ix, self.point(ix)) for ix in itertools.product(*(range(n) for n in self.shape))]
 
     def iterations(self, scenario=None) -> int:
+        """The iterations of a scenario (default: the base's).
+
+        Parameters
+        ----------
+        scenario : Config or StaticConfig, optional
+            A point's scenario.
+
+        Returns
+        -------
+        int
+            Its ``simulation.iterations``.
+        """
         return (scenario or self.base).simulation.iterations
 
     @property
@@ -153,28 +200,56 @@ class Study:
 
     @property
     def min_iterations(self) -> int:
+        """The fewest iterations any point runs."""
         return min([int(v) for a in self.axes if a.path == "simulation.iterations" for v in a.values]
                    or [self.base.simulation.iterations])
 
     def steady_fraction(self) -> float:
+        """The fraction of the last iterations that the steady MSD averages: ``study.steady_fraction``,
+        or, when 0, the base kind's default.
+
+        Returns
+        -------
+        float
+            The fraction, in (0, 1].
+        """
         f = self.settings.steady_fraction
         if f > 0:
             return f
-        return self.base.simulation.steady_fraction if self.kind == "static" else 0.25
+        return self.network.steady_fraction(self.base)
 
     def to_dict(self) -> dict:
         """The resolved study (base scenario as a dict, every axis's values): equal studies give
-        equal dicts, which is how ``--resume`` recognises its own store."""
+        equal dicts, which is how ``--resume`` recognises its own store.
+
+        Returns
+        -------
+        dict
+            ``settings``, ``base``, ``kind`` and ``dims`` (names and axes with their values).
+        """
         return {"settings": self.settings_dict(), "base": self.base.to_dict(), "kind": self.kind,
                 "dims": [{"name": d.name, "axes": [{"path": a.path, "values": list(a.values)} for a in d.axes]}
                          for d in self.dims]}
 
     def settings_dict(self) -> dict:
+        """The ``[study]`` settings as a plain dict (tuples as lists).
+
+        Returns
+        -------
+        dict
+            {key: value}.
+        """
         return {f.name: (list(v) if isinstance(v := getattr(self.settings, f.name), tuple) else v)
                 for f in fields(self.settings)}
 
     def fingerprint(self) -> str:
-        """What the numbers depend on (every setting but the figures' :data:`PRESENTATION`)."""
+        """What the numbers depend on (every setting but the figures' :data:`PRESENTATION`).
+
+        Returns
+        -------
+        str
+            Sorted JSON of :meth:`to_dict` without the presentation settings.
+        """
         d = self.to_dict()
         d["settings"] = {k: v for k, v in d["settings"].items() if k not in PRESENTATION}
         return json.dumps(d, sort_keys=True, default=float)
@@ -185,11 +260,36 @@ class Study:
 
 
 def load_study(path: str | Path) -> Study:
-    """Read and validate a study file (errors name the field or axis)."""
+    """Read and validate a study file (errors name the field or axis).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The study file (TOML).
+
+    Returns
+    -------
+    Study
+        The validated study; relative base files resolve against the file's folder.
+    """
     return read_file(path, "study", lambda text: from_toml(text, base_dir=Path(path).resolve().parent))
 
 
 def from_toml(text: str, base_dir: str | Path | None = None) -> Study:
+    """A :class:`Study` from the text of a study file.
+
+    Parameters
+    ----------
+    text : str
+        The TOML text.
+    base_dir : str or pathlib.Path, optional
+        Directory of relative base scenario files.
+
+    Returns
+    -------
+    Study
+        The validated study, with ``source`` = ``text``.
+    """
     try:
         data = tomllib.loads(text)
     except (tomllib.TOMLDecodeError, ValueError) as exc:
@@ -198,7 +298,20 @@ def from_toml(text: str, base_dir: str | Path | None = None) -> Study:
 
 
 def from_dict(data: dict, base_dir: str | Path | None = None) -> Study:
-    """A :class:`Study` from the tables ``study`` and ``sweep`` (unknown tables and keys are errors)."""
+    """A :class:`Study` from the tables ``study`` and ``sweep`` (unknown tables and keys are errors).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed file: {"study": {...}, "sweep": {path: spec}}.
+    base_dir : str or pathlib.Path, optional
+        Directory of relative base scenario files.
+
+    Returns
+    -------
+    Study
+        The validated study.
+    """
     for key in data:
         if key not in ("study", "sweep"):
             raise ConfigError(key, "unknown table in a study file; expected [study] and [sweep]")
@@ -238,47 +351,38 @@ def _base(settings: StudySection, base_dir):
     base_file_dir = None
     if name in presets.PRESETS:
         cfg = presets.PRESETS[name]()
-        if settings.kind not in ("auto", "static" if isinstance(cfg, StaticConfig) else "mobile"):
-            raise ConfigError("study.kind", f"preset {name!r} is a {'static' if isinstance(cfg, StaticConfig) else 'mobile'} "
-                              f"scenario, not {settings.kind!r}")
+        if settings.kind not in ("auto", kinds.of(cfg).name):
+            raise ConfigError("study.kind", f"preset {name!r} is a {kinds.of(cfg).name} scenario, not {settings.kind!r}")
     else:
         path = Path(name) if base_dir is None or Path(name).is_absolute() else Path(base_dir) / name
         if not path.exists():
             raise ConfigError("study.base", f"must be a preset ({', '.join(presets.PRESETS)}) or a scenario file, got {name!r}")
-        kind = settings.kind
-        if kind == "auto":
+        if settings.kind == "auto":
             try:
                 sections = tomllib.loads(path.read_text(encoding="utf-8"))
             except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
                 raise ConfigError("study.base", f"cannot read {path}: {exc}") from None
-            kind = "static" if {"strategy", "data", "graph"} & set(sections) else "mobile"
-        cfg = read_scenario(path, StaticConfig if kind == "static" else Config)
+            kind = kinds.from_sections(sections)
+        else:
+            kind = kinds.KINDS[settings.kind]
+        cfg = read_scenario(path, kind.config)
         base_file_dir = str(path.resolve().parent)  # the base's own relative files (adjacency, positions)
-    static = isinstance(cfg, StaticConfig)
-    changes = {}
+    changes = dict(kinds.of(cfg).study_changes)  # a study keeps no positions, frames or theory curves
     if settings.algorithms:
-        changes["strategy.names" if static else "simulation.algorithms"] = list(settings.algorithms)
+        changes["simulation.algorithms"] = list(settings.algorithms)
     if settings.runs:
         changes["simulation.runs"] = settings.runs
     if settings.seed >= 0:
         changes["simulation.seed"] = settings.seed
-    if not static:
-        changes["simulation.snapshots"] = []  # a study keeps no positions
-        changes["simulation.record_every"] = 0  # nor frames
-    else:
-        changes["simulation.theory"] = False  # a study keeps no theory curves: do not compute them per task
     try:
         cfg = cfg.replace(**changes)
     except ConfigError as exc:
         head = exc.path.split("[", 1)[0]
-        field = {"strategy.names": "study.algorithms", "simulation.algorithms": "study.algorithms",
+        field = {"simulation.algorithms": "study.algorithms",
                  "simulation.runs": "study.runs", "simulation.seed": "study.seed"}.get(head, head) + exc.path[len(head):]
         raise ConfigError(field, str(exc).split(": ", 1)[-1]) from None
     if settings.keep == "curves":
-        from ..mobile import METRICS
-        from ..static import STATIC_METRICS
-
-        known = STATIC_METRICS if static else METRICS
+        known = kinds.of(cfg).metrics
         for j, c in enumerate(settings.curves):
             if c not in known:
                 raise ConfigError(f"study.curves[{j}]", f"must be one of {', '.join(known)}, got {c!r}")
@@ -286,7 +390,21 @@ def _base(settings: StudySection, base_dir):
 
 
 def axis(path, spec) -> Axis:
-    """An :class:`Axis` from its table entry: a list, or {values | linspace | logspace | range, zip}."""
+    """An :class:`Axis` from its table entry: a list, or {values | linspace | logspace | range, zip}.
+
+    Parameters
+    ----------
+    path : str
+        The config path, ``section.field``.
+    spec : list or dict
+        Its values, or a table with ``values``, ``linspace``, ``logspace`` or ``range`` and optional
+        ``zip``.
+
+    Returns
+    -------
+    Axis
+        The checked axis.
+    """
     where = f"sweep.{path}"
     if not isinstance(path, str) or "." not in path:
         raise ConfigError(where, "an axis is a config path section.field, e.g. \"diffusion.mu\"")
@@ -372,28 +490,12 @@ def _validate_points(study: Study) -> None:
                     study.base.replace(**{a.path: v})
                 except ConfigError as exc:
                     raise ConfigError(f"sweep.{a.path}[{j}]", str(exc)) from None
-    nodes = {}  # static: the node count of each graph, for the per-node lists
+    cache = {}  # what a kind's point check keeps between points (a static graph's node count)
     for ix, point in _points_checked(study):
-        if study.kind == "static":
-            _check_per_node(study, ix, point, nodes)
-
-
-def _check_per_node(study, ix, point, nodes) -> None:
-    """A static point's per-node lists (steps, variances) have one value or one per node."""
-    from ..static import resolve
-
-    key = json.dumps(dataclasses.asdict(point.graph), sort_keys=True, default=str)
-    if key not in nodes:
         try:
-            nodes[key] = resolve(point, None if study.base_dir is None else Path(study.base_dir)).N
+            study.network.check_point(point, study.base_dir, cache)
         except ConfigError as exc:
             raise ConfigError("sweep", f"the point {_describe(study, ix)} is invalid: {exc}") from None
-    N = nodes[key]
-    for path, values in (("strategy.mu", point.strategy.mu), ("data.sigma_u2", point.data.sigma_u2),
-                         ("data.sigma_v2", point.data.sigma_v2)):
-        if len(values) not in (1, N):
-            raise ConfigError("sweep", f"the point {_describe(study, ix)} is invalid: {path} needs one value or one per "
-                              f"node ({N}), got {len(values)}")
 
 
 def _describe(study, ix) -> str:
@@ -432,7 +534,13 @@ EXAMPLE = '''\
 
 
 def example() -> str:
-    """The commented example study (every [study] key with its default and doc)."""
+    """The commented example study (every [study] key with its default and doc).
+
+    Returns
+    -------
+    str
+        The TOML text.
+    """
     s = StudySection(algorithms=("atc", "proposed"), runs=20, seed=1, msd_at=(100, 399))
     lines = ["[study]"]
     for f in fields(s):

@@ -32,7 +32,6 @@ from ..stages.stepsize import declared_units
 from ..errors import ConfigError, OutputExistsError
 from . import plan as planning
 from .spec import Study
-from .task import SCALARS
 
 ZARR = "results.zarr"
 META = "study.json"
@@ -54,8 +53,19 @@ def _write_atomic(path: Path, text: str) -> None:
 
 
 def variables(study: Study) -> dict:
-    """{name: trailing dims after (*dims, algorithm, run)} of the per-run values stored."""
-    out = {n: () for n in SCALARS[study.kind]}
+    """{name: trailing dims after (*dims, algorithm, run)} of the per-run values stored.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+
+    Returns
+    -------
+    dict
+        {variable name: tuple of trailing dimension names}.
+    """
+    out = {n: () for n in study.network.study_scalars}
     if study.settings.msd_at:
         out["msd_at"] = ("at",)
     if study.settings.keep == "curves":
@@ -69,7 +79,19 @@ def _scalar(v) -> bool:
 
 def coordinates(study: Study) -> dict:
     """Coordinates: each single-axis dimension carries its values (or an index, with the values
-    as text, when they are lists); a zipped dimension an index plus one coordinate per axis."""
+    as text, when they are lists); a zipped dimension an index plus one coordinate per axis.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+
+    Returns
+    -------
+    dict
+        {name: (dim, values, attrs)}, with ``algorithm``, ``run`` and, as kept, ``at`` and
+        ``iteration``.
+    """
     coords = {}
     for d in study.dims:
         if len(d.axes) == 1 and all(_scalar(v) for v in d.axes[0].values):
@@ -83,7 +105,7 @@ def coordinates(study: Study) -> dict:
                                   {"long_name": a.path})
             else:
                 coords[d.name] = (d.name, np.arange(len(d)), {"long_name": f"index along {d.name}", "values": json.dumps(list(a.values))})
-    coords["algorithm"] = ("algorithm", np.asarray(study.algorithms, dtype=object), {"long_name": "algorithm (static: strategy)"})
+    coords["algorithm"] = ("algorithm", np.asarray(study.algorithms, dtype=object), {"long_name": "algorithm"})
     coords["run"] = ("run", np.arange(study.runs), {"long_name": "Monte Carlo run j (child j of SeedSequence(seed))"})
     if study.settings.msd_at:
         coords["at"] = ("at", np.asarray(study.settings.msd_at), {"long_name": "iteration of msd_at"})
@@ -92,12 +114,24 @@ def coordinates(study: Study) -> dict:
     return coords
 
 
-def create(out: Path, study: Study, runs_per_task: int) -> None:
-    """A new study folder with an empty store (all NaN; nothing is allocated for it)."""
+def create(out: Path, study: Study, plan: planning.Plan) -> None:
+    """A new study folder with an empty store (all NaN; nothing is allocated for it), chunked as
+    the plan's tasks write it; the plan's tasks and their regions go into its metadata.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The study folder.
+    study : Study
+        The study.
+    plan : Plan
+        Its plan (chunking, tasks and regions).
+    """
     out.mkdir(parents=True, exist_ok=True)
     (out / DONE).mkdir(exist_ok=True)
     dims = [d.name for d in study.dims]
-    flags = planning.batchable(study)
+    runs_per_task = plan.runs_per_task
+    flags = plan.batchable
     base_chunks = [n if b else 1 for n, b in zip(study.shape, flags)]
     sizes = {"at": len(study.settings.msd_at), "iteration": study.max_iterations}
     data, enc = {}, {}
@@ -109,21 +143,56 @@ def create(out: Path, study: Study, runs_per_task: int) -> None:
     ds.to_zarr(out / ZARR, mode="w-", encoding=enc, consolidated=False)
     meta = {"diffswarm_version": __version__, "study": study.to_dict(), "fingerprint": study.fingerprint(),
             "base_dir": study.base_dir, "runs_per_task": runs_per_task, "study_file": study.source,
-            "tasks": [t.id for t in planning.tasks(study, runs_per_task)], "created": time.time()}
+            "tasks": [t.id for t in plan.tasks], "regions": plan.regions(), "created": time.time()}
     _write_atomic(out / META, json.dumps(meta, indent=1, default=float))
 
 
 def outputs_of(out: Path) -> list:
-    """The figures and summary a study folder holds."""
+    """The figures and summary a study folder holds.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The study folder.
+
+    Returns
+    -------
+    list of pathlib.Path
+        ``summary.md`` and the ``fig_*`` files.
+    """
     return [p for p in Path(out).iterdir() if p.is_file() and (p.name == "summary.md" or
                                                                 (p.name.startswith("fig_") and p.suffix in (".png", ".pdf", ".svg")))]
 
 
 def is_study(out: Path) -> bool:
+    """Does ``out`` hold a study (its metadata file)?
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The study folder.
+
+    Returns
+    -------
+    bool
+        True when the metadata file exists.
+    """
     return (out / META).exists()
 
 
 def read_meta(out: Path) -> dict:
+    """The study folder's metadata (the study, its fingerprint, the plan's tasks and regions).
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The study folder.
+
+    Returns
+    -------
+    dict
+        The parsed metadata.
+    """
     try:
         return json.loads((out / META).read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -133,6 +202,18 @@ def read_meta(out: Path) -> dict:
 
 
 def stored_study(out: Path) -> Study:
+    """The :class:`Study` a study folder was made from.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The study folder.
+
+    Returns
+    -------
+    Study
+        The study, rebuilt from the metadata.
+    """
     meta = read_meta(out)
     return _study_from_dict(meta["study"], meta.get("base_dir"))
 
@@ -140,11 +221,10 @@ def stored_study(out: Path) -> Study:
 def _study_from_dict(d: dict, base_dir) -> Study:
     """The Study a store was made from (rebuilt from its resolved form; its values were validated
     when it was made, and a static graph's files need not be where they were)."""
+    from .. import kinds
     from .spec import Dim, Axis, StudySection
-    from ..scenario.mobile import Config
-    from ..scenario.static import StaticConfig
 
-    kind = StaticConfig if d["kind"] == "static" else Config
+    kind = kinds.KINDS[d["kind"]].config
     settings = StudySection(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d["settings"].items()})
     dims = tuple(Dim(x["name"], tuple(Axis(a["path"], tuple(a["values"]),
                                           None if len(x["axes"]) == 1 and x["name"] == a["path"] else x["name"])
@@ -152,9 +232,28 @@ def _study_from_dict(d: dict, base_dir) -> Study:
     return Study(settings, kind.from_dict(d["base"]), dims, base_dir)
 
 
-def open_or_create(out: Path, study: Study, runs_per_task: int, resume: bool, force: bool) -> dict:
+def open_or_create(out: Path, study: Study, plan: planning.Plan, resume: bool, force: bool) -> dict:
     """The study folder's metadata: a new store, or (``resume``) the existing one, which must hold
-    this very study. An existing study is never silently replaced."""
+    this very study planned into the same tasks (``plan``). An existing study is never silently replaced.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The study folder.
+    study : Study
+        The study.
+    plan : Plan
+        Its plan.
+    resume : bool
+        Continue an existing store of this study.
+    force : bool
+        Replace an existing study.
+
+    Returns
+    -------
+    dict
+        The metadata (:func:`read_meta`).
+    """
     if out.exists() and not out.is_dir():
         raise OutputExistsError(f"{out} exists and is a file, not a study folder")
     if is_study(out):
@@ -167,7 +266,7 @@ def open_or_create(out: Path, study: Study, runs_per_task: int, resume: bool, fo
             if stored != study.fingerprint():
                 raise ConfigError("--resume", f"{out} holds another study (its study.json differs from this study file); "
                                   "use another --out, or --force to start over")
-            if [t.id for t in planning.tasks(study, meta["runs_per_task"])] != meta["tasks"]:
+            if [t.id for t in plan.tasks] != meta["tasks"]:
                 raise ConfigError("--resume", f"{out} was planned by diffswarm {meta.get('diffswarm_version')} into other "
                                   "tasks than this version makes; finish it with that version, or --force to start over")
             st = status(out)
@@ -197,7 +296,7 @@ def open_or_create(out: Path, study: Study, runs_per_task: int, resume: bool, fo
         for name in (ZARR, DONE, ".figures.tmp"):  # an interrupted creation of a study: its own files only
             shutil.rmtree(out / name, ignore_errors=True)
         (out / RUNNING).unlink(missing_ok=True)
-    create(out, study, runs_per_task)
+    create(out, study, plan)
     return read_meta(out)
 
 
@@ -206,15 +305,39 @@ def open_or_create(out: Path, study: Study, runs_per_task: int, resume: bool, fo
 
 
 def done(out: Path) -> set:
-    """Ids of the tasks whose results are complete in the store."""
+    """Ids of the tasks whose results are complete in the store.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The study folder.
+
+    Returns
+    -------
+    set of str
+        The task ids.
+    """
     d = out / DONE
     return {p.stem for p in d.glob("*.json")} if d.exists() else set()
 
 
 def write_task(out: Path, study: Study, task: planning.Task, values: dict, seconds: float) -> None:
-    """Write a task's region, then (only then) its mark."""
-    g = planning.groups(study)[task.group]
-    region = {d.name: slice(a, b) for d, (a, b) in zip(study.dims, g.region(study))}
+    """Write a task's region, then (only then) its mark.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The study folder.
+    study : Study
+        The study.
+    task : Task
+        The task.
+    values : dict
+        {variable: array over (*its group's region, algorithm, run[, at | iteration])}.
+    seconds : float
+        The task's compute time, kept in its mark.
+    """
+    region = {d.name: slice(a, b) for d, (a, b) in zip(study.dims, task.group.region)}
     region["algorithm"] = slice(0, len(study.algorithms))
     region["run"] = slice(*task.runs)
     dims = [d.name for d in study.dims]
@@ -234,11 +357,29 @@ def write_task(out: Path, study: Study, task: planning.Task, values: dict, secon
 
 
 def set_running(out: Path, in_flight, total: int) -> None:
+    """Record that this process is computing the study: its pid, host and the tasks in flight.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The study folder.
+    in_flight : iterable of str
+        Ids of the tasks submitted and not finished.
+    total : int
+        Number of tasks of the run.
+    """
     _write_atomic(out / RUNNING, json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "time": time.time(),
                                              "in_flight": sorted(in_flight), "total": total}))
 
 
 def clear_running(out: Path) -> None:
+    """Remove the running mark (nothing happens when there is none).
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The study folder.
+    """
     try:
         (out / RUNNING).unlink()
     except FileNotFoundError:
@@ -247,7 +388,19 @@ def clear_running(out: Path) -> None:
 
 def status(out: Path) -> dict:
     """{'total', 'done', 'running', 'left', 'active'}: what a study folder holds right now. Tasks
-    count as running only while the process that submitted them is alive."""
+    count as running only while the process that submitted them is alive.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The study folder.
+
+    Returns
+    -------
+    dict
+        Task counts ``total``, ``done``, ``running``, ``left`` and ``active`` (a live process
+        computes it).
+    """
     out = Path(out)
     meta = read_meta(out)
     tasks = meta["tasks"]
@@ -285,24 +438,60 @@ def open_study(out, runs: bool = False) -> xr.Dataset:
     and ``capture_mean`` from the capture iteration, ``diverged`` (the fraction of runs that
     diverged); with ``runs`` the per-run values too (``_run``), for paired differences
     (:func:`diffswarm.study.difference`). Tasks not marked done are masked (NaN), so this can be
-    called while the study runs; ``attrs['tasks_done']`` / ``['tasks_total']`` say how far it is."""
+    called while the study runs; ``attrs['tasks_done']`` / ``['tasks_total']`` say how far it is.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The study folder.
+    runs : bool
+        Also return the per-run values (``<name>_run``).
+
+    Returns
+    -------
+    xarray.Dataset
+        The summaries described above.
+    """
     out = Path(out)
     meta = read_meta(out)
     study = _study_from_dict(meta["study"], meta.get("base_dir"))
     finished = done(out)  # before the data: a task marked later is masked, never half-read
     with xr.open_zarr(out / ZARR, consolidated=False, chunks=None) as z:  # numpy, no dask
         raw = z.load()
-    todo = [t for t in planning.tasks(study, meta["runs_per_task"]) if t.id not in finished]
-    gs = planning.groups(study)
+    regions = meta.get("regions") or planning.make(study, meta["runs_per_task"]).regions()  # (a store without them: replanned)
+    rpt = meta["runs_per_task"]
+    todo = [t for t in meta["tasks"] if t not in finished]
     for t in todo:  # mask whatever a task without its mark may have written
-        sel = {d.name: slice(a, b) for d, (a, b) in zip(study.dims, gs[t.group].region(study))}
-        sel["run"] = slice(*t.runs)
+        sel = {d.name: slice(a, b) for d, (a, b) in zip(study.dims, regions[t])}
+        r0 = int(t.rsplit("-r", 1)[1])
+        sel["run"] = slice(r0, min(study.runs, r0 + rpt))
         for name in raw.data_vars:
             raw[name][sel] = np.nan
     return summarise(raw, study, runs, meta, len(meta["tasks"]) - len(todo))
 
 
 def summarise(raw: xr.Dataset, study: Study, runs: bool, meta: dict, n_done: int) -> xr.Dataset:
+    """The run means, standard errors (and dB for the MSD), capture fractions and divergence fractions
+    of a store's raw per-run values (see :func:`open_study`).
+
+    Parameters
+    ----------
+    raw : xarray.Dataset
+        The store's per-run values over (*study dims, algorithm, run[, at | iteration]).
+    study : Study
+        The study.
+    runs : bool
+        Keep the per-run values (``<name>_run``).
+    meta : dict
+        The folder's metadata.
+    n_done : int
+        Tasks marked done.
+
+    Returns
+    -------
+    xarray.Dataset
+        The summaries, with the study attributes.
+    """
     data = {}
     for name, var in raw.data_vars.items():
         v = var.values

@@ -26,17 +26,22 @@ import numpy as np
 
 from ..core import threads as threads_setting
 from ..core.stats import run_mean
-from .plan import groups
+from .plan import Task
 from .spec import Study
 
-#: per-run scalar values, by kind
-SCALARS = {"mobile": ("msd_steady", "msd_final", "messages", "neighbors", "capture", "diverged_at"),
-           "static": ("msd_steady", "msd_final", "diverged_at")}
 
 
 def init_worker(threads: int, parent: int) -> None:
     """A process-pool worker: its numba threads, and a watch that ends it when its parent is gone
-    (a parent killed with -9 cannot shut the pool down, and the worker would wait forever)."""
+    (a parent killed with -9 cannot shut the pool down, and the worker would wait forever).
+
+    Parameters
+    ----------
+    threads : int
+        Numba threads of the worker.
+    parent : int
+        The parent's process id.
+    """
     import threading
     import time
 
@@ -51,20 +56,34 @@ def init_worker(threads: int, parent: int) -> None:
     threading.Thread(target=watch, daemon=True, name="diffswarm-parent-watch").start()
 
 
-def run_task(study: Study, group: int, runs: tuple, threads: int | None = None) -> dict:
-    """{name: array of shape (*region, A, runs[1]-runs[0], ...)} for one task (pure: the same
-    arguments give the same bits in any process, with any number of threads). ``threads``: numba
-    threads while it runs (None: this process's setting, :mod:`diffswarm.core.threads`)."""
+def run_task(study: Study, task: Task, threads: int | None = None) -> dict:
+    """{name: array of shape (*region, A, runs[1]-runs[0], ...)} for one task of the study's plan
+    (pure: the same arguments give the same bits in any process, with any number of threads).
+    ``threads``: numba threads while it runs (None: this process's setting, :mod:`diffswarm.core.threads`).
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    task : Task
+        The task (its group's points and runs).
+    threads : int, optional
+        Numba threads while it runs.
+
+    Returns
+    -------
+    dict
+        {variable: array} as :func:`diffswarm.study.store.write_task` stores it.
+    """
     with threads_setting.use(threads):
-        return _run(study, group, runs)
+        return _run(study, task)
 
 
-def _run(study: Study, group: int, runs: tuple) -> dict:
-    g = groups(study)[group]
-    points = [study.point(ix) for ix in g.indices(study)]
-    run_ids = list(range(*runs))
-    out = _simulate(study, points, run_ids)
-    region = tuple(b - a for a, b in g.region(study))
+def _run(study: Study, task: Task) -> dict:
+    g = task.group
+    points = [study.point(ix) for ix in g.indices()]
+    out = _simulate(study, points, list(range(*task.runs)))
+    region = tuple(b - a for a, b in g.region)
     return {k: v.reshape(region + v.shape[1:]) for k, v in out.items()}
 
 
@@ -81,10 +100,9 @@ def _simulate(study: Study, points, run_ids) -> dict:
     if len(points) > 1:
         parts = [_simulate(study, [p], run_ids) for p in points]
         return {k: np.concatenate([part[k] for part in parts]) for k in parts[0]}
-    field = "strategy.names" if study.kind == "static" else "simulation.algorithms"
     rows = []
     for a in study.algorithms:
-        cfg = points[0].replace(**{field: [a]})
+        cfg = points[0].replace(**{"simulation.algorithms": [a]})
         try:
             rows.append(_values(study, *_batch(study, [cfg], run_ids)))
         except _Unstable:
@@ -98,23 +116,15 @@ class _Unstable(Exception):
 
 def _batch(study: Study, points, run_ids):
     """(curves {name: (P, A, R, T)}, capture (P, A, R) or None, diverged_at (P, A, R): the iteration, NaN: none)."""
-    base_dir = study.base_dir
-    if study.kind == "static":
-        from ..static import simulate_static_batch
-        from ..theory import UnstableError
+    from ..theory import UnstableError
 
-        try:
-            ds = simulate_static_batch(points, runs=run_ids, keep_runs=True, raise_on_divergence=False, base_dir=base_dir)
-        except UnstableError:
-            raise _Unstable() from None
-        ds = ds.rename(strategy="algorithm")
-        capture = None
-    else:
-        from ..mobile import simulate_batch
-
-        ds = simulate_batch(points, runs=run_ids, keep_runs=True, raise_on_divergence=False, base_dir=base_dir)
-        capture = ds["capture"].values
-    names = {"msd"} | ({"messages", "neighbors"} if study.kind == "mobile" else set())
+    kind = study.network
+    try:
+        ds = kind.simulate_batch(points, runs=run_ids, keep_runs=True, raise_on_divergence=False, base_dir=study.base_dir)
+    except UnstableError:
+        raise _Unstable() from None
+    capture = ds["capture"].values if kind.has_capture else None
+    names = set(kind.study_curves)
     if study.settings.keep == "curves":
         names |= set(study.settings.curves)
     curves = {n: ds[f"{n}_run"].transpose("point", "algorithm", "run", "iteration").values for n in names}
@@ -133,9 +143,9 @@ def _values(study: Study, curves, capture, diverged_at) -> dict:
            "diverged_at": diverged_at}
     if study.settings.msd_at:
         out["msd_at"] = msd[..., list(study.settings.msd_at)]
-    if study.kind == "mobile":
-        for n in ("messages", "neighbors"):
-            out[n] = np.where(gone, np.nan, run_mean(curves[n], axis=-1))
+    for n in study.network.study_curves[1:]:  # time means of the curves besides the MSD (messages, neighbours)
+        out[n] = np.where(gone, np.nan, run_mean(curves[n], axis=-1))
+    if capture is not None:
         out["capture"] = capture.astype(float)
     if study.settings.keep == "curves":
         for n in study.settings.curves:
@@ -156,4 +166,4 @@ def _unstable(study: Study, cfg) -> dict:
     return out
 
 
-__all__ = ["SCALARS", "run_task"]
+__all__ = ["run_task"]

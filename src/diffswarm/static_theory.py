@@ -1,0 +1,123 @@
+"""The theory beside a static simulation (model.md 3): which algorithms it describes (what they
+declare: :meth:`diffswarm.algorithms.Algorithm.theory_gap`), the (A, C, mu) and order it describes
+them with, the stability pre-check, and the predicted curves.
+
+The MSD theory itself is :mod:`diffswarm.theory`, on plain arrays; this module only reads a
+scenario's resolved network (:class:`diffswarm.static.Network`) into it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import theory
+from .algorithms import ALGORITHMS
+
+
+def check_stable(cfgs, nets) -> None:
+    """Refuse (:class:`~diffswarm.theory.UnstableError`) a point whose algorithm the theory
+    describes and shows mean or mean-square unstable; the others are not checked.
+
+    Parameters
+    ----------
+    cfgs : list of StaticConfig
+        The points.
+    nets : list of Network
+        Their resolved networks.
+    """
+    for cfg, net in zip(cfgs, nets):
+        M, reg = cfg.data.taps, cfg.data.regressors
+        for name in cfg.simulation.algorithms:
+            alg = ALGORITHMS[name]
+            if alg.theory_gap(cfg.diffusion.combination) is not None:
+                continue
+            A, C, mu = matrices(net, alg)
+            if reg == "identity":
+                theory.error_recursion_radius(A, C, mu, theory.isotropic(np.ones(net.N), M), order=alg.order)
+            else:
+                theory.check_stability(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg, order=alg.order)
+
+
+def matrices(net, alg):
+    """(A, C, mu) under which the theory describes algorithm ``alg`` with its order (A = C = I
+    for a non-cooperative one; the order's declaration maps them further, e.g. to the fusion centre).
+
+    Parameters
+    ----------
+    net : Network
+        The resolved network.
+    alg : Algorithm
+        The algorithm.
+
+    Returns
+    -------
+    tuple
+        ``(A, C, mu)``: (N, N), (N, N) and (N,) arrays.
+    """
+    if not alg.cooperative:
+        return np.eye(net.N), np.eye(net.N), net.mu
+    return net.A, net.C, net.mu
+
+
+def gaps(cfg, names, theory_applies=True) -> dict:
+    """{algorithm: why the theory is not computed for it} (an empty dict: computed for every one).
+
+    Parameters
+    ----------
+    cfg : StaticConfig
+    names : list of str
+        Algorithm names.
+    theory_applies : bool
+        False when the scenario moves w° by input stages or fails nodes (the theory assumes neither).
+
+    Returns
+    -------
+    dict
+        {algorithm name: reason}.
+    """
+    if not cfg.simulation.theory:
+        return {n: "simulation.theory is false" for n in names}
+    if not theory_applies:
+        return {n: "the theory assumes the scenario's w° and no faults or adversaries" for n in names}
+    gaps = {n: ALGORITHMS[n].theory_gap(cfg.diffusion.combination) for n in names}
+    return {n: g for n, g in gaps.items() if g is not None}
+
+
+def predict(cfg, net, s):
+    """The theory of algorithm ``s`` on the resolved network ``net``.
+
+    Parameters
+    ----------
+    cfg : StaticConfig
+        The scenario (taps M, iterations T, regressors, w° jump, random walk q2).
+    net : Network
+        Its resolved network.
+    s : str
+        The algorithm name.
+
+    Returns
+    -------
+    (transient (T,), steady exact, steady first order, steady Lyapunov)
+        Tier 3 (tier 2 in the q-form, where it is exact) with its transient from w_{k,-1} = 0,
+        tier 1 (NaN where it does not describe the order) and tier 2 (model.md 3.3).
+    """
+    M, T, reg = cfg.data.taps, cfg.simulation.iterations, cfg.data.regressors
+    alg = ALGORITHMS[s]
+    A, C, mu = matrices(net, alg)
+    order = alg.order
+    change = (cfg.data.change_at, net.w_o_after) if cfg.data.change_at >= 0 else None
+    q2 = cfg.data.q2
+    Q = q2 if q2 > 0 else None  # the random walk's covariance q2 I
+    try:
+        first = theory.first_order_tracking_msd(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, Q=q2, order=order) if Q \
+            else theory.first_order_msd(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, order=order)
+    except ValueError:  # tier 1 does not describe this order's recursion
+        first = np.nan
+    R_u = theory.isotropic(net.sigma_u2, M)
+    if reg == "identity":  # the q-form: tier 2 is exact
+        ly = theory.lyapunov_msd(A, C, mu, R_u, sigma_v2=net.sigma_v2, order=order, iterations=T, w_o=net.w_o, change=change, Q=Q)
+        return ly.transient, ly.network, first, ly.network
+    ex = theory.exact_msd(A, C, mu, sigma_v2=net.sigma_v2, sigma_u2=net.sigma_u2, M=M, regressor=reg, order=order, iterations=T,
+                          w_o=net.w_o, change=change, Q=Q)
+    ly = theory.lyapunov_msd(A, C, mu, R_u, sigma_v2=net.sigma_v2, order=order, Q=Q)
+    return ex.transient, ex.network, first, ly.network
