@@ -158,7 +158,7 @@ def test_batchable_axes_share_one_task_and_shape_axes_split():
     p2 = plan.make(st2, 4)
     ts = p2.tasks
     assert [t.runs for t in ts[:3]] == [(0, 4), (4, 8), (8, 10)] and len(ts) == 9
-    assert ts[3].group == gs[1] and p2.regions()[ts[3].id] == [[0, 2], [1, 2]]  # a task carries its group's region
+    assert ts[3].group == gs[1] and p2.layout()[ts[3].id] == {"region": [[0, 2], [1, 2]], "runs": [0, 4]}  # a task carries its group's region
     assert plan.auto_runs_per_task(st, workers=2) <= 5  # two tasks per worker when the runs allow
 
 

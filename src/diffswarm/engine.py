@@ -167,8 +167,8 @@ def run(comp: Composition, ns: dict, draw: Callable, iterations: int, curves: Cu
     A row whose guard metric turns non-finite (or passes the divergence limit) has diverged: from
     that iteration on its guard curves are +inf and its other curves NaN, and its state is reset
     each iteration to that of a live row (so the kernels only ever see finite numbers); every
-    other row runs to the end. Returns [(row, iteration, reason)] of the rows that diverged, and
-    stores their iterations in ``curves.diverged_at``.
+    other row runs to the end. Returns [(row, iteration, reason, label)] of the rows that
+    diverged, and stores their iterations in ``curves.diverged_at``.
 
     Parameters
     ----------
@@ -241,10 +241,9 @@ def run(comp: Composition, ns: dict, draw: Callable, iterations: int, curves: Cu
             for name in [n for n in ns if n not in state]:
                 del ns[name]
             progress.update(1)
-            if dead.all():  # nothing left to compute: the rest is +inf / NaN
-                rest = _dead_metrics(m, dead, comp.guard)
+            if dead.all():  # nothing left to compute: the rest is +inf / NaN, as this iteration's metrics now are
                 for j in range(i + 1, iterations):
-                    curves.store(rest, j, runs, P, A)
+                    curves.store(m, j, runs, P, A)
                 progress.update(iterations - i - 1)
                 break
             if dead.any():

@@ -63,6 +63,36 @@ class Network:
         return self.A.shape[0]
 
 
+def per_node(values, N: int, path: str) -> np.ndarray:
+    """A per-node list as (N,) values: one value for every node, or one per node.
+
+    Parameters
+    ----------
+    values : sequence of float
+        The config's list.
+    N : int
+        The graph's node count.
+    path : str
+        The config field, named in the error.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N,) float.
+
+    Raises
+    ------
+    ConfigError
+        When the list has neither one value nor N.
+    """
+    v = np.asarray(values, float)
+    if v.size == 1:
+        return np.full(N, v[0])
+    if v.size != N:
+        raise ConfigError(path, f"needs one value or one per node ({N}), got {v.size}")
+    return v
+
+
 def resolve(cfg: StaticConfig, base_dir: Path | None = None) -> Network:
     """Resolve a static scenario to arrays: the graph, A, C and the per-node mu, sigma_u^2, sigma_v^2.
 
@@ -92,17 +122,9 @@ def resolve(cfg: StaticConfig, base_dir: Path | None = None) -> Network:
     adj = random_geometric_graph(g.nodes, g.radius, g.seed)[0] if g.kind == "geometric" else load_adjacency(g.adjacency, g.adjacency_file, base_dir)
     N, M = adj.shape[0], dat.taps
 
-    def per_node(values, path):
-        v = np.asarray(values, float)
-        if v.size == 1:
-            return np.full(N, v[0])
-        if v.size != N:
-            raise ConfigError(path, f"needs one value or one per node ({N}), got {v.size}")
-        return v
-
-    mu = per_node(st.mu, "diffusion.mu")
-    su = per_node(dat.sigma_u2, "data.sigma_u2")
-    sv = per_node(dat.sigma_v2, "data.sigma_v2")
+    mu = per_node(st.mu, N, "diffusion.mu")
+    su = per_node(dat.sigma_u2, N, "data.sigma_u2")
+    sv = per_node(dat.sigma_v2, N, "data.sigma_v2")
     w_o = np.asarray(dat.w_o, float) if dat.w_o else np.ones(M) / np.sqrt(M)
     if w_o.size != M:
         raise ConfigError("data.w_o", f"must have data.taps = {M} entries, got {w_o.size}")
@@ -447,7 +469,7 @@ def run_points(cfgs, nets, run_ids, chunk_runs: int | None = None, progress: boo
     curves = Curves(STATIC_METRICS, P, A, n_runs, T)
     err_sum, err_sq, counted = np.zeros((P * A, T, N, M)), np.zeros((P * A, T, N, M)), np.zeros(T)
     K = max(1, int(nets[0].adjacency.sum(axis=1).max()))  # slots per node, at most
-    chunk = chunk_runs or int(max(1, min(n_runs, 8_000_000 // max(1, P * A * N * K * M))))
+    chunk = chunk_runs or default_chunk(cfg, n_runs, P * A, N * K)
 
     def build(ids, start):
         Rc = len(ids)
@@ -584,24 +606,27 @@ def memory_for(cfg: StaticConfig, P: int, n_runs: int, keep_runs: bool = False):
     return memory_needed(cfg, cfg.graph.nodes if cfg.graph.kind == "geometric" else 0, P, n_runs, keep_runs)
 
 
-def default_chunk(cfg: StaticConfig, n_runs: int, rows_per_run: int = 1) -> int:
-    """Runs per batch of a study's task: all of them unless the work arrays get large (~64 MB).
+def default_chunk(cfg: StaticConfig, n_runs: int, rows_per_run: int = 1, slots: int = 64) -> int:
+    """Runs per batch: all of them unless the (rows, N, K, M) work arrays get large (~64 MB).
 
     Parameters
     ----------
     cfg : StaticConfig
         The scenario.
     n_runs : int
-        Runs of the task.
+        Runs of the request.
     rows_per_run : int
         Batch rows per run (points x algorithms).
+    slots : int
+        N K, the graph's nodes times its slots per node; before the graph is resolved (a study's
+        plan) 64 stands for it.
 
     Returns
     -------
     int
         Runs per batch, between 1 and ``n_runs``.
     """
-    return int(max(1, min(n_runs, 8_000_000 // max(1, rows_per_run * 64 * cfg.data.taps))))
+    return int(max(1, min(n_runs, 8_000_000 // max(1, rows_per_run * slots * cfg.data.taps))))
 
 
 def check_per_node(cfg: StaticConfig, base_dir=None, nodes: dict | None = None) -> None:
@@ -626,10 +651,8 @@ def check_per_node(cfg: StaticConfig, base_dir=None, nodes: dict | None = None) 
     key = json.dumps(dataclasses.asdict(cfg.graph), sort_keys=True, default=str)
     if key not in nodes:
         nodes[key] = resolve(cfg, None if base_dir is None else Path(base_dir)).N
-    N = nodes[key]
     for path, values in (("diffusion.mu", cfg.diffusion.mu), ("data.sigma_u2", cfg.data.sigma_u2), ("data.sigma_v2", cfg.data.sigma_v2)):
-        if len(values) not in (1, N):
-            raise ConfigError(path, f"needs one value or one per node ({N}), got {len(values)}")
+        per_node(values, nodes[key], path)
 
 
 def custom_weights(name: str, W, adjacency, columns_only: bool) -> np.ndarray:

@@ -510,8 +510,7 @@ def error_recursion(A, C, mu, R_u, *, sigma_v2, order: str = "atc"):
     -------
     B, Q : (N M, N M) ndarray
     """
-    R = R_u  # the regressor covariances R_{u,l} (N, M, M)
-    R = np.asarray(R, float)
+    R = np.asarray(R_u, float)  # the regressor covariances R_{u,l} (N, M, M)
     return _tier2(_order_recursion("error_recursion", order), A, C, mu, R, sigma_v2)
 
 
@@ -582,7 +581,7 @@ def lyapunov_msd(A, C, mu, R_u, *, sigma_v2, order: str = "atc", iterations: int
     -------
     MSDResult
     """
-    R = R_u  # the regressor covariances R_{u,l} (N, M, M)
+    R = np.asarray(R_u, float)  # the regressor covariances R_{u,l} (N, M, M)
     B, Qv = error_recursion(A, C, mu, R, sigma_v2=sigma_v2, order=order)
     _check_radius(B, "mean")
     N, M = np.asarray(R).shape[:2]
@@ -622,8 +621,7 @@ def error_recursion_radius(A, C, mu, R_u, *, order: str = "atc") -> float:
     float
         rho(B); UnstableError if it is >= 1.
     """
-    R = R_u  # the regressor covariances R_{u,l} (N, M, M)
-    B, _ = error_recursion(A, C, mu, R, sigma_v2=np.zeros(np.asarray(R).shape[0]), order=order)
+    B, _ = error_recursion(A, C, mu, R_u, sigma_v2=np.zeros(np.asarray(R_u).shape[0]), order=order)
     return _check_radius(B, "mean")
 
 
@@ -646,8 +644,7 @@ def mean_error(A, C, mu, R_u, *, w_o, iterations: int, order: str = "atc") -> np
     (iterations, N, M) ndarray
         E w~_{k,i}.
     """
-    R = R_u  # the regressor covariances R_{u,l} (N, M, M)
-    R = np.asarray(R, float)
+    R = np.asarray(R_u, float)  # the regressor covariances R_{u,l} (N, M, M)
     N, M = R.shape[:2]
     B, _ = _tier2(_order_recursion("mean_error", order), A, C, mu, R, np.zeros(N))
     m = np.tile(np.asarray(w_o, float), N)

@@ -276,7 +276,7 @@ class Scenario:
                 raise ConfigError(sec_name, f"must be a table [{sec_name}], got {body!r}")
             sec = secs[sec_name]
             valid = [f.name for f in fields(sec)]
-            tables_name = next((f.name for f in fields(sec) if f.metadata.get("tables")), None)
+            tables_name = _tables_field(sec)
             plain, tables = {}, {}
             for key, value in body.items():
                 if tables_name and key not in valid and isinstance(value, dict):

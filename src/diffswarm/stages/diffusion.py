@@ -597,15 +597,15 @@ class Operators:
         Estimates
             The combined (w, v^g).
         """
+        sent = None if self.forge is None else self.forge(x.w)  # what the neighbours receive (forged by adversaries)
         if self.combiner == "adaptive" and not self._learned:
             from .weights import adaptive_relative_variance
 
-            shared = x.w if self.forge is None else self.forge(x.w)
+            shared = x.w if sent is None else sent
             a_self, a_nbr, learned = adaptive_relative_variance(self.table, x.w, self.w_prev, self.memory, self.nu, shared)
             # a failed node senses nothing, so it learns nothing: its own row of the pair memory stays
             self.memory = learned if self.alive is None else np.where(self.alive[:, :, None], learned, self.memory)
             self.a, self._learned = (a_self, a_nbr), True
-        sent = None if self.forge is None else self.forge(x.w)
         if self.combiner in ("median", "trimmed_mean"):
             w = robust_combine(x.w, self.table, self.combiner, self.trim, sent)
             return Estimates(w, None if x.vg is None else combine(x.vg, self.table, *self.a))

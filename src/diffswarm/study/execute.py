@@ -198,10 +198,8 @@ def run(study: Study, out: Path, executor=None, *, resume=False, force=False, wo
     guess_workers = 1 if kind == "inline" else (_workers(workers) if own else (workers or os.cpu_count() or 1))
     resuming = resume and store.is_study(Path(out))
     if resuming:  # the stored plan's chunking of the runs stands (a changed runs_per_task computes nothing new)
-        rpt = store.read_meta(Path(out))["runs_per_task"]
-    else:
-        rpt = runs_per_task or planning.auto_runs_per_task(study, guess_workers)
-    plan = planning.make(study, rpt)  # once: carried to the store and, task by task, to the workers
+        runs_per_task = store.read_meta(Path(out))["runs_per_task"]
+    plan = planning.make(study, runs_per_task, guess_workers)  # once: carried to the store and, task by task, to the workers
     if not resuming:
         planning.check_memory(study, plan)  # every group's task, before the folder is made
     # the executor first: a scheduler that cannot be reached is refused before the folder is made

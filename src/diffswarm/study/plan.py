@@ -60,26 +60,29 @@ class Plan:
     runs_per_task: int
     tasks: tuple
 
-    def regions(self) -> dict:
-        """{task id: [[start, stop] per dimension]}: what a store keeps of the plan.
+    def layout(self) -> dict:
+        """What a store keeps of the plan: {task id: {"region": [[start, stop] per dimension],
+        "runs": [r0, r1]}}.
 
         Returns
         -------
         dict
-            The regions by task id.
+            Each task's region of the grid and its runs, by task id.
         """
-        return {t.id: [list(r) for r in t.group.region] for t in self.tasks}
+        return {t.id: {"region": [list(r) for r in t.group.region], "runs": list(t.runs)} for t in self.tasks}
 
 
-def make(study: Study, runs_per_task: int) -> Plan:
+def make(study: Study, runs_per_task: int | None = None, workers: int = 1) -> Plan:
     """The plan of ``study`` with ``runs_per_task`` runs per task.
 
     Parameters
     ----------
     study : Study
         The study.
-    runs_per_task : int
-        Runs per task.
+    runs_per_task : int, optional
+        Runs per task; None: :func:`auto_runs_per_task` for ``workers``.
+    workers : int
+        Number of workers (for the automatic runs per task).
 
     Returns
     -------
@@ -88,6 +91,7 @@ def make(study: Study, runs_per_task: int) -> Plan:
     """
     flags = batchable(study)
     gs = groups(study, flags)
+    runs_per_task = runs_per_task or _auto_runs_per_task(study, gs, workers)
     R = study.runs
     tasks = tuple(Task(f"g{g.id:05d}-r{r0:07d}", g, (r0, min(R, r0 + runs_per_task))) for g in gs for r0 in range(0, R, runs_per_task))
     return Plan(flags, tuple(gs), runs_per_task, tasks)
@@ -172,7 +176,10 @@ def auto_runs_per_task(study: Study, workers: int = 1) -> int:
     int
         Runs per task, between 1 and ``study.runs``.
     """
-    gs = groups(study)
+    return _auto_runs_per_task(study, groups(study), workers)
+
+
+def _auto_runs_per_task(study: Study, gs: list, workers: int) -> int:
     rows = max(len(g.indices()) for g in gs) * len(study.algorithms)
     c = min(study.network.default_chunk(study.point(g.indices()[0]), study.runs, rows) for g in gs)
     want = 2 * workers if workers > 1 else 1  # inline: the largest batch the memory allows

@@ -143,7 +143,7 @@ def create(out: Path, study: Study, plan: planning.Plan) -> None:
     ds.to_zarr(out / ZARR, mode="w-", encoding=enc, consolidated=False)
     meta = {"diffswarm_version": __version__, "study": study.to_dict(), "fingerprint": study.fingerprint(),
             "base_dir": study.base_dir, "runs_per_task": runs_per_task, "study_file": study.source,
-            "tasks": [t.id for t in plan.tasks], "regions": plan.regions(), "created": time.time()}
+            "tasks": [t.id for t in plan.tasks], "layout": plan.layout(), "created": time.time()}
     _write_atomic(out / META, json.dumps(meta, indent=1, default=float))
 
 
@@ -458,13 +458,11 @@ def open_study(out, runs: bool = False) -> xr.Dataset:
     finished = done(out)  # before the data: a task marked later is masked, never half-read
     with xr.open_zarr(out / ZARR, consolidated=False, chunks=None) as z:  # numpy, no dask
         raw = z.load()
-    regions = meta.get("regions") or planning.make(study, meta["runs_per_task"]).regions()  # (a store without them: replanned)
-    rpt = meta["runs_per_task"]
+    layout = meta.get("layout") or planning.make(study, meta["runs_per_task"]).layout()  # (a store without one: replanned)
     todo = [t for t in meta["tasks"] if t not in finished]
     for t in todo:  # mask whatever a task without its mark may have written
-        sel = {d.name: slice(a, b) for d, (a, b) in zip(study.dims, regions[t])}
-        r0 = int(t.rsplit("-r", 1)[1])
-        sel["run"] = slice(r0, min(study.runs, r0 + rpt))
+        sel = {d.name: slice(a, b) for d, (a, b) in zip(study.dims, layout[t]["region"])}
+        sel["run"] = slice(*layout[t]["runs"])
         for name in raw.data_vars:
             raw[name][sel] = np.nan
     return summarise(raw, study, runs, meta, len(meta["tasks"]) - len(todo))
