@@ -11,8 +11,10 @@
     independent and cost the same, so by default it times --naive-runs runs of each algorithm and
     scales linearly to 50 (say --naive-runs 50 to time all of it).
 
-(e) threading: workload (a) with each threading setting, idle and beside one busy process that
-    the benchmark starts and stops itself.
+(e) threading: workload (a) with the default (auto) and with one thread, each sample a fresh
+    process (warm-up: 2 runs x 20 iterations, twice), the two back to back in each round, 5 rounds
+    (--e-rounds), beside one busy process that the benchmark starts and stops itself and then
+    without it; medians, the per-round ratio and the load (--e-extra: the other settings too).
 (f) start-up: a fresh install's first run (empty kernel cache) to its first iteration, and a warm start.
 
 (d) studies: a 20-point sweep (diffusion.mu, 2 algorithms x 50 runs x 400 iterations x 50 nodes)
@@ -171,44 +173,106 @@ def bench_d(repeats: int = 3) -> dict:
 LOAD = "import time\nend = time.time() + {seconds}\nwhile time.time() < end:\n    pass\n"
 
 
-def _fresh_a(env: dict, repeats: int = 3) -> dict:
-    """bench_a in a fresh process with ``env`` added (threading settings are read at start)."""
-    code = "import json, run; print(json.dumps(run.bench_a(%d)))" % repeats
-    r = subprocess.run([sys.executable, "-c", code], cwd=HERE, capture_output=True, text=True, env=dict(os.environ, **env))
+THREAD_CASES = (("2 threads, fixed", {"DIFFSWARM_THREADS": "2"}),
+                ("2 threads, OpenMP passive wait", {"DIFFSWARM_THREADS": "2", "OMP_WAIT_POLICY": "PASSIVE"}),
+                ("2 threads, workqueue layer", {"DIFFSWARM_THREADS": "2", "NUMBA_THREADING_LAYER": "workqueue"}))
+PAIR = (("auto", "auto (default)"), ("1", "1 thread"))
+
+
+def load_now() -> dict:
+    """The machine's load: os.getloadavg() and /proc/loadavg's runnable/total tasks (this reader included)."""
+    out = {"loadavg": list(os.getloadavg())}
+    try:
+        out["runnable"] = Path("/proc/loadavg").read_text().split()[3]
+    except (OSError, IndexError):
+        pass
+    return out
+
+
+def sample_e() -> dict:
+    """In a fresh process (the setting from DIFFSWARM_THREADS): the issue's warm-up (2 runs x 20
+    iterations, twice), then workload (a) once, with the load around it and what the governor did."""
+    import diffswarm
+    from diffswarm import engine
+
+    made = []
+
+    class Recording(engine.Governor):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **kw)
+            made.append(self)
+
+    engine.Governor = Recording
+    cfg = diffswarm.presets.paper()
+    for _ in range(2):
+        diffswarm.simulate(cfg, runs=2, iterations=20)
+    made.clear()
+    before = load_now()
+    t = time.perf_counter()
+    diffswarm.simulate(cfg, algorithms=["atc", "proposed"], runs=50, iterations=400)
+    seconds = time.perf_counter() - t
+    iterations = {}
+    for g in made:
+        for k, v in g.iterations.items():
+            iterations[str(k)] = iterations.get(str(k), 0) + v
+    return {"seconds": seconds, "before": before, "after": load_now(), "iterations_at": iterations,
+            "switches": sum(len(g.switches) - 1 for g in made if g.setting == "auto")}
+
+
+def _fresh(setting: str, extra: dict | None = None) -> dict:
+    env = {k: v for k, v in os.environ.items() if k != "DIFFSWARM_THREADS"}
+    if setting != "auto":
+        env["DIFFSWARM_THREADS"] = setting
+    env.update(extra or {})
+    r = subprocess.run([sys.executable, "-c", "import json, run; print(json.dumps(run.sample_e()))"], cwd=HERE,
+                       capture_output=True, text=True, env=env)
     if r.returncode != 0:
         return {"error": r.stderr.strip().splitlines()[-1:]}
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-THREAD_CASES = (("auto (default)", {}), ("1 thread", {"DIFFSWARM_THREADS": "1"}),
-                ("2 threads, fixed", {"DIFFSWARM_THREADS": "2"}),
-                ("2 threads, OpenMP passive wait", {"DIFFSWARM_THREADS": "2", "OMP_WAIT_POLICY": "PASSIVE"}),
-                ("2 threads, workqueue layer", {"DIFFSWARM_THREADS": "2", "NUMBA_THREADING_LAYER": "workqueue"}))
+def _median(values):
+    v = sorted(values)
+    return (v[(len(v) - 1) // 2] + v[len(v) // 2]) / 2 if v else math.nan
 
 
-def bench_e(rounds: int = 2) -> dict:
-    """Workload (a) with each threading setting, on an idle machine and beside one busy process
-    (started here, bounded in time, stopped after); rounds interleave the settings."""
-    out = {}
-    for rnd in range(rounds):
-        for loaded in (False, True):
-            load = subprocess.Popen([sys.executable, "-c", LOAD.format(seconds=600)]) if loaded else None
-            try:
-                if load is not None:
-                    time.sleep(1.0)
-                for name, env in THREAD_CASES:
-                    res = _fresh_a(env)
-                    key = f"{name} | {'loaded' if loaded else 'idle'}"
-                    if "error" in res:
-                        out[key] = {"error": res["error"]}
-                        continue
-                    prev = out.get(key, {"best_s": math.inf, "medians": []})
-                    out[key] = {"best_s": min(prev["best_s"], res["best_s"]), "medians": prev["medians"] + [res["median_s"]]}
-                    print(f"  (e) round {rnd} {key}: {res['best_s']:.3f} s", file=sys.stderr)
-            finally:
-                if load is not None:
-                    load.kill()
-                    load.wait()
+def bench_e(rounds: int = 5, extra: bool = False) -> dict:
+    """The default (auto) against one thread, as issue 22 measures it: beside one busy process
+    (started here, stopped after), then on the machine as it is ("idle": no process of ours);
+    each sample a fresh process (warm-up, then workload (a) once), the two settings back to back
+    in each round (order alternating), ``rounds`` rounds; medians and the per-round ratio.
+    ``extra`` adds one sample per round of the other settings (THREAD_CASES)."""
+    out = {"rounds": rounds}
+    for condition in ("busy", "idle"):
+        load = subprocess.Popen([sys.executable, "-c", LOAD.format(seconds=900)]) if condition == "busy" else None
+        samples = {name: [] for _, name in PAIR}
+        samples.update({name: [] for name, _ in THREAD_CASES} if extra else {})
+        try:
+            if load is not None:
+                time.sleep(1.0)
+            for rnd in range(rounds):
+                order = PAIR if rnd % 2 == 0 else PAIR[::-1]
+                for setting, name in order:
+                    res = _fresh(setting)
+                    samples[name].append(res)
+                    print(f"  (e) {condition} round {rnd} {name}: {res.get('seconds', math.nan):.3f} s "
+                          f"(load {res.get('before', {}).get('loadavg', [math.nan])[0]:.2f}, runnable "
+                          f"{res.get('before', {}).get('runnable', '?')} -> {res.get('after', {}).get('runnable', '?')}, "
+                          f"iterations at {res.get('iterations_at')})", file=sys.stderr)
+                if extra:
+                    for name, env in THREAD_CASES:
+                        samples[name].append(_fresh(env.get("DIFFSWARM_THREADS", "auto"), env))
+        finally:
+            if load is not None:
+                load.kill()
+                load.wait()
+        out[condition] = samples
+        ok = {name: [r["seconds"] for r in rows if "seconds" in r] for name, rows in samples.items()}
+        pairs = [a["seconds"] / b["seconds"] for a, b in zip(samples[PAIR[0][1]], samples[PAIR[1][1]])
+                 if "seconds" in a and "seconds" in b]
+        out[condition + "_summary"] = {"median_s": {name: _median(v) for name, v in ok.items()},
+                                       "ratio_rounds": pairs, "ratio_median": _median(pairs),
+                                       "loadavg_1min": [r["before"]["loadavg"][0] for rows in samples.values() for r in rows if "before" in r]}
     return out
 
 
@@ -387,13 +451,32 @@ def table(res: dict) -> str:
                   f"speed-up {c['speedup']:.0f}x   target >= 200x: {ok}", ""]
     if "e" in res:
         e = res["e"]
-        lines += ["(e) threading: workload (a), idle and beside one busy process (best of rounds x 3 repeats; medians per round)",
-                  "    | setting | idle (s) | loaded (s) | loaded / idle |", "    |---|---|---|---|"]
-        for name, _ in THREAD_CASES:
-            i, l = e.get(f"{name} | idle", {}), e.get(f"{name} | loaded", {})
-            if "best_s" in i and "best_s" in l:
-                lines.append(f"    | {name} | {i['best_s']:.3f} ({', '.join(f'{m:.2f}' for m in i['medians'])}) | "
-                             f"{l['best_s']:.3f} ({', '.join(f'{m:.2f}' for m in l['medians'])}) | {l['best_s'] / i['best_s']:.2f} |")
+        if "busy_summary" in e:
+            lines += [f"(e) threads: workload (a), the default against one thread, each a fresh process after a warm-up "
+                      f"(2 runs x 20 iterations, twice), back to back, {e['rounds']} rounds; medians (s)",
+                      "    | | auto (default) | 1 thread | auto / 1 thread: median of the rounds (each round) | 1-min load |",
+                      "    |---|---|---|---|---|"]
+            for condition, label in (("busy", "beside one busy process"), ("idle", "no busy process of ours")):
+                sm = e[condition + "_summary"]
+                med, la = sm["median_s"], sm["loadavg_1min"]
+                lines.append(f"    | {label} | {med['auto (default)']:.3f} | {med['1 thread']:.3f} | {sm['ratio_median']:.2f} "
+                             f"({', '.join(f'{r:.2f}' for r in sm['ratio_rounds'])}) | "
+                             f"{min(la, default=math.nan):.2f}-{max(la, default=math.nan):.2f} |")
+                for name, _ in THREAD_CASES:
+                    if name in med:
+                        lines.append(f"    | ... {label}: {name} | {med[name]:.3f} | | | |")
+            for condition in ("busy", "idle"):
+                its = [r.get("iterations_at", {}) for r in e[condition]["auto (default)"] if "seconds" in r]
+                one, total = sum(i.get("1", 0) for i in its), sum(sum(i.values()) for i in its)
+                lines.append(f"    auto, {condition}: {one} of {total} iterations on one thread "
+                             f"({sum(r.get('switches', 0) for r in e[condition]['auto (default)'] if 'seconds' in r)} switches)")
+            busy = e["busy_summary"]
+            spread = sorted(busy["ratio_rounds"])
+            lines.append(f"    target: auto never slower than one thread beside a busy process: ratio {busy['ratio_median']:.2f} "
+                         f"(rounds {spread[0]:.2f}-{spread[-1]:.2f}; 1.05 allowed for noise): "
+                         f"{'met' if busy['ratio_median'] <= 1.05 else 'MISSED'}" if spread else "    target: no rounds")
+        else:
+            lines.append("(e) an older format of the threading benchmark: rerun with --only e")
         lines.append("")
     if "f" in res:
         f = res["f"]
@@ -439,6 +522,8 @@ def main(argv=None):
     p.add_argument("--json", default=str(HERE / "results.json"), help="where to write the results")
     p.add_argument("--baseline", default=None, help="another checkout to compare with (a and the b cases), interleaved")
     p.add_argument("--rounds", type=int, default=2, help="rounds of the baseline comparison")
+    p.add_argument("--e-rounds", type=int, default=5, help="rounds of (e): the default and one thread, back to back")
+    p.add_argument("--e-extra", action="store_true", help="(e) also times the other threading settings once a round")
     args = p.parse_args(argv)
     which = set(args.only.split(","))
     res = {"machine": machine(), "date": time.strftime("%Y-%m-%d")}
@@ -452,7 +537,7 @@ def main(argv=None):
     if "d" in which:
         res["d"] = bench_d()
     if "e" in which:
-        res["e"] = bench_e()
+        res["e"] = bench_e(args.e_rounds, args.e_extra)
     if "f" in which:
         res["f"] = bench_f()
     if args.baseline:

@@ -118,6 +118,64 @@ def test_frame_figure_panels_share_limits_that_follow_the_swarm(recorded):
     assert "frame 4 / 4" in last.texts[0].get_text()
 
 
+def _legend_texts(fig) -> set:
+    return {t.get_text() for lg in fig.legends for t in lg.get_texts()}
+
+
+def _drawn(ax):
+    """The artists of a panel that show something: lines and collections with data, images."""
+    for artist in [*ax.lines, *ax.collections]:
+        data = artist.get_xydata() if hasattr(artist, "get_xydata") else artist.get_offsets()
+        if len(data):
+            yield artist
+    yield from ax.images
+
+
+@pytest.mark.parametrize("density", [False, True])
+def test_frame_axes_have_units_and_the_legend_names_every_artist(recorded, density):
+    """Each panel's axes say their units; the legend (outside the panels) has an entry for every
+    artist drawn, the target's trail included; no two texts overlap."""
+    from test_study_figures import assert_no_overlap, drawn_texts
+
+    fig = frame_figure(recorded, -1, density_nodes=10 if density else 10**4)
+    texts = _legend_texts(fig)
+    i = int(recorded.frame_iteration.values[-1])
+    for ax in fig.axes:
+        assert ax.get_xlabel() == "x (distance unit)" and ax.get_ylabel() == "y (distance unit)"
+        drawn = list(_drawn(ax))
+        for artist in drawn:
+            assert artist.get_label() in texts, (ax.get_title(), artist, artist.get_label())
+        trail = [a for a in drawn if "target trail" in a.get_label()]
+        assert len(trail) == 1 and len(trail[0].get_xydata()) == i + 1  # w°(0..i), drawn
+    assert len(drawn) == 6 and len(texts) == 6
+    boxes = drawn_texts(fig)
+    assert_no_overlap("frame", boxes)
+    legend = fig.legends[0].get_window_extent()
+    assert not any(legend.overlaps(ax.get_window_extent()) for ax in fig.axes)  # it covers no node
+
+
+def test_frame_uses_the_shared_style(recorded):
+    """Each algorithm's nodes, headings and centroid trail have diffswarm.style's colour and marker,
+    its panel diffswarm.style's name; the target has style.TARGET's."""
+    from matplotlib.colors import to_rgba
+    from matplotlib.markers import MarkerStyle
+
+    from diffswarm import style
+
+    fig = frame_figure(recorded, 0)
+    look = style.styles(list(recorded.algorithm.values))
+    for ax, a in zip(fig.axes, recorded.algorithm.values):
+        assert ax.get_title() == style.label(a)
+        nodes = [c for c in ax.collections if c.get_label().startswith("nodes")][0]
+        assert to_rgba(nodes.get_facecolor()[0]) == to_rgba(look[a]["color"])
+        m = MarkerStyle(look[a]["marker"])
+        np.testing.assert_allclose(nodes.get_paths()[0].vertices, m.get_path().transformed(m.get_transform()).vertices)
+        trail = [ln for ln in ax.lines if ln.get_label() == "centroid trail"][0]
+        assert to_rgba(trail.get_color()) == to_rgba(look[a]["color"])
+        target = [c for c in ax.collections if c.get_label().startswith("target")][0]
+        assert to_rgba(target.get_facecolor()[0]) == to_rgba(style.TARGET["color"])
+
+
 def test_frame_figure_refuses_a_frame_out_of_range(recorded):
     with pytest.raises(ConfigError, match=r"^frame: must be an integer from -4 to 3"):
         frame_figure(recorded, 4)

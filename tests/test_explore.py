@@ -123,6 +123,41 @@ def test_presets_and_algorithms(explorer):
 
 
 @needs_panel
+def test_the_shared_style_and_legends_outside_the_plots(explorer):
+    """Each algorithm's glyphs have diffswarm.style's colour, marker and name (those of the figures
+    and the animation), the target TARGET's; every legend sits below its plot, none in the area
+    where the curves are drawn, with an entry for every glyph."""
+    from bokeh.models import Legend
+
+    from diffswarm import style
+    from diffswarm.explore.app import bokeh_marker
+
+    algs, before = ["atc", "cta", "proposed"], list(explorer.algorithms.value)
+    explorer.algorithms.value = algs
+    look = style.styles(algs)
+    curves = [pane.object for pane in explorer.curve_row.objects]
+    for a in algs:
+        fig = explorer._figs[a]
+        nodes = fig.select_one({"name": f"nodes-{a}"}).glyph
+        assert nodes.fill_color == look[a]["color"] and (nodes.marker, nodes.angle) == bokeh_marker(look[a]["marker"])
+        assert fig.select_one({"name": f"trail-{a}"}).glyph.line_color == look[a]["color"]
+        target = fig.select_one({"name": f"target-{a}"}).glyph
+        assert target.fill_color == style.TARGET["color"] and target.marker == bokeh_marker(style.TARGET["marker"])[0]
+        assert fig.title.text == style.label(a) and fig.xaxis.axis_label and fig.yaxis.axis_label
+        for curve in curves:
+            assert curve.select_one({"name": f"{curve.name[6:]}-{a}"}).glyph.line_color == look[a]["color"]
+    for fig in [*explorer._figs.values(), *curves]:
+        assert not [m for m in fig.center if isinstance(m, Legend)], fig.name  # none over the curves
+        legends = [m for m in fig.below if isinstance(m, Legend)]
+        assert len(legends) == 1, fig.name
+        drawn = {r.name for r in fig.renderers}
+        assert {r.name for item in legends[0].items for r in item.renderers} == drawn, fig.name
+    for curve in curves:
+        assert [item.label.value for item in curve.select_one(Legend).items] == [style.label(a) for a in algs]
+    explorer.algorithms.value = before
+
+
+@needs_panel
 def test_serve_refuses_a_bad_port():
     """A port out of range, or one in use, is a ConfigError naming --port."""
     from diffswarm.explore import serve

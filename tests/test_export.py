@@ -14,7 +14,7 @@ import xarray as xr
 import diffswarm
 from diffswarm.cli import main
 from diffswarm.errors import ConfigError, OutputExistsError
-from diffswarm.export import matlab_names
+from diffswarm.export import csv_units, matlab_names
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +86,7 @@ def test_csv_is_tidy_and_reads_back_equal(results, kind, tmp_path):
     for name, var in ds.data_vars.items():
         rows = df[df.variable == name]
         assert np.array_equal(rows.value.to_numpy(float), var.values.ravel().astype(float), equal_nan=True), name
-        assert (rows.units == var.attrs["units"]).all()
+        assert (rows.units == csv_units(var.attrs["units"])).all()  # "1" spelled out: dimensionless
         grid = np.meshgrid(*[np.arange(var.sizes[d]) for d in var.dims], indexing="ij")
         for d in dims:
             if d in var.dims:

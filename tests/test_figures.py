@@ -1,6 +1,9 @@
 """Publication figures: Figure objects without a backend, units on every axis, fonts >= 8 pt,
 markers per algorithm, legends off the data, a zoom that holds a fragmented swarm, --format and
---dpi; and the progress bar's first-run message."""
+--dpi; the rendered-figure checks (:func:`problems`: no overlapping text, no zoom or legend over
+a label, labelled axes, a legend entry for everything drawn, band swatches in the bands' colours,
+mathtext symbols, dB with its reference, one meaning of "baseline", no empty grid slot), applied to
+every figure plots.py draws; and the progress bar's first-run message."""
 
 import io
 import os
@@ -13,12 +16,16 @@ import time
 import numpy as np
 import pytest
 import xarray as xr
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PathCollection, PolyCollection
+from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+from matplotlib.quiver import Quiver
 from matplotlib.text import Text
 
 import diffswarm
-from diffswarm import plots, presets
+from diffswarm import plots, presets, style
 from diffswarm.cli import main
 from diffswarm.core import progress
 from diffswarm.static import simulate_static
@@ -29,7 +36,7 @@ UNIT = re.compile(r"\([^()]+\)\s*$")
 @pytest.fixture(scope="module")
 def paper():
     cfg = presets.paper().replace(**{"simulation.snapshots": [1, 40]})
-    return diffswarm.simulate(cfg, runs=2, iterations=60)
+    return diffswarm.simulate(cfg, runs=2, iterations=60, keep_runs=True)  # as reproduce and run keep them
 
 
 @pytest.fixture(scope="module")
@@ -50,6 +57,7 @@ def _tracking():
 
 def _figures(paper, world):
     figs = {name: fn(paper) for name, fn in plots.FIGURES.items()}
+    figs["fig3_pursuit"] = plots.fig_maneuvers(world["pursuit"])  # the manoeuvres of a moving target
     figs.update({k: plots.WORLD_FIGURES[k][1](ds, ds) for k, ds in world.items()})
     figs["static"] = plots.static_figure(simulate_static(presets.PRESETS["static"](), runs=2, iterations=30))
     figs["tracking"] = plots.tracking_figure(_tracking())
@@ -58,10 +66,227 @@ def _figures(paper, world):
 
 @pytest.fixture(scope="module")
 def figures(paper, world):
-    figs = _figures(paper, world)
-    for f in figs.values():
-        f.draw_without_rendering()  # lays out (constrained layout), so extents are final
-    return figs
+    return _figures(paper, world)
+
+
+@pytest.fixture(scope="module")
+def found(figures):
+    """{figure: problems(figure)}: each figure rendered once (Agg), which also lays it out for the
+    tests of extents below."""
+    return {name: problems(fig) for name, fig in figures.items()}
+
+
+# ---- the rendered-figure checks ----------------------------------------------------------------------
+
+MATH = re.compile(r"\$[^$]*\$")
+#: a symbol written as plain text: x_1, |N_k|, a^2, mu, w°
+PLAIN_SYMBOL = re.compile(r"[A-Za-z]\w*_\w|\^|\||\bmu\b|w°")
+CHECKS = ("overlapping text", "covering box", "unlabelled axes", "not in the legend", "band colour",
+          "plain symbol", "dB reference", "baseline", "empty slot")
+
+
+def _all_axes(fig):
+    """Every axes of the figure, insets (child axes) included."""
+    out = []
+    for ax in fig.axes:
+        out += [ax] + [c for c in ax.child_axes if c not in out]
+    return out
+
+
+def _legends(fig):
+    return [ax.get_legend() for ax in _all_axes(fig) if ax.get_legend()] + list(fig.legends)
+
+
+def _tick_labels(ax):
+    """The tick labels drawn: those of ticks inside the view (the others are not drawn), and offset texts."""
+    out = []
+    for k, axis in enumerate((ax.xaxis, ax.yaxis)):
+        lo, hi = sorted(axis.get_view_interval())
+        tol = 1e-9 * max(1.0, abs(hi - lo))
+        out += [t for t in axis.get_ticklabels() if lo - tol <= t.get_position()[k] <= hi + tol]
+        out.append(axis.get_offset_text())
+    return out
+
+
+def _texts(fig):
+    """[(owner, text)] of every drawn text: tick labels, axis labels, titles, annotations, legend
+    texts and titles, figure texts (owner: the axes, legend or figure it belongs to)."""
+    out = []
+    for ax in _all_axes(fig):
+        if ax.axison:
+            out += [(ax, t) for t in _tick_labels(ax) + [ax.xaxis.label, ax.yaxis.label]]
+        out += [(ax, t) for t in (ax.title, ax._left_title, ax._right_title, *ax.texts)]
+    for lg in _legends(fig):
+        out += [(lg, t) for t in (*lg.get_texts(), lg.get_title())]
+    out += [(fig, t) for t in (*fig.texts, fig._suptitle) if t is not None]
+    seen, unique = set(), []
+    for owner, t in out:  # the suptitle is one of fig.texts too
+        if id(t) not in seen and t.get_visible() and t.get_text().strip():
+            seen.add(id(t))
+            unique.append((owner, t))
+    return unique
+
+
+def _overlap(a, b, tol=0.5):
+    return a.x0 + tol < b.x1 and b.x0 + tol < a.x1 and a.y0 + tol < b.y1 and b.y0 + tol < a.y1
+
+
+def _drawn(ax):
+    """The data artists of an axes: lines with a finite point, and collections."""
+    lines = [ln for ln in ax.get_lines() if ln.get_visible() and np.isfinite(ln.get_xydata()).all(1).any()]
+    return lines + [c for c in ax.collections if c.get_visible()]
+
+
+def _bands(fig):
+    return [c for ax in _all_axes(fig) for c in ax.collections if isinstance(c, PolyCollection) and not isinstance(c, Quiver)]
+
+
+def _rgba(c):
+    return tuple(np.round(to_rgba(c), 3))
+
+
+def problems(fig) -> dict:
+    """What is wrong with a figure, found by rendering it (Agg): {check: [findings]} for each of
+    :data:`CHECKS`.
+
+    overlapping text: two drawn texts (tick labels, axis labels, titles, annotations, legend texts,
+    figure texts; insets included) whose window extents overlap. covering box: an inset's frame or a
+    legend's box over a text that is not its own. unlabelled axes: an axes that draws data (not an
+    inset, not a colour bar) without an x or a y label. not in the legend: a data artist whose name
+    (gid: the algorithm, shown by its display name; else its label) is in no legend text, or that
+    has no name. band colour: a legend swatch in no band's colour, or a band with no swatch of its
+    colour. plain symbol: a symbol outside mathtext. dB reference: an axis label in dB without "dB
+    re". baseline: "baseline" used for anything but the ATC algorithm's name. empty slot: a cell of
+    a subplot grid that holds nothing.
+    """
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()  # extents are final once drawn
+    out = {k: [] for k in CHECKS}
+    # Text's extent: an annotation's text without its line
+    texts = [(o, t, Text.get_window_extent(t, canvas.get_renderer())) for o, t in _texts(fig)]
+    for i, (_, a, ba) in enumerate(texts):
+        out["overlapping text"] += [(a.get_text(), b.get_text()) for _, b, bb in texts[i + 1:] if _overlap(ba, bb)]
+    insets = [c for ax in fig.axes for c in ax.child_axes if c.axison]
+    for owner in insets + _legends(fig):
+        frame = owner.get_window_extent()
+        out["covering box"] += [(type(owner).__name__, t.get_text()) for o, t, b in texts
+                                if o is not owner and _overlap(frame, b)]
+    children = {c for ax in fig.axes for c in ax.child_axes}
+    for ax in fig.axes:
+        if ax not in children and ax.axison and not hasattr(ax, "_colorbar") and _drawn(ax):
+            out["unlabelled axes"] += [(ax.get_title(), w) for w, lab in (("x", ax.get_xlabel()), ("y", ax.get_ylabel()))
+                                       if not lab.strip()]
+    legend_texts = [t.get_text() for lg in _legends(fig) for t in (*lg.get_texts(), lg.get_title())]
+    for ax in _all_axes(fig):
+        for a in _drawn(ax):
+            label = a.get_label() if not str(a.get_label()).startswith("_") else None
+            name = style.label(a.get_gid()) if a.get_gid() else label
+            if not name or not any(name in t for t in legend_texts):
+                out["not in the legend"].append((ax.get_title(), type(a).__name__, a.get_gid() or label))
+    bands = [(_rgba(c.get_facecolor()[0]), c.get_gid()) for c in _bands(fig)]
+    swatches = [(_rgba(h.get_facecolor()), t.get_text()) for lg in _legends(fig)
+                for h, t in zip(lg.legend_handles, lg.get_texts()) if isinstance(h, Patch)]
+
+    def same(band, swatch):  # one colour, and the entry names the band's algorithm (if it has one)
+        return band[0] == swatch[0] and (band[1] is None or style.label(band[1]) in swatch[1])
+
+    out["band colour"] = ([("swatch", w) for w in swatches if not any(same(b, w) for b in bands)]
+                          + [("band", b) for b in bands if not any(same(b, w) for w in swatches)])
+    axis_labels = {id(t) for ax in _all_axes(fig) for t in (ax.xaxis.label, ax.yaxis.label)}
+    for _, t, _ in texts:
+        s = t.get_text()
+        plain = MATH.sub("", s)
+        if PLAIN_SYMBOL.search(plain):
+            out["plain symbol"].append(s)
+        if id(t) in axis_labels and re.search(r"\bdB\b", plain) and "dB re " not in plain:
+            out["dB reference"].append(s)
+        if "baseline" in s.replace(style.label("atc"), ""):
+            out["baseline"].append(s)
+    grids = {}
+    for ax in fig.axes:
+        spec = ax.get_subplotspec()
+        if spec is not None and (ax.axison or ax.get_legend() or _drawn(ax) or ax.get_title()):
+            cells = grids.setdefault(id(spec.get_gridspec()), (spec.get_gridspec(), set()))[1]
+            cells.update((r, c) for r in spec.rowspan for c in spec.colspan)
+    for gs, used in grids.values():
+        out["empty slot"] += [cell for cell in np.ndindex(gs.nrows, gs.ncols) if cell not in used]
+    return out
+
+
+FIGURE_NAMES = ("fig2_msd", "fig3_maneuvers", "fig4_step_size", "fig5_neighbors", "fig3_pursuit", "pursuit", "faults",
+                "attack", "static", "tracking")
+
+
+@pytest.mark.parametrize("check", CHECKS)
+def test_every_figure_passes_the_rendered_checks(found, check):
+    bad = {name: p[check][:4] for name, p in found.items() if p[check]}
+    assert not bad, bad
+
+
+def _bare(**kw):
+    fig = Figure(figsize=(4, 3), layout="constrained")
+    return fig, fig.add_subplot(**kw)
+
+
+def test_each_check_finds_what_it_looks_for():
+    """Each check flags a figure with its defect (so a pass above means something)."""
+    fig, ax = _bare()
+    ax.plot([0, 1], [0, 1], gid="atc", label="atc")
+    ax.text(0.5, 0.5, "one", transform=ax.transAxes)
+    ax.text(0.5, 0.5, "two", transform=ax.transAxes)
+    ax.legend(["atc"])
+    p = problems(fig)
+    assert ("one", "two") in p["overlapping text"]
+    assert {w for _, w in p["unlabelled axes"]} == {"x", "y"}
+    assert p["not in the legend"] == [("", "Line2D", "atc")]  # drawn as ATC, listed as "atc"
+    fig, ax = _bare()
+    ax.plot([0, 10], [0, 10], label="curve")
+    ax.fill_between([0, 10], [0, 0], [1, 1], color="#1f77b4", alpha=0.2)
+    ax.set_xlabel("x_1 (distance units)")
+    ax.set_ylabel("MSD (dB)")
+    ax.set_title("dashed: the baseline")
+    ax.legend(handles=[ax.lines[0], Patch(facecolor="0.5", alpha=0.35, label="band")])
+    z = ax.inset_axes([0.0, -0.1, 0.5, 0.5])
+    z.plot([0, 1], [0, 1], gid="atc")
+    p = problems(fig)
+    assert p["band colour"] and {k for k, _ in p["band colour"]} == {"swatch", "band"}
+    assert p["plain symbol"] == ["x_1 (distance units)"]
+    assert p["dB reference"] == ["MSD (dB)"]
+    assert p["baseline"] == ["dashed: the baseline"]
+    assert any(w == "Axes" for w, _ in p["covering box"])  # the inset sits on the x tick labels
+    assert [n for _, k, n in p["not in the legend"] if "PolyCollection" in k] == [None]  # the band has no name
+    fig = Figure(layout="constrained")
+    for k in range(3):
+        fig.add_subplot(2, 2, k + 1).plot([0, 1], [0, 1])
+    assert problems(fig)["empty slot"] == [(1, 1)]
+    fig, ax = _bare()
+    st = style.styles(["atc", "proposed"])
+    for a in st:
+        ax.fill_between([0, 1], [0, 0], [1, 1], color=st[a]["color"], alpha=0.2, gid=a)
+    ax.legend(handles=[Patch(facecolor=st[a]["color"], alpha=0.2) for a in st], labels=["proposed", "ATC"])  # swapped
+    assert len(problems(fig)["band colour"]) == 4
+
+
+def test_unknown_names_get_a_colour_and_marker_no_drawn_name_has():
+    names = ["atc", "proposed", "my-rule", "another", "atc-median"]
+    look = style.styles(names)
+    assert len({v["color"] for v in look.values()}) == len({v["marker"] for v in look.values()}) == len(names)
+    assert all(look[n] == style.STYLE[n] for n in names if n in style.STYLE)
+    assert style.SNAPSHOT["marker"] not in {v["marker"] for v in style.STYLE.values()} | set(style.SPARE_MARKERS)
+
+
+def test_db_states_its_reference():
+    assert style.db("distance unit^2") == "dB re 1 distance unit$^{2}$"
+    assert style.db("1") == "dB re 1"
+
+
+def test_snapshot_letters_stay_apart_where_the_swarm_stands_still(paper):
+    ds = paper.copy(deep=True)
+    c = ds.centroid_path.values
+    c[:, 1:] = c[:, :1]  # the centroids do not move: both snapshots' dots coincide
+    ds["centroid_path"] = (ds.centroid_path.dims, c)
+    p = problems(plots.fig_maneuvers(ds))
+    assert not p["overlapping text"] and not p["covering box"], p
 
 
 def _panels(fig):
@@ -73,8 +298,7 @@ def _panels(fig):
 
 
 def test_every_figure_is_a_figure_without_pyplot(figures):
-    assert set(figures) == {"fig2_msd", "fig3_maneuvers", "fig4_step_size", "fig5_neighbors", "pursuit", "faults",
-                            "attack", "static", "tracking"}
+    assert set(figures) == set(FIGURE_NAMES)
     assert all(type(f) is Figure for f in figures.values())
 
 
@@ -156,9 +380,9 @@ def _data_points(fig):
     return np.concatenate(out)
 
 
-def test_legends_cover_no_data(figures):
+def test_legends_cover_no_data(figures, found):  # found: drawn, so extents are final
     for name, fig in figures.items():
-        legends = [ax.get_legend() for ax in _panels(fig) if ax.get_legend()] + list(fig.legends)
+        legends = _legends(fig)
         assert legends, name
         pts = _data_points(fig)
         assert len(pts) > 10
@@ -172,9 +396,58 @@ def test_every_band_says_what_it_is(figures):
     fig = figures["fig2_msd"]
     ax = fig.axes[0]
     assert any(isinstance(c, PolyCollection) for c in ax.collections)
-    assert any("±2 SE" in t.get_text() for t in ax.get_legend().get_texts())
+    assert "±2 SE" in ax.get_legend().get_title().get_text()
     texts = [t.get_text() for t in figures["tracking"].axes[0].get_legend().get_texts()]
-    assert any("bars: ±2 SE" in t for t in texts)
+    assert any("bars ±2 SE" in t for t in texts)
+
+
+@pytest.mark.parametrize("name, var", [("fig4_step_size", "step_size"), ("fig5_neighbors", "neighbors")])
+def test_step_size_and_neighbours_have_their_2se_bands(figures, paper, name, var):
+    """The band of each algorithm is its run mean +-2 SE (from the per-run curves) and so says how
+    sure the mean is (both runs of this setup have the same step sizes: a band of width 0 there)."""
+    ax = figures[name].axes[0]
+    bands = {c.get_gid(): c for c in ax.collections if isinstance(c, PolyCollection)}
+    assert set(bands) == set(paper.algorithm.values)
+    curves = paper[var].values
+    pad = 0.1 * (np.nanmax(curves) - np.nanmin(curves) or 1.0)  # the band is clipped to the curves' range
+    clip = (np.nanmin(curves) - pad, np.nanmax(curves) + pad)
+    widths = []
+    for a, band in bands.items():
+        per_run = paper[f"{var}_run"].sel(algorithm=a).transpose("run", "iteration").values
+        m, se = per_run.mean(0), per_run.std(0, ddof=1) / np.sqrt(per_run.shape[0])
+        xy = band.get_paths()[0].vertices
+        lo = [xy[np.isclose(xy[:, 0], i), 1].min() for i in paper.iteration.values]
+        hi = [xy[np.isclose(xy[:, 0], i), 1].max() for i in paper.iteration.values]
+        np.testing.assert_allclose(lo, np.clip(m - 2 * se, *clip), atol=1e-12)
+        np.testing.assert_allclose(hi, np.clip(m + 2 * se, *clip), atol=1e-12)
+        widths.append(np.max(np.subtract(hi, lo)))
+    if var == "neighbors":
+        assert max(widths) > 0  # the runs differ: a band, not a line
+
+
+def test_the_paths_panel_names_each_snapshot_unambiguously(figures, paper):
+    """Each snapshot's letter has a line to a marked (black dot) centroid of that iteration, one
+    per algorithm; the legend says what the dots are."""
+    ax = [a for a in figures["fig3_maneuvers"].axes if "centroid paths" in a.get_title()][0]
+    dots = np.vstack([ln.get_xydata() for ln in ax.get_lines() if ln.get_gid() == "snapshot"])
+    for k, s in enumerate(paper.snapshot.values):
+        want = paper.centroid_path.sel(iteration=s).values[:, :2]
+        np.testing.assert_allclose(dots[k * len(want):(k + 1) * len(want)], want)
+        named = [t for t in ax.texts if t.get_text() == f"({chr(97 + k)})"]
+        assert len(named) == 1 and named[0].arrow_patch is not None
+        lines = [t for t in ax.texts if t.arrow_patch is not None and np.allclose(t.get_position(), named[0].get_position())
+                 and t.xyann == named[0].xyann]
+        np.testing.assert_allclose(sorted(t.xy for t in lines), sorted(map(tuple, want)))
+
+
+def test_the_attack_draws_each_combiner_once_per_panel(figures, world):
+    fig = figures["attack"]
+    panels = [a for a in fig.axes if a.get_lines()]
+    assert [a.get_title() for a in panels] == ["(a) under attack", "(b) same seed, nobody lies"]
+    for ax in panels:
+        gids = [ln.get_gid() for ln in ax.get_lines()]
+        assert sorted(gids) == sorted(world["attack"].algorithm.values)  # one curve each: nothing to untangle
+    assert panels[0].get_ylim() == panels[1].get_ylim()  # one MSD scale
 
 
 def test_manoeuvres_have_a_centroid_path_panel(figures, paper):
@@ -202,6 +475,8 @@ def test_the_zoom_holds_every_node_of_a_fragmented_swarm(paper):
     # and the fragments do stretch the zoom: it is wider than the intact swarm's
     intact = [c for a in plots.fig_maneuvers(paper).axes for c in a.child_axes if c.get_gid() == "zoom"]
     assert np.ptp(zooms[1].get_xlim()) > 3 * np.ptp(intact[1].get_xlim())
+    p = problems(fig)  # the wider zoom, with its longer tick labels, still clears its panel's labels
+    assert not p["overlapping text"] and not p["covering box"], p
 
 
 def _png_size(path):

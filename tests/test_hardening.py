@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,7 @@ from diffswarm.cli import main
 from diffswarm.core import budget
 from diffswarm.core.outputs import MARK, read_mark
 from diffswarm.errors import ConfigError
+from diffswarm.scenario import load_config
 from diffswarm.scenario.schema import Bool, Choice, Int, ListOf, Real, Text
 
 
@@ -40,7 +42,10 @@ def one_line_error(capsys, *needles):
 
 
 # ----------------------------------------------------------------------------------------------
-# the bad-input corpus: every field of both scenarios, wrong types, NaN, inf, integral floats, out of range
+# the bad-input corpus: every field of both scenarios, wrong types, NaN, inf, integral floats, out of range.
+# Every case is checked where it is refused, the scenario loader the CLI uses (one test per kind: about
+# 0.2 s for all of them); one case per constraint class and kind of bad value goes through the CLI's main()
+# as well, for the one line on stderr, exit status 2 and nothing written.
 
 
 def _outside(check, step, text):
@@ -62,6 +67,10 @@ def _bad_values(check):
         out += _outside(check, 1.0, repr)
     elif isinstance(check, Choice):
         out += [("3.5", "number"), ('"no-such-choice"', "unknown name")]
+        options = check.options
+        if options and all(isinstance(o, int) and not isinstance(o, bool) for o in options):
+            # a choice of integers (network.dim): an allowed value written as a float, and a bool
+            out += [(repr(float(options[0])), "integral float"), ("true", "bool")]
     elif isinstance(check, Text):
         out += [("3", "number"), ("[1]", "list")]
     elif isinstance(check, ListOf):
@@ -72,43 +81,113 @@ def _bad_values(check):
     return out
 
 
+#: cases about a key that does not exist: the message names the key (there is no value to show)
+UNKNOWN_KEYS = {"a key, not a table", "an unknown rule", "an unknown parameter"}
+
+
 def _corpus(kind):
+    """(section, key, TOML value, what, constraint class) for every field of the scenario ``kind``."""
     cases = []
     for sec_field in dataclasses.fields(kind):
         sec = sec_field.default_factory()
         for f in dataclasses.fields(sec):
             if f.metadata.get("tables"):  # a section's step-rule tables: [stepsize.RULE], each parameter its own constraint
-                cases += [(sec.name, f.name, "1", "a key, not a table"),
-                          (sec.name, "nlmz", "{eps = 1.0}", "an unknown rule"), (sec.name, "nlms.epz", "1.0", "an unknown parameter")]
-                cases += [(sec.name, "nlms.eps", value, what) for value, what in _bad_values(STEP_SIZE_POLICIES["nlms"].declared["eps"].metadata["check"])]
+                cases += [(sec.name, f.name, "1", "a key, not a table", "rules"),
+                          (sec.name, "nlmz", "{eps = 1.0}", "an unknown rule", "rules"),
+                          (sec.name, "nlms.epz", "1.0", "an unknown parameter", "rules")]
+                check = STEP_SIZE_POLICIES["nlms"].declared["eps"].metadata["check"]
+                cases += [(sec.name, "nlms.eps", value, what, "rule " + type(check).__name__) for value, what in _bad_values(check)]
                 continue
-            for value, what in _bad_values(f.metadata["check"]):
-                cases.append((sec.name, f.name, value, what))
+            check = f.metadata["check"]
+            cases += [(sec.name, f.name, value, what, type(check).__name__) for value, what in _bad_values(check)]
     return cases
 
 
 CORPUS = [("run", Config, c) for c in _corpus(Config)] + [("static", StaticConfig, c) for c in _corpus(StaticConfig)]
 
 
+def _shown(case):
+    """What the message must contain: the field's name and, for a bad value, "got <the value>" (the item's
+    value for a list with a bad item; a float may be shown in %g form)."""
+    sec, name, value, what, _ = case
+    if what in UNKNOWN_KEYS:
+        return f"{sec}.{name}", None
+    v = tomllib.loads(f"v = {value}")["v"]
+    if what == "bad item":
+        return f"{sec}.{name}[0]", v[0]
+    return f"{sec}.{name}", v
+
+
+def _names_field_and_value(case, message):
+    """Does ``message`` name the case's field and show its value?"""
+    field, value = _shown(case)
+    if field not in message:
+        return False
+    if value is None:
+        return True
+    shown = {repr(value)} | ({f"{value:g}"} if isinstance(value, float) else set())
+    return any(f"got {s}" in message for s in shown)
+
+
 def test_the_corpus_covers_every_field():
-    fields = {(k.__name__, s, f) for _, k, (s, f, _, _) in CORPUS} | {(k.__name__, s, "rules") for _, k, (s, f, _, _) in CORPUS if f == "nlms.eps"}
+    fields = {(k.__name__, s, f) for _, k, (s, f, *_) in CORPUS} | {(k.__name__, s, "rules") for _, k, (s, f, *_) in CORPUS if f == "nlms.eps"}
     for kind in (Config, StaticConfig):
         for sec_field in dataclasses.fields(kind):
             sec = sec_field.default_factory()
             for f in dataclasses.fields(sec):
                 assert (kind.__name__, sec.name, f.name) in fields, (kind.__name__, sec.name, f.name)
     assert len(CORPUS) > 500
+    assert ("network", "dim", "2.0", "integral float", "Choice") in [c for _, _, c in CORPUS]
 
 
-@pytest.mark.parametrize("command, kind, case", CORPUS, ids=lambda v: None if not isinstance(v, tuple) else f"{v[0]}.{v[1]}={v[2]}")
-def test_bad_input_corpus(command, kind, case, tmp_path, capsys):
-    sec, name, value, what = case
+@pytest.mark.parametrize("kind", [Config, StaticConfig], ids=["run", "static"])
+def test_bad_input_corpus_is_refused_by_the_loader(kind, tmp_path):
+    """Every case of the corpus, read by the CLI's loader: a ConfigError naming the field and the value."""
+    wrong = []
+    for n, (_, k, case) in enumerate(c for c in CORPUS if c[1] is kind):
+        sec, name, value, what, _ = case
+        path = tmp_path / f"{n}.toml"
+        path.write_text(f"[{sec}]\n{name} = {value}\n")
+        try:
+            load_config(path, kind)
+        except ConfigError as exc:
+            if not _names_field_and_value(case, str(exc)):
+                wrong.append((case, str(exc)))
+        else:
+            wrong.append((case, "accepted"))
+    assert not wrong, wrong
+
+
+def _first_per(cases, key):
+    """The first case of each ``key(case)``, in the corpus's order."""
+    first = {}
+    for c in cases:
+        first.setdefault(key(c[2]), c)
+    return list(first.values())
+
+
+#: through main(): the first mobile case of each (constraint class, kind of bad value), and the first
+#: static case of each constraint class
+CLI_CASES = (_first_per([c for c in CORPUS if c[0] == "run"], lambda c: (c[4], c[3]))
+             + _first_per([c for c in CORPUS if c[0] == "static"], lambda c: c[4]))
+
+
+@pytest.mark.parametrize("command, kind, case", CLI_CASES, ids=lambda v: None if not isinstance(v, tuple) else f"{v[0]}.{v[1]}={v[2]}")
+def test_bad_input_through_the_cli(command, kind, case, tmp_path, capsys):
+    sec, name, value, what, _ = case
     cfg = tmp_path / "c.toml"
     cfg.write_text(f"[{sec}]\n{name} = {value}\n")
     out = tmp_path / "out"
     assert main([command, str(cfg), "--out", str(out), "--quiet"]) == 2, what
-    one_line_error(capsys, f"{sec}.{name}")
+    line = one_line_error(capsys, f"{sec}.{name}")
+    assert _names_field_and_value(case, line), line
     assert not out.exists()
+
+
+def test_the_cli_cases_cover_every_constraint_and_kind_of_bad_value():
+    assert {(c[4], c[3]) for _, _, c in CLI_CASES} == {(c[4], c[3]) for _, _, c in CORPUS}
+    assert {cmd for cmd, _, _ in CLI_CASES} == {"run", "static"}
+    assert len(CLI_CASES) < 60
 
 
 # ----------------------------------------------------------------------------------------------

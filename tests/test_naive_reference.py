@@ -4,7 +4,8 @@ Same draws (run 2 of the paper's seed, and its input streams for targets, faults
 independent implementation: agreement to round-off through the transit phase (i < 150; after
 arrival the compressed swarm chatters and round-off grows chaotically, model.md E16). One run and
 150 iterations per case; every case compares msd, step_size, neighbors, centroid_distance,
-live_fraction and target_path.
+live_fraction and target_path. The off-default cases run every number the reference reads at a value
+other than its default, on 20 nodes and 60-80 iterations.
 """
 
 import numpy as np
@@ -117,6 +118,32 @@ FIXED_CASES = [
 ]
 
 
+# Every parameter the reference reads, at a value other than its default and, for delta, dt and the
+# like, away from 0.5, where delta and 1 - delta or dt and 1 - dt coincide. Small swarms and short runs
+# (the reference's cost grows as N^2 T); each case was checked to fail with any one of its changes
+# put back to the default on the engine's side only. Not covered: sensing.eps (a node within 1e-9 of w°).
+SMALL = {"network.nodes": 20}
+NON_DEFAULT_CASES = [
+    ("non-default-atc", "atc", 80, {**SMALL, "diffusion.mu": 0.3, "diffusion.delta": 0.2, "motion.dt": 0.4, "motion.xi1": 0.7,
+                                    "motion.xi2": 0.6, "motion.xi3": 0.6, "motion.r": 1.8, "initial.size": 8.0, "initial.speed": 0.8,
+                                    "sensing.kappa": 0.02, "neighbors.radius": 5.0, "neighbors.n_nn": 5,
+                                    "target.trajectory": "circle", "target.radius": 20.0, "target.angular_speed": -0.03}),
+    # far (range test) for ~35 iterations: mu0 alpha^i up to mu_max; then near: beta mu + gamma e^2 down to mu_min
+    ("non-default-proposed", "proposed", 70, {**SMALL, "target.position": [60.0, 60.0], "stepsize.far_test": "range",
+                                              "stepsize.s": 2500.0, "stepsize.mu0": 0.3, "stepsize.alpha": 1.1, "stepsize.beta": 0.8,
+                                              "stepsize.gamma": 0.002, "stepsize.mu_min": 0.1, "stepsize.mu_max": 0.9,
+                                              "sensing.kappa": 0.001, "selective.eta": 0.8, "diffusion.delta": 0.8, "motion.dt": 0.6}),
+    ("non-default-kwong-johnston", "kwong-johnston", 60, {**SMALL, "target.position": [60.0, 60.0], "stepsize.beta": 0.8,
+                                                          "stepsize.gamma": 0.002, "stepsize.mu_min": 0.1, "stepsize.mu_max": 0.9,
+                                                          "sensing.kappa": 0.001}),
+    ("non-default-cta-bias", "cta", 60, {**SMALL, "diffusion.delta": 0.8, "diffusion.mu": 0.7, "motion.dt": 0.6,
+                                         "adversaries.nodes": [1, 2], "adversaries.attack": "bias", "adversaries.bias": [10.0, -5.0]}),
+    ("non-default-centralized", "centralized", 60, {**SMALL, "diffusion.delta": 0.2, "diffusion.mu": 0.3, "motion.dt": 0.4}),
+    ("non-default-outliers-decoy", "atc", 60, {**SMALL, "faults.p_outlier": 0.2, "faults.outlier_scale": 4.0,
+                                               "adversaries.nodes": [1], "adversaries.decoy": [50.0, 20.0]}),
+]
+
+
 # Cases whose every path a default case already takes, on another algorithm or in another pairing:
 # run under -m slow, so the default suite keeps one case per path.
 SECOND = {"angle-noise-2d-proposed", "saturated-proposed", "xi_g-oracle-position-atc", "oracle-selective-position",
@@ -129,9 +156,8 @@ def _case(name, alg, changes):
     return pytest.param(alg, changes, id=name, marks=[pytest.mark.slow] if name in SECOND else [])
 
 
-@pytest.mark.parametrize("alg, changes", [_case(*c) for c in CASES + WORLD_CASES] + FIXED_CASES)
-def test_engine_matches_naive_reference_on_path(alg, changes):
-    cfg = presets.paper().replace(**{"simulation.iterations": ITERATIONS, "simulation.snapshots": [], **changes})
+def _matches(cfg, alg):
+    """The engine's run RUN of ``cfg`` against the reference's: every recorded curve, to round-off."""
     ref = naive_run(cfg, alg, run_generators(cfg.simulation.seed, [RUN])[0])
     ds = diffswarm.simulate(cfg, algorithms=[alg], runs=[RUN])
     np.testing.assert_allclose(ds.msd.values[0], ref["msd"], rtol=1e-9)
@@ -140,6 +166,35 @@ def test_engine_matches_naive_reference_on_path(alg, changes):
     np.testing.assert_allclose(ds.centroid_distance.values[0], ref["centroid_distance"], rtol=1e-9)
     np.testing.assert_array_equal(ds.live_fraction.values[0], ref["live_fraction"])
     np.testing.assert_allclose(ds.target_path.values[0], ref["target_path"], rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("alg, changes", [_case(*c) for c in CASES + WORLD_CASES] + FIXED_CASES)
+def test_engine_matches_naive_reference_on_path(alg, changes):
+    _matches(presets.paper().replace(**{"simulation.iterations": ITERATIONS, "simulation.snapshots": [], **changes}), alg)
+
+
+@pytest.mark.parametrize("alg, T, changes", [pytest.param(a, T, c, id=n) for n, a, T, c in NON_DEFAULT_CASES])
+def test_engine_matches_naive_reference_off_the_defaults(alg, T, changes):
+    _matches(presets.paper().replace(**{"simulation.iterations": T, "simulation.snapshots": [], **changes}), alg)
+
+
+def test_the_off_default_cases_cover_every_parameter_the_reference_reads():
+    """Each number the reference reads is off its default in some case (structure and world options
+    have their own cases above)."""
+    numbers = {"initial.size", "initial.speed", "sensing.kappa", "neighbors.radius", "neighbors.n_nn", "diffusion.mu",
+               "diffusion.delta", "stepsize.mu0", "stepsize.alpha", "stepsize.beta", "stepsize.gamma", "stepsize.mu_min",
+               "stepsize.mu_max", "stepsize.s", "selective.eta", "motion.xi1", "motion.xi2", "motion.xi3", "motion.dt",
+               "motion.r", "target.radius", "target.angular_speed", "faults.outlier_scale", "adversaries.decoy", "adversaries.bias"}
+    changed = {k for _, _, _, c in NON_DEFAULT_CASES for k in c}
+    assert numbers <= changed, numbers - changed
+    paper = presets.paper()
+    for key in ("diffusion.delta", "motion.dt"):  # both sides of 0.5
+        values = {c[key] for _, _, _, c in NON_DEFAULT_CASES if key in c}
+        assert min(values) < 0.5 < max(values), (key, values)
+    for _, _, _, c in NON_DEFAULT_CASES:
+        for key, value in c.items():
+            sec, name = key.split(".")
+            assert value != getattr(getattr(paper, sec), name), key
 
 
 def test_run_does_not_depend_on_its_batch():

@@ -105,8 +105,8 @@ MOBILE = {  # field: (base changes, the change)
     "stepsize.rules": ({"simulation.algorithms": ["atc-nlms"]}, {"stepsize.nlms.eps": 0.5}),
 }
 #: fields whose effect only shows on a diverging run, tested where that run is
-ELSEWHERE = {"simulation.divergence_factor": "test_cli.py::test_divergence_writes_partial_results (mobile), "
-                                             "test_hardening.py::test_static_divergence_factor (static)"}
+ELSEWHERE = {"simulation.divergence_factor": "test_option_mechanisms.py::test_divergence_factor_sets_the_iteration_of_divergence "
+                                             "(both kinds: the iteration moves with the factor)"}
 #: fields that must not change the numbers at all
 MOBILE_SAME = {"neighbors.backend": [{"neighbors.backend": "cells"}, {"neighbors.backend": "kdtree"}]}
 

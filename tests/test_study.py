@@ -425,7 +425,7 @@ def test_cli_sweep_status_formats_and_quiet(tmp_path, capsys):
     assert err == ""
     assert (tmp_path / "o" / "fig_msd_steady_vs_diffusion_mu.pdf").exists() and (tmp_path / "o" / "summary.md").exists()
     assert cli.main(["sweep", "--status", str(tmp_path / "o")]) == 0
-    assert "1 of 1 tasks done, 0 in flight (submitted to the workers), 0 left" in capsys.readouterr().out
+    assert "1 of 1 tasks done, 0 running, 0 left (not started); the study is complete" in capsys.readouterr().out
     assert cli.main(["sweep", str(p), "--out", str(tmp_path / "o")]) == 2
     assert "--resume" in capsys.readouterr().err
     assert cli.main(["sweep", str(p), "--out", str(tmp_path / "x"), "--format", "gif"]) == 2

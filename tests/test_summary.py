@@ -34,6 +34,7 @@ def _dataset(msd_ratio=1.0, arrival_shift=0.0, nbrs=(4.0, 4.0), mu_profile="grad
         "capture": (("algorithm", "run"), arrival),
         "mean_speed": (("algorithm", "iteration"), np.full((2, T), 1.6)),
         "neighbors": (("algorithm", "iteration"), np.array([np.full(T, nbrs[0]), np.full(T, nbrs[1])])),
+        "neighbors_run": (("algorithm", "run", "iteration"), np.array(nbrs)[:, None, None] + rng.normal(0, 0.05, (2, runs, T))),
         "messages": (("algorithm", "iteration"), np.array([np.full(T, 1800.0), np.full(T, 1100.0)])),
         "step_size": (("algorithm", "iteration"), np.array([np.full(T, 0.5), mu])),
     }
@@ -70,7 +71,7 @@ def test_lower_msd_counts_checkpoints(ratio, lower):
     """Checkpoints i = 10, 100, 200 and the last; equal curves differ significantly nowhere."""
     c = {c.figure: c for c in check_claims(_dataset(msd_ratio=ratio), CFG)}["Fig. 2"]
     assert c.detail.startswith(f"lower at {lower} of 4 checkpoints")
-    assert c.detail.count("(no significant difference)") == (4 if ratio == 1.0 else 0)
+    assert c.detail.count("; no significant difference)") == (4 if ratio == 1.0 else 0)
 
 
 def test_no_significant_difference_and_zero_standard_error_cannot_tell():

@@ -6,6 +6,7 @@ import sys
 import time
 
 import numba
+import numpy as np
 import pytest
 
 import diffswarm
@@ -82,25 +83,134 @@ class FakeLoad:
         return self.values.pop(0) if len(self.values) > 1 else self.values[0]
 
 
-def test_governor_gives_way_and_takes_the_smallest_recent_load(monkeypatch):
-    calls = []
-    monkeypatch.setattr(numba, "set_num_threads", lambda n: calls.append(n))
-    monkeypatch.setattr(numba, "get_num_threads", lambda: calls[-1] if calls else 4)
-    monkeypatch.setattr(threads, "most", lambda: 4)
-    now = [0.0]
-    load = FakeLoad([0, 2, 2, 2, 3, 9, 5, 0])
-    with threads.Governor("auto", sample=load, clock=lambda: now[0]) as gov:
-        assert numba.get_num_threads() == 4  # idle at the start: every core
-        got = []
-        for _ in range(7):
-            now[0] += threads.CHECK_SECONDS
-            gov.tick()
-            got.append(numba.get_num_threads())
-        gov.tick()  # within CHECK_SECONDS: no new sample
-        assert load.values == [0]
-    # window of the last WINDOW samples, smallest: one idle sample keeps the cores until it ages out
-    assert got == [4, 4, 2, 2, 2, 1, 4]
-    assert calls[-1] == 4  # restored on exit
+@pytest.fixture
+def machine(monkeypatch):
+    """numba on a fake machine of ``top`` cores and a fake clock: ``run`` ticks the governor through
+    iterations whose duration depends on the thread count it set, and records (start, count)."""
+
+    class Machine:
+        def __init__(self):
+            self.calls, self.now, self.counts, self.at = [], 0.0, [], []
+
+        def cores(self, top):
+            monkeypatch.setattr(threads, "most", lambda: top)
+            self.calls.append(top)
+            return self
+
+        def clock(self):
+            return self.now
+
+        def run(self, gov, seconds, speed):
+            """Iterations for ``seconds`` (fake), each taking speed[thread count] seconds."""
+            end = self.now + seconds
+            while self.now < end - 1e-12:
+                gov.tick()
+                n = numba.get_num_threads()
+                self.counts.append(n)
+                self.at.append(self.now)
+                self.now += speed[n]
+
+        def count_at(self, t):
+            return self.counts[np.searchsorted(self.at, t, side="right") - 1]
+
+    m = Machine()
+    monkeypatch.setattr(numba, "set_num_threads", lambda n: m.calls.append(n))
+    monkeypatch.setattr(numba, "get_num_threads", lambda: m.calls[-1] if m.calls else 2)
+    return m
+
+
+IDLE = {1: 0.0025, 2: 0.0016, 3: 0.001, 4: 0.0009}  # seconds per iteration, paper workload, idle cores
+CHECK = threads.CHECK_SECONDS
+
+
+def whys(gov):
+    return [why for _, _, why in gov.switches]
+
+
+def test_one_busy_process_keeps_auto_on_one_thread_through_miscounted_samples(machine):
+    """Beside a busy process the probe reads 1, and now and then 0 (it raced a thread): not one
+    iteration runs on two threads (the smallest of 3 samples took 0 and went back to two)."""
+    machine.cores(2)
+    with threads.Governor("auto", sample=FakeLoad([1, 1, 0] * 200), clock=machine.clock) as gov:
+        machine.run(gov, 30.0, IDLE)
+    assert set(machine.counts) == {1}
+
+
+def test_auto_starts_on_one_thread_then_tries_the_free_cores(machine):
+    machine.cores(4)
+    with threads.Governor("auto", sample=lambda: 1, clock=machine.clock) as gov:
+        assert numba.get_num_threads() == 1
+        machine.run(gov, 1.0, IDLE)
+    # 50 ms measured on one thread; both samples (0 and 50 ms) leave 3 cores: on trial, and kept
+    assert [(n, why) for _, n, why in gov.switches] == [(1, "start"), (3, "trial"), (3, "kept: faster")]
+    assert gov.switches[1][0] == pytest.approx(CHECK, abs=0.003)
+    assert machine.calls[-1] == 4  # restored on exit
+
+
+def test_auto_gives_way_after_two_busy_samples_not_one(machine):
+    machine.cores(4)
+    load = FakeLoad([0] * 6 + [1, 0, 0, 2, 2, 2])  # sample k at k x 50 ms
+    with threads.Governor("auto", sample=load, clock=machine.clock) as gov:
+        machine.run(gov, 0.6, IDLE)
+    assert [machine.count_at(t) for t in (0.01, 0.2, 0.32, 0.42, 0.47, 0.52)] == [1, 4, 4, 4, 4, 2]
+    assert whys(gov) == ["start", "trial", "kept: faster", "load"]
+
+
+def test_auto_takes_a_core_back_only_after_a_hold_and_keeps_it_when_faster(machine):
+    machine.cores(2)
+    with threads.Governor("auto", sample=FakeLoad([1] * 10 + [0]), clock=machine.clock) as gov:
+        machine.run(gov, 5.0, IDLE)  # busy for 0.5 s (samples 0-9), then idle
+    ups = [t for t, n, why in gov.switches if why == "trial"]
+    assert len(ups) == 1 and whys(gov) == ["start", "trial", "kept: faster"]
+    # the first idle sample is the 11th (t = 0.5 s); the hold asks for HOLD of them in a row
+    assert (10 + threads.HOLD - 1) * CHECK - 0.003 <= ups[0] < (10 + threads.HOLD) * CHECK + 0.003
+    assert machine.counts[-1] == 2 and gov.iterations[2] > 0.8 * len(machine.counts)
+
+
+def test_more_threads_that_are_not_faster_are_given_back_and_tried_ever_less_often(machine):
+    """The probe sees nothing, but two threads are no faster (a core shared with work it cannot
+    see): every trial fails, and each one doubles the wait before the next."""
+    machine.cores(2)
+    with threads.Governor("auto", sample=lambda: 0, clock=machine.clock) as gov:
+        machine.run(gov, 60.0, {1: 0.0025, 2: 0.0026})
+    trials = [t for t, n, why in gov.switches if why == "trial"]
+    assert "kept: faster" not in whys(gov) and len(trials) >= 6
+    gaps = np.diff(trials)
+    capped = threads.HOLD_MAX * CHECK
+    assert np.all((gaps[1:] > 1.8 * gaps[:-1]) | (gaps[1:] > 0.95 * capped)), gaps
+    assert gov.hold == threads.HOLD_MAX
+    assert gov.iterations[2] < 0.02 * len(machine.counts)
+
+
+def test_load_back_soon_after_a_core_was_taken_doubles_the_hold(machine):
+    """A bursty neighbour (0.6 s busy, 0.55 s idle): its return within the hold doubles it, so
+    auto stops chasing the gaps; a long idle stretch is taken."""
+    machine.cores(2)
+    bursts = ([1] * 12 + [0] * 11) * 20 + [0] * 100
+    with threads.Governor("auto", sample=FakeLoad(bursts), clock=machine.clock) as gov:
+        holds = []
+        for _ in range(len(bursts) // 10):
+            machine.run(gov, 10 * CHECK, IDLE)
+            holds.append(gov.hold)
+    assert whys(gov) == ["start", "trial", "kept: faster", "load", "trial", "kept: faster"]
+    assert max(holds) == 2 * threads.HOLD and gov.hold == 2 * threads.HOLD
+    assert machine.counts[-1] == 2
+
+
+def test_a_trial_cut_short_by_load_counts_as_lost(machine):
+    machine.cores(2)
+    load = FakeLoad([1] * 2 + [0] * threads.HOLD + [1, 1, 1])
+    with threads.Governor("auto", sample=load, clock=machine.clock) as gov:
+        machine.run(gov, (threads.HOLD + 6) * CHECK, {1: 0.001, 2: 0.06})  # long iterations: not yet measured
+    assert whys(gov) == ["start", "trial", "load"]
+    assert gov.hold == 2 * threads.HOLD
+
+
+def test_unknown_load_is_left_to_the_trials(machine):
+    machine.cores(2)
+    with threads.Governor("auto", sample=lambda: None, clock=machine.clock) as gov:
+        machine.run(gov, 1.0, IDLE)
+    assert machine.counts[0] == 1 and machine.counts[-1] == 2
 
 
 def test_governor_keeps_a_fixed_count(monkeypatch):

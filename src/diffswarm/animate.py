@@ -5,8 +5,11 @@ holds the first run's x_{k,i} and v_{k,i} at i = 0, k, 2k, ... (``frame_position
 ``frame_velocities``, coordinate ``frame_iteration``), and every run file holds that run's
 ``target_path`` and ``centroid_path`` at every iteration. A frame shows one panel per algorithm,
 all with the same axes limits, which follow the swarm and the target: the nodes and their
-headings, the target w°(i) and its trajectory, and the centroid's trail. Swarms of
-``density_nodes`` nodes or more are drawn as a 2-D histogram instead of markers.
+headings, the target w°(i), its trail so far and its whole path, and the centroid's trail. Swarms
+of ``density_nodes`` nodes or more are drawn as a 2-D histogram instead of markers. Each algorithm
+has the colour, marker and name of :mod:`diffswarm.style` (those of the figures and the explorer),
+the axes are labelled with their units, and the legend below the panels has an entry for every
+kind of artist drawn.
 
 Figures are ``matplotlib.figure.Figure`` objects on an Agg canvas: no pyplot, no backend is
 chosen. GIFs are written by Pillow; MP4s by the ffmpeg inside the ``imageio-ffmpeg`` package
@@ -24,7 +27,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .algorithms import ALGORITHMS
+from . import style
+from .core.units import DIST
 from .errors import ConfigError, DiffswarmError, OutputExistsError
 
 #: swarms of this many nodes or more are drawn as a density image (2-D histogram)
@@ -37,10 +41,6 @@ DENSITY_BINS = 160
 FORMATS = (".gif", ".mp4")
 
 MAX_FPS = 100.0  # GIF frame durations are whole hundredths of a second
-
-_COLOURS = {"atc": "tab:blue", "proposed": "tab:red", "vss": "tab:green", "selective": "tab:purple",
-            "noncooperative": "tab:gray", "atc-adaptive": "tab:orange", "atc-median": "tab:brown",
-            "atc-trimmed": "tab:olive", "cta": "tab:cyan", "centralized": "k"}
 
 PANEL_INCHES = (4.8, 5.0)  # width, height of one algorithm's panel
 
@@ -137,8 +137,9 @@ def _check_out(out, force):
         raise ConfigError("out", f"must end in .gif or .mp4, got {str(out)!r}")
     if out.is_dir():
         raise OutputExistsError(f"{out} is a folder, not an animation file")
-    if not out.parent.is_dir():
-        raise ConfigError("out", f"the folder {out.parent} does not exist")
+    from .core.outputs import check_file
+
+    check_file(out, "out")  # a missing parent, a parent that is a file, or one nothing can be written in
     if out.exists() and not force:
         raise OutputExistsError(f"{out} exists; pass --force to overwrite")
     return out
@@ -187,10 +188,6 @@ def _fill(a):
     return a[idx]
 
 
-def _label(a):
-    return ALGORITHMS[a].label if a in ALGORITHMS else str(a)
-
-
 class _Scene:
     """One figure (one panel per algorithm) and its artists, redrawn frame by frame by :meth:`show`."""
 
@@ -216,36 +213,44 @@ class _Scene:
         self.panels = []
         axes = self.fig.subplots(1, A, squeeze=False)[0]
         proj = " (x-y projection)" if ds.sizes["dim"] > 2 else ""
+        looks = style.styles(self.algs)
+        tc = style.TARGET["color"]
         for a, ax in zip(self.algs, axes):
-            colour = _COLOURS.get(a, "tab:blue")
+            colour, marker = looks[a]["color"], looks[a]["marker"]
             p = {"ax": ax}
             ax.set_aspect("equal", adjustable="box")
             ax.grid(alpha=0.3)
-            ax.set_title(_label(a) + proj, fontsize=9)
+            ax.set_title(style.label(a) + proj, fontsize=9, color=colour)
+            ax.set_xlabel(f"x ({DIST})", fontsize=8)
+            ax.set_ylabel(f"y ({DIST})", fontsize=8)
             ax.tick_params(labelsize=7)
             j = self.algs.index(a)
             path = self.target[j]
-            ax.plot(path[:, 0], path[:, 1], ls=":", lw=0.8, color="0.5", label="target path")
-            p["target_trail"], = ax.plot([], [], lw=1.2, color="k")
+            ax.plot(path[:, 0], path[:, 1], ls=":", lw=0.8, color="0.5", label="target path (whole run)")
+            p["target_trail"], = ax.plot([], [], lw=1.2, color=tc, label=r"target trail $w^\circ(0..i)$")
             p["centroid_trail"], = ax.plot([], [], lw=1.2, color=colour, alpha=0.8, label="centroid trail")
             if self.density:
                 p["image"] = ax.imshow(np.zeros((2, 2)), origin="lower", cmap="magma_r", interpolation="nearest",
-                                       extent=(0, 1, 0, 1), aspect="auto", zorder=1)
+                                       extent=(0, 1, 0, 1), aspect="auto", zorder=1, label="node density (log)")
                 p["heading"] = ax.quiver([0.0], [0.0], [0.0], [0.0], color=colour, angles="xy", scale_units="width",
                                          scale=8, width=0.012, zorder=4, label="mean heading")
             else:
                 ms = max(2.0, min(14.0, 600 / max(self.N, 1) ** 0.5))
-                p["nodes"] = ax.scatter(np.zeros(self.N), np.zeros(self.N), s=ms, color=colour, zorder=3,
-                                        label="nodes", lw=0)
+                p["nodes"] = ax.scatter(np.zeros(self.N), np.zeros(self.N), s=ms, color=colour, marker=marker, zorder=3,
+                                        label=r"nodes $x_k$", lw=0)
                 p["heading"] = ax.quiver(np.zeros(self.N), np.zeros(self.N), np.zeros(self.N), np.zeros(self.N),
                                          color=colour, angles="xy", scale_units="width", scale=30,
-                                         width=0.004, alpha=0.7, zorder=3)
-            p["target"] = ax.scatter([0.0], [0.0], marker="s", s=50, color="k", zorder=5, label="target w°(i)")
+                                         width=0.004, alpha=0.7, zorder=3, label=r"headings $v_k/|v_k|$")
+            p["target"] = ax.scatter([0.0], [0.0], marker=style.TARGET["marker"], s=50, color=tc, zorder=5,
+                                     label=r"target $w^\circ(i)$")
             p["status"] = ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=7, color="0.3")
             self.panels.append(p)
-        axes[0].legend(fontsize=7, loc="upper left", framealpha=0.8)
+        self.legend = self.fig.legend(handles=_legend_handles(self.panels[0]), loc="lower center", ncols=3 if A == 1 else 6,
+                                      fontsize=7, frameon=False, title="colour and marker: the panel's algorithm",
+                                      title_fontsize=7, markerscale=1.5)
         self.counter = self.fig.suptitle("", fontsize=10)
-        self.fig.subplots_adjust(left=0.06 / A ** 0.5, right=0.99, bottom=0.06, top=0.88, wspace=0.12)
+        self.fig.subplots_adjust(left=0.1 / A ** 0.5, right=0.98, bottom=0.2 if A == 1 else 0.16, top=0.88,
+                                 wspace=0.3)
 
     def show(self, f: int):
         """Draw frame f (an index into the recorded frames)."""
@@ -286,6 +291,28 @@ class _Scene:
         self.counter.set_text(f"iteration i = {i}   (frame {f + 1} / {len(self.its)}, run "
                               f"{self.ds.attrs.get('snapshot_run', 0)}, {self.N} nodes"
                               + (", density" if self.density else "") + ")")
+
+
+def _legend_handles(panel) -> list:
+    """One legend handle per artist of a panel, in drawing order; a quiver and an image (which a
+    legend cannot draw) by a stand-in of their colour, under their own label."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from matplotlib.quiver import Quiver
+
+    ax = panel["ax"]
+    out = []
+    for artist in [*ax.lines, *ax.collections, *ax.images]:
+        name = artist.get_label()
+        if name.startswith("_"):
+            continue
+        if isinstance(artist, Quiver):
+            out.append(Line2D([], [], ls="none", marker=r"$\rightarrow$", ms=9, color=artist.get_facecolor()[0], label=name))
+        elif artist in ax.images:
+            out.append(Patch(color=artist.cmap(0.7), label=name))
+        else:
+            out.append(artist)
+    return out
 
 
 def frame_figure(ds_or_path, frame: int = 0, run: int = 0, *, dpi: int = 80, density_nodes: int = DENSITY_NODES):
@@ -371,16 +398,16 @@ def animate(ds_or_path, out="swarm.gif", run: int = 0, fps: float = 10, force: b
             out = gif
     scene = _Scene(ds, dpi, density_nodes)
     from .core import progress as progress_bar
-    from .core.dataset import write_whole
+    from .core.outputs import write_file
 
     bar = progress_bar.bar(ds.sizes["frame"], "animate", progress)
     try:
-        return write_whole(out, lambda tmp: _write(scene, tmp, fps, dpi, exe, bar))
+        return write_file(out, lambda tmp: _write(scene, tmp, out, fps, dpi, exe, bar))
     finally:
         bar.close()
 
 
-def _write(scene: _Scene, path: Path, fps: float, dpi: int, exe: str | None, bar):
+def _write(scene: _Scene, path: Path, out: Path, fps: float, dpi: int, exe: str | None, bar):
     import matplotlib
     from matplotlib import animation
 
@@ -396,7 +423,7 @@ def _write(scene: _Scene, path: Path, fps: float, dpi: int, exe: str | None, bar
                     writer.grab_frame()
                     bar.update()
         except (OSError, RuntimeError, ValueError) as exc:  # a full disk, a broken ffmpeg pipe
-            raise DiffswarmError(f"could not write {path.name}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+            raise DiffswarmError(f"could not write {out}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
 
 
 def cli_animate(args) -> int:

@@ -2,21 +2,23 @@
 
 Exit status: 0 success; 2 bad input (config, arguments, files; one line on stderr); 3 the
 simulation diverged (the results computed until then are written first).
+
+Options are never abbreviated (``--run 5`` is refused, not taken for ``--runs 5``). The
+simulation modules (numba, xarray) are imported only once the command line and the output
+folder have been checked, so a refusal is quick.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import sys
 from pathlib import Path
 
 from ._version import __version__
-from .core import threads as threads_setting
-from .scenario import overrides, presets
-from .scenario.mobile import Config
-from .scenario import load_config
-from .errors import ConfigError, DiffswarmError, SimulationDiverged
+from .core.outputs import OutputError, OutputSet, check_file, unwritable
+from .errors import ConfigError, DiffswarmError, OutputExistsError, SimulationDiverged
 
 #: the files of a mobile run (plus the world figures of a moving target, faults or adversaries)
 MOBILE_OUTPUTS = ("results.nc", "fig2_msd.png", "fig3_maneuvers.png", "fig4_step_size.png", "fig5_neighbors.png", "summary.md")
@@ -24,8 +26,18 @@ STATIC_OUTPUTS = ("results.nc", "fig_static_msd.png", "summary.md")
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)  # --run 5 must not mean --runs 5
+        super().__init__(*args, **kwargs)
+
     def error(self, message):  # one line, status 2 (argparse prints usage + error otherwise)
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+    def format_help(self):
+        for action in self._actions:  # a help text computed only when shown (it imports the presets)
+            if callable(action.help):
+                action.help = action.help()
+        return super().format_help()
 
 
 class UsageError(DiffswarmError):
@@ -99,8 +111,14 @@ def _parser() -> argparse.ArgumentParser:
     xp.add_argument("--no-browser", action="store_true", help="do not open a browser window")
 
     cp = sub.add_parser("config", help="print a complete, commented config")
-    cp.add_argument("--preset", default="paper", help="one of: " + ", ".join(presets.PRESETS) + ", study (a study file)")
+    cp.add_argument("--preset", default="paper", help=_preset_help)
     return p
+
+
+def _preset_help() -> str:
+    from .scenario import presets
+
+    return "one of: " + ", ".join(presets.PRESETS) + ", study (a study file)"
 
 
 def _execute(out: Path, command: str, force: bool, quiet: bool, compute, write, config_text) -> int:
@@ -109,13 +127,14 @@ def _execute(out: Path, command: str, force: bool, quiet: bool, compute, write, 
     diverged writes what it computed (every other row ran to the end; marked as diverged) and returns 3. An error while writing is one line, and
     the earlier outputs are untouched."""
     from .core import dataset as results
-    from .core.outputs import OutputError, OutputSet
+    from .core import progress
 
     outputs = OutputSet(out, force, command)
     outputs.check()
     status, code = "complete", 0
     try:
-        ds = compute()
+        with progress.one_bar(f"diffswarm {command}", not quiet):  # the scenario and its baselines: one count
+            ds = compute()
     except SimulationDiverged as exc:
         print(f"diffswarm: error: {exc}; writing the results (diverged rows +inf from their divergence) to {out}", file=sys.stderr)
         ds, status, code = exc.partial, f"diverged at iteration {exc.iteration}", 3
@@ -139,6 +158,8 @@ def _execute(out: Path, command: str, force: bool, quiet: bool, compute, write, 
 
 def _overridden(cfg, args, **kw):
     """The scenario after --runs, --iterations, --seed and --set (errors name the option)."""
+    from .scenario import overrides
+
     try:
         return overrides.apply(cfg, runs=args.runs, iterations=args.iterations, seed=args.seed, sets=args.set, **kw)[0]
     except ConfigError as exc:
@@ -149,7 +170,7 @@ def _overridden(cfg, args, **kw):
         raise UsageError(f"{opt}: {str(exc).split(': ', 1)[1]}") from None
 
 
-def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool, base_dir: Path | None = None,
+def _run_mobile(cfg, out: Path, force: bool, quiet: bool, base_dir: Path | None = None,
                 formats=("png",), dpi: int = 120) -> int:
     """The scenario, and for a moving target, faults or adversaries also its baselines (the same
     seed without the change: diffswarm.pursuit) and their figures."""
@@ -160,7 +181,7 @@ def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool, base_dir: Path
 
     def compute():
         ds = simulate(cfg, keep_runs=True, progress=not quiet, base_dir=base_dir)
-        baselines.update(pursuit.baselines(cfg, simulate, progress=not quiet, base_dir=base_dir))
+        baselines.update(pursuit.baselines(cfg, simulate, progress=not quiet, base_dir=base_dir, keep_runs=True))
         return ds
 
     def write(ds, folder):
@@ -172,13 +193,15 @@ def _run_mobile(cfg: Config, out: Path, force: bool, quiet: bool, base_dir: Path
 
 
 def _run_static(path: str, args) -> int:
-    from .plots import save, static_figure, tracking_figure
+    formats, dpi = _figure_options(args)
+    from .scenario import load_config
     from .scenario.static import StaticConfig
+
+    cfg = _overridden(load_config(path, StaticConfig), args)  # a bad file is refused before matplotlib loads
+    from .plots import save, static_figure, tracking_figure
     from .static import simulate_static, tracking_sweep
     from .summary import static_summary, tracking_summary
 
-    formats, dpi = _figure_options(args)
-    cfg = _overridden(load_config(path, StaticConfig), args)
     out, force, quiet = Path(args.out), args.force, args.quiet
     tracking = cfg.data.q2 > 0  # a random walk of w°: also MSD against the step size
     sweep = {}
@@ -221,16 +244,12 @@ def _figure_options(args):
 
 def _sweep(args) -> int:
     """diffswarm sweep: run (or resume) a study, then write its figures and summary.md."""
-    from .study import execute, store
-    from .study.spec import load_study
-
     if args.status is not None:
         if args.study is not None:
             raise UsageError("--status takes the study folder only (no study file)")
-        st = store.status(Path(args.status))
-        state = "running" if st["active"] else "not running"
-        print(f"{args.status}: {st['done']} of {st['total']} tasks done, {st['running']} in flight (submitted to the workers), "
-              f"{st['left']} left ({state})")
+        from .study import store
+
+        _print(status_text(args.status, store.status(Path(args.status)), store.RUNNING) + "\n")
         return 0
     if args.study is None:
         raise UsageError("the study file is missing (diffswarm sweep STUDY.toml --out DIR)")
@@ -240,18 +259,24 @@ def _sweep(args) -> int:
         raise UsageError(f"--format: must be a comma-separated list of {', '.join(FORMATS)}, got {args.format!r}")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers: must be an integer >= 1, got {args.workers}")
-    threads = _threads_option(args.threads)
-    if args.executor not in execute.EXECUTORS:
-        raise UsageError(f"--executor: must be one of {', '.join(execute.EXECUTORS)}, got {args.executor!r}")
+    if args.executor not in EXECUTORS:
+        raise UsageError(f"--executor: must be one of {', '.join(EXECUTORS)}, got {args.executor!r}")
     if args.executor == "inline" and (args.workers is not None or args.scheduler is not None):
         raise UsageError(f"{'--workers' if args.workers is not None else '--scheduler'}: needs --executor processes or dask")
     if args.scheduler is not None and args.executor != "dask":
         raise UsageError("--scheduler: needs --executor dask")
-    study = load_study(args.study)
     out = Path(args.out) if args.out else Path(args.study).with_suffix("")
+    _check_study_folder(out, args.resume, args.force)
+    threads = _threads_option(args.threads)
+    from .study import execute, store
+    from .study.spec import load_study
+
+    study = load_study(args.study)
     try:
         info = execute.run(study, out, args.executor, resume=args.resume, force=args.force, workers=args.workers,
                            scheduler=args.scheduler, threads=threads, progress=not args.quiet)
+        ds = store.open_study(out, runs=True)
+        written = _write_study_outputs(ds, out, formats)
     except (KeyboardInterrupt, SystemError) as exc:
         if isinstance(exc, SystemError) and not _interrupted(exc):
             raise
@@ -259,18 +284,97 @@ def _sweep(args) -> int:
         where = f"; {st['done']} of {st['total']} tasks are done: continue with --resume" if st else ""
         print(f"diffswarm: interrupted{where}", file=sys.stderr)
         return 130
-    ds = store.open_study(out, runs=True)
-    written = _write_study_outputs(ds, out, formats)
+    except OSError as exc:
+        if exc.filename is None:  # not about a file (a lost connection to a scheduler, ...)
+            raise
+        st = store.status(out) if store.is_study(out) else None
+        kept = f"; {st['done']} of {st['total']} tasks are done and kept: --resume continues" if st else ""
+        raise OutputError(f"cannot write the study in {out}: {exc.strerror or exc} ({exc.filename}){kept}") from None
     if not args.quiet:
         print(f"study: {info['computed']} task(s) computed, {info['skipped']} already done, {info['seconds']:.1f} s; "
               f"wrote {out / store.ZARR}, summary.md and {len(written)} figure(s) to {out}/", file=sys.stderr)
     return 0
 
 
+#: the executors of `diffswarm sweep` (diffswarm.study.execute.EXECUTORS, named here so that
+#: checking --executor imports nothing; a test holds the two equal)
+EXECUTORS = ("inline", "processes", "dask")
+#: the metadata file that makes a folder a study (diffswarm.study.store.META; tested equal)
+STUDY_META = "study.json"
+
+
+def _check_out(args) -> None:
+    """Refuse the --out of reproduce, run or static before anything is imported or computed."""
+    OutputSet(Path(args.out), args.force, args.command).check()
+
+
+def _check_study_folder(out: Path, resume: bool, force: bool) -> None:
+    """Refuse, before the study is read, a study folder that is a file, that holds a study
+    without --resume or --force, or that cannot be made or written."""
+    if out.exists() and not out.is_dir():
+        raise OutputExistsError(f"{out} exists and is a file, not a study folder")
+    if (out / STUDY_META).is_file() and not (resume or force):
+        raise OutputExistsError(f"{out} holds a study; pass --resume to continue it or --force to start over")
+    reason = unwritable(out)
+    if reason:
+        raise OutputError(f"cannot write the study folder {out}: {reason}")
+
+
+def status_text(folder, st: dict, running_file: str = "running.json") -> str:
+    """The line of ``diffswarm sweep --status``: how many tasks are done, running and left
+    (not started), and whether anything is computing the study.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The study folder.
+    st : dict
+        :func:`diffswarm.study.store.status` of it.
+    running_file : str, optional
+        The name of the file a running study writes (``running.json``).
+
+    Returns
+    -------
+    str
+        One line, without the newline.
+    """
+    done, total, running, left = st["done"], st["total"], st["running"], st["left"]
+    head = f"{folder}: {done} of {total} tasks done, {running} running, {left} left (not started)"
+    if st["active"]:
+        return head + "; a process is computing the study now"
+    if done == total:
+        return head + "; the study is complete"
+    stale = ""
+    try:
+        r = json.loads((Path(folder) / running_file).read_text(encoding="utf-8"))
+        stale = f" (its {running_file} names process {r['pid']}, which has ended: the tasks it had started count as left)"
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    return head + f"; nothing is computing it{stale}: continue with diffswarm sweep STUDY.toml --out {folder} --resume"
+
+
+def _print(text: str) -> None:
+    """Write to stdout; a stdout that cannot take it (a full disk, a closed pipe) is one line."""
+    try:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    except OSError as exc:
+        try:  # so that Python's own flush at exit does not fail again with a traceback
+            import os
+
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except (OSError, ValueError, AttributeError):
+            pass
+        raise OutputError(f"cannot write to standard output: {exc.strerror or exc}") from None
+
+
 def _threads_option(value):
     """--threads N|auto (None: not given)."""
     if value is None:
         return None
+    from .core import threads as threads_setting
+
     try:
         return threads_setting.parse(value, "--threads")
     except ConfigError as exc:
@@ -295,8 +399,12 @@ def _write_study_outputs(ds, out: Path, formats) -> list:
     tmp = out / ".figures.tmp"
     shutil.rmtree(tmp, ignore_errors=True)  # what an interrupted earlier write left
     tmp.mkdir()
-    paths = figures.write_figures(ds, tmp, formats)
-    (tmp / "summary.md").write_text(report.summary(ds), encoding="utf-8")
+    try:
+        paths = figures.write_figures(ds, tmp, formats)
+        (tmp / "summary.md").write_text(report.summary(ds), encoding="utf-8")
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)  # no half-written figure is left
+        raise
     final = []
     keep = {p.name for p in paths} | {"summary.md"}
     for p in store_outputs(out):  # figures of an earlier run of the study that this one does not draw
@@ -314,11 +422,15 @@ def _simulation(args) -> int:
     """diffswarm reproduce | run | static."""
     if args.command == "reproduce":
         formats, dpi = _figure_options(args)
+        from .scenario import presets
+
         algs = ["atc", "proposed"] + (["vss", "selective", "noncooperative"] if args.ablations else [])
         cfg = _overridden(presets.paper().replace(**{"simulation.algorithms": algs}), args)  # --set may change them
         return _run_mobile(cfg, Path(args.out), args.force, args.quiet, formats=formats, dpi=dpi)
     if args.command == "run":
         formats, dpi = _figure_options(args)
+        from .scenario import load_config
+
         cfg = _overridden(load_config(args.config), args)
         return _run_mobile(cfg, Path(args.out), args.force, args.quiet, Path(args.config).resolve().parent, formats, dpi)
     return _run_static(args.config, args)
@@ -344,18 +456,26 @@ def main(argv=None) -> int:
             if args.preset == "study":
                 from .study import example
 
-                sys.stdout.write(example())
+                _print(example())
                 return 0
+            from .scenario import presets
+
             if args.preset not in presets.PRESETS:
                 raise UsageError(f"--preset: must be one of {', '.join(presets.PRESETS)}, study; got {args.preset!r}")
-            sys.stdout.write(presets.PRESETS[args.preset]().to_toml(comments=True))
+            _print(presets.PRESETS[args.preset]().to_toml(comments=True))
             return 0
         if args.command in ("reproduce", "run", "static"):
-            with threads_setting.use(_threads_option(args.threads)):
+            _figure_options(args)  # the quick refusals first: options, then --out (imports nothing heavy)
+            _check_out(args)
+            threads = _threads_option(args.threads)
+            from .core import threads as threads_setting
+
+            with threads_setting.use(threads):
                 return _simulation(args)
         if args.command == "sweep":
             return _sweep(args)
         if args.command == "animate":
+            check_file(args.out, "--out")  # before the results are read and the frames drawn
             from .animate import cli_animate
 
             return cli_animate(args)

@@ -13,6 +13,10 @@ CSV (:func:`to_csv`): one row per element of every variable, with the columns ``
 column per dimension of the Dataset (algorithm, iteration, run, ...; empty where the
 variable has no such dimension), ``value`` and ``units``. Variables without an iteration
 dimension (capture, steady states, positions, A, ...) are rows too, with an empty iteration.
+The ``units`` column is text in every row, so that a reader in chunks (pandas' ``read_csv``)
+never takes a stretch of it for numbers or for missing values: the dimensionless unit ("1" in
+the Dataset, the CF convention) is written ``dimensionless``, and a variable without units
+``unspecified`` (:func:`csv_units`).
 """
 
 from __future__ import annotations
@@ -23,7 +27,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .core.dataset import check_writable, load, write_whole
+from .core.dataset import check_writable, load
+from .core.outputs import check_file, write_file
 from .core.units import lookup
 from .errors import ConfigError, OutputExistsError
 
@@ -102,13 +107,12 @@ def _export(source, path, to, force, fields) -> Path:
         raise ConfigError(out_field, f"{out} is the results file itself; choose another output file")
     if out.is_dir():
         raise OutputExistsError(f"{out} is a folder, not a file")
-    if not out.parent.is_dir():
-        raise ConfigError(out_field, f"the folder {out.parent} does not exist")
     if path is not None and out.suffix.lower() != "." + to:
         raise ConfigError(out_field, f"a {to} export is written to a .{to} file, got {out.name!r}")
+    check_file(out, out_field)
     check_writable([out], force)
     write = to_mat if to == "mat" else to_csv
-    return write_whole(out, lambda tmp: write(ds, tmp))
+    return write_file(out, lambda tmp: write(ds, tmp))
 
 
 def read_results(path: Path, field: str = "results") -> xr.Dataset:
@@ -276,6 +280,38 @@ def csv_columns(ds: xr.Dataset) -> list:
     return lead + [d for d in ds.dims if d not in lead]
 
 
+#: units the CSV spells out, as the Dataset's spelling would read back as a number or as missing
+CSV_UNITS = {"1": "dimensionless", "": "unspecified"}
+
+#: cells pandas reads as missing by default (besides the empty one)
+_NA_TEXT = {"#n/a", "#n/a n/a", "#na", "-1.#ind", "-1.#qnan", "-nan", "1.#ind", "1.#qnan", "<na>", "n/a", "na",
+            "null", "nan", "none"}
+
+
+def csv_units(units) -> str:
+    """The text of the CSV's ``units`` column for a variable's ``units``: as it is, except
+    that it is never empty, a number or a missing-value marker (see :data:`CSV_UNITS`).
+
+    Parameters
+    ----------
+    units : str or None
+        The variable's units (``attrs['units']``).
+
+    Returns
+    -------
+    str
+        The text written.
+    """
+    text = "" if units is None else str(units).strip()
+    if text in CSV_UNITS:
+        return CSV_UNITS[text]
+    try:
+        float(text)
+    except ValueError:
+        return f"units {text}" if text.lower() in _NA_TEXT else text
+    return f"units {text}"  # a bare number would read as one
+
+
 def to_csv(ds: xr.Dataset, path) -> None:
     """Write ``ds`` as a tidy CSV: one row per element of every data variable (see the module's
     docstring for the columns). Floats are written so that they read back exactly.
@@ -297,7 +333,7 @@ def to_csv(ds: xr.Dataset, path) -> None:
     first = True
     with open(path, "w", encoding="utf-8", newline="") as f:
         for name, var in ds.data_vars.items():
-            units = var.attrs.get("units") or (lookup(str(name), kind) or ("", ""))[1]
+            units = csv_units(var.attrs.get("units") or (lookup(str(name), kind) or ("", ""))[1])
             n = var.size
             frame = {"variable": np.full(n, str(name), dtype=object)}
             grids = np.meshgrid(*[np.arange(var.sizes[d]) for d in var.dims], indexing="ij") if var.dims else []
@@ -314,4 +350,4 @@ def to_csv(ds: xr.Dataset, path) -> None:
             first = False
 
 
-__all__ = ["FORMATS", "cli_export", "export", "matlab_names", "read_results", "to_csv", "to_mat"]
+__all__ = ["CSV_UNITS", "FORMATS", "cli_export", "csv_units", "export", "matlab_names", "read_results", "to_csv", "to_mat"]

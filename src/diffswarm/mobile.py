@@ -576,7 +576,7 @@ def dataset(out: Outcome, points: Sequence[Config], run_ids, keep_runs: bool) ->
     cfg = points[0]
     T = cfg.simulation.iterations
     dims = ("point", "algorithm", "run", "iteration")
-    data = curve_variables(out.curves.values, CURVE_DOCS, dims, keep_runs)
+    data = curve_variables(out.curves.values, CURVE_DOCS, dims, keep_runs, se=("msd", "neighbors", "step_size"))
     data.update(tracking_variables(out.curves.values["centroid_distance"], out.curves.values["lag"], cfg.target.capture_radius))
     data["diverged_at"] = (("point", "algorithm", "run"), out.curves.diverged_at,
                            {"long_name": "iteration at which the run diverged (-1: it did not)"})

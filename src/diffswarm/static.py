@@ -136,8 +136,8 @@ def resolve(cfg: StaticConfig, base_dir: Path | None = None) -> Network:
     cfg.faults.check_nodes(N, "the graph's node count")
     cfg.adversaries.check_nodes(N, M, "the graph's node count", "data.taps")
     table = table_of(adj)
+    var = theory.noise_measure(mu, sv, su, M, dat.regressors)[None]  # gamma_l^2 = mu_l^2 sigma_l^2 Tr R_l
     su = theory.regressor_variances(su, M, dat.regressors)
-    var = (mu**2 * sv * su * M)[None]  # gamma_l^2 = mu_l^2 sigma_l^2 Tr R_l
     rule = st.combination if st.combination != ADAPTIVE_RULE else "uniform"  # the adaptive rule starts uniform
     A = as_matrix(*combination_weights(rule, table, var), table)
     C = np.eye(N) if st.data_rule is None else as_matrix(*combination_weights(st.data_rule, table, var), table)

@@ -11,6 +11,13 @@ w~ = w° - w, stacked as col{w~_k}; network MSD = (1/N) sum_k E||w~_k||^2.
   regressors R_l = sigma_{u,l}^2 I, with its transient and steady state (:class:`ExactRecursion`).
 - :func:`mean_error` — the exact mean recursion (3.4); :func:`check_stability` — spectral radii.
 - :func:`velocity_fixed_point` — the centre-of-gravity velocity diffusion's limit (3.5).
+- :func:`combination_matrix` — A (or a data-sharing C) of any combination rule on a graph, the
+  matrix a static simulation uses, so no simulation is needed to get it.
+
+Inputs. Every function that takes A or C checks them (:func:`check_weights`): A must be
+left-stochastic (a_lk >= 0, every column sums to 1 within round-off) and C nonnegative (its sums
+are free, model.md E13), both N x N with the N of the other inputs and finite; a ValueError names
+the matrix, the entry or column and its value.
 - Tracking: ``Q=`` on :func:`single_node`, :func:`lyapunov_msd`, :func:`exact_msd` and
   :class:`ExactRecursion` adds a random walk w°(i) = w°(i-1) + q_i, q_i ~ N(0, Q) iid, independent
   of data and noise, w°(-1) = w°; :func:`first_order_tracking_msd` is its tier 1 and
@@ -42,21 +49,27 @@ q_i is zero-mean and independent of w~_{i-1} and of the data at i, so for every 
 W_i = T(W_{i-1} + (1 1^T) kron Q) with T the Q = 0 affine map, and the mean recursion is unchanged.
 """
 
-from __future__ import annotations
+# every import is private (underscored), so that the module's namespace is its API (__all__)
+import functools as _functools
+import inspect as _inspect
+from dataclasses import dataclass as _dataclass
 
-from dataclasses import dataclass
+import numpy as _np
+from scipy import linalg as _linalg
 
-import functools
-import inspect
+from .errors import DiffswarmError as _DiffswarmError
+from .stages.orders import ORDERS as _ORDERS, Recursion as _Recursion
 
-import numpy as np
-import scipy.linalg
+__all__ = [
+    "UnstableError", "SingleNode", "MSDResult", "TrackingStep", "ExactRecursion",
+    "single_node", "first_order_msd", "first_order_tracking_msd", "error_recursion", "error_recursion_radius",
+    "lyapunov_msd", "exact_msd", "mean_error", "check_stability", "optimal_tracking_step", "velocity_fixed_point",
+    "combination_matrix", "noise_measure", "perron_vector", "isotropic", "regressor_variances",
+    "check_weights", "checked",
+]
 
-from .errors import DiffswarmError
-from .stages.orders import ORDERS, Recursion
 
-
-class UnstableError(DiffswarmError):
+class UnstableError(_DiffswarmError):
     """The error recursion is not (mean or mean-square) stable: a spectral radius is >= 1."""
 
 
@@ -64,18 +77,24 @@ class UnstableError(DiffswarmError):
 # 3.1 single node
 
 
-@dataclass(frozen=True)
+@_dataclass(frozen=True)
 class SingleNode:
-    """Single-node LMS in closed form (:func:`single_node`): MSD_i = rho MSD_{i-1} + b.
+    """Single-node LMS in closed form (model.md 3.1), as :func:`single_node` returns it: the exact
+    MSD recursion MSD_i = rho MSD_{i-1} + b, its steady state and the mean's contraction factor.
+
+    Every value is linear (not dB); :meth:`transient` gives the curve from any ||w~_{-1}||^2.
+    With a random walk Q, b already includes the walk (b + rho Tr Q) and msd is the tracking MSD.
 
     Attributes
     ----------
-    rho, b : float
-        The MSD recursion MSD_i = rho MSD_{i-1} + b.
+    rho : float
+        The MSD's contraction factor, < 1 (mean-square stable).
+    b : float
+        The MSD added per iteration (noise, and the walk when there is one).
     msd : float
-        The steady state b / (1 - rho).
+        The steady-state MSD b / (1 - rho).
     mean_factor : float
-        E w~_i = mean_factor E w~_{i-1}.
+        E w~_i = mean_factor E w~_{i-1} (1 - mu sigma_u^2, 1 - mu/M or 1 - mu).
     """
 
     rho: float
@@ -83,20 +102,22 @@ class SingleNode:
     msd: float
     mean_factor: float
 
-    def transient(self, msd_initial: float, iterations: int) -> np.ndarray:
+    def transient(self, msd_initial: float, iterations: int) -> _np.ndarray:
         """MSD_i = rho^{i+1}(||w~_{-1}||^2 - MSD_inf) + MSD_inf, i = 0..iterations-1.
 
         Parameters
         ----------
         msd_initial : float
-            ||w~_{-1}||^2.
+            ||w~_{-1}||^2 (||w°||^2 from w_{-1} = 0).
         iterations : int
+            Length of the curve.
 
         Returns
         -------
         (iterations,) ndarray
+            MSD_0, ..., MSD_{iterations-1} (linear).
         """
-        i = np.arange(iterations)
+        i = _np.arange(iterations)
         return self.rho ** (i + 1) * (msd_initial - self.msd) + self.msd
 
 
@@ -105,26 +126,103 @@ class SingleNode:
 # each naming the function and the argument
 
 
-def _numeric(fn, name, value):
+def _as_float(fn, name, value):
     if isinstance(value, (str, bytes, bool)) or value is None:
         raise TypeError(f"{fn}: {name} must be a number or an array of numbers, got {value!r}")
     try:
-        x = np.asarray(value, dtype=float)
+        return _np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise TypeError(f"{fn}: {name} must be a number or an array of numbers, got {type(value).__name__}") from None
-    if not np.isfinite(x).all():
+
+
+def _numeric(fn, name, value):
+    x = _as_float(fn, name, value)
+    if not _np.isfinite(x).all():
         raise ValueError(f"{fn}: {name} must be finite")
     return x
 
 
-def _check_arguments(fn, args: dict) -> None:
-    N = None
+# a column sum of A passes within _SUM_TOL per node (at least 100 nodes' worth, 1e-10): the round-off
+# of summing N weights is ~N eps = 2.2e-16 N, so only matrices that are not stochastic are refused
+_SUM_TOL = 1e-12
+
+_LEFT_STOCHASTIC = "must be left-stochastic: a_lk >= 0, sum_l a_lk = 1 (column k holds node k's weights)"
+
+
+def _sum_tol(N: int) -> float:
+    return _SUM_TOL * max(N, 100)
+
+
+def check_weights(fn: str, A=None, C=None, *, N: int | None = None) -> int | None:
+    """Check a combination matrix A and a data-sharing matrix C (model.md 3.3, E13) for theory function ``fn``.
+
+    A must be square, finite and left-stochastic: a_lk >= 0 and every column sums to 1 within
+    round-off (1e-12 per node, at least 1e-10). C must be square, finite and nonnegative;
+    its rows or columns need not sum to 1 (the theory holds for any nonnegative C; the seed's
+    C is left-stochastic, Sayed's right-stochastic). Both must have the same N, and ``N`` if given.
+    Every theory function that takes A or C calls this (through :func:`checked`).
+
+    Parameters
+    ----------
+    fn : str
+        The function named in the messages.
+    A, C : (N, N) array_like, optional
+        The matrices (None: not checked).
+    N : int, optional
+        The number of nodes they must have.
+
+    Returns
+    -------
+    int or None
+        N (None when neither matrix nor ``N`` is given).
+
+    Raises
+    ------
+    TypeError
+        When a matrix is not numeric.
+    ValueError
+        Naming the matrix, the entry or column and its value: a wrong shape, a non-finite or
+        negative entry, or a column of A that does not sum to 1.
+    """
+    for name, W in (("A", A), ("C", C)):
+        if W is None:
+            continue
+        x = _as_float(fn, name, W)
+        if x.ndim != 2 or x.shape[0] != x.shape[1] or (N is not None and x.shape[0] != N):
+            raise ValueError(f"{fn}: {name} must be an N x N matrix{f' with N = {N}' if N else ''}, got shape {x.shape}")
+        N = x.shape[0]
+        rule = f"A {_LEFT_STOCHASTIC}" if name == "A" else "C must be nonnegative: c_lk >= 0 (its rows and columns need not sum to 1)"
+        for bad, what in ((~_np.isfinite(x), f"{name} must be finite"), (x < -_sum_tol(N), f"it is negative; {rule}")):
+            where = _np.argwhere(bad)
+            if where.size:
+                l, k = where[0]
+                raise ValueError(f"{fn}: {name}[{l}, {k}] = {x[l, k]:.6g}; {what}")
+        if name == "A":
+            _check_columns(fn, x)
+    return N
+
+
+def _check_columns(fn: str, A) -> None:
+    """ValueError naming the first column of A (nonnegative) that does not sum to 1, and how many do not."""
+    N = A.shape[0]
+    s = A.sum(axis=0)
+    bad = _np.flatnonzero(~(_np.abs(s - 1) <= _sum_tol(N)))
+    if not bad.size:
+        return
+    k = bad[0]
+    more = f" ({bad.size - 1} more column{'s' if bad.size > 2 else ''} do{'' if bad.size > 2 else 'es'} not sum to 1)" if bad.size > 1 else ""
+    if _np.all(_np.abs(A.sum(axis=1) - 1) <= _sum_tol(N)):
+        hint = "; its rows sum to 1 instead: pass A.T (A[l, k] is the weight node k gives to node l)"
+    else:
+        hint = "; theory.combination_matrix(adjacency, rule) builds A from a graph"
+    raise ValueError(f"{fn}: A's column {k} sums to {s[k]:.12g}{more}; A {_LEFT_STOCHASTIC}{hint}")
+
+
+def _check_arguments(fn, args: dict, N: int | None = None) -> None:
     for name in ("A", "C"):
-        if name in args:
-            x = _numeric(fn, name, args[name])
-            if x.ndim != 2 or x.shape[0] != x.shape[1] or (N is not None and x.shape[0] != N):
-                raise ValueError(f"{fn}: {name} must be an N x N matrix{f' with N = {N}' if N else ''}, got shape {x.shape}")
-            N = x.shape[0]
+        if name in args and args[name] is None:
+            _numeric(fn, name, None)  # TypeError: None is not a matrix
+    N = check_weights(fn, args.get("A"), args.get("C"), N=N)
     for name, lo, strict in (("mu", 0.0, False), ("sigma_u2", 0.0, True), ("sigma_v2", 0.0, False)):
         if name in args and args[name] is not None:
             x = _numeric(fn, name, args[name])
@@ -136,7 +234,7 @@ def _check_arguments(fn, args: dict) -> None:
                 raise ValueError(f"{fn}: mu must be > 0 at some node (0 marks an uninformed node), got all zeros")
     if "M" in args:
         M = args["M"]
-        if isinstance(M, bool) or not isinstance(M, (int, np.integer)):
+        if isinstance(M, bool) or not isinstance(M, (int, _np.integer)):
             raise TypeError(f"{fn}: M must be an integer (the number of taps), got {M!r}")
         if M < 1:
             raise ValueError(f"{fn}: M must be >= 1, got {M}")
@@ -150,14 +248,14 @@ def _check_arguments(fn, args: dict) -> None:
         raise ValueError(f"{fn}: regressor must be 'gaussian', 'sphere' or 'identity', got {args['regressor']!r}")
 
 
-def _order_recursion(fn: str, order) -> Recursion:
+def _order_recursion(fn: str, order) -> _Recursion:
     """The :class:`Recursion` that the update order named ``order`` declares, read from the
     registry now (orders registered after import count); ValueError naming ``fn`` otherwise."""
     if not isinstance(order, str):
         raise TypeError(f"{fn}: order must be the name of a registered update order, got {order!r}")
-    entry = ORDERS.get(order)
+    entry = _ORDERS.get(order)
     if entry is None:
-        names = ", ".join(n for n, o in ORDERS.items() if o.recursion is not None)
+        names = ", ".join(n for n, o in _ORDERS.items() if o.recursion is not None)
         raise ValueError(f"{fn}: order {order!r} is not a registered update order (registered with a recursion: {names})")
     if entry.recursion is None:
         raise ValueError(f"{fn}: order {order!r} declares no error recursion: the LMS theory does not describe it")
@@ -177,9 +275,9 @@ def checked(fn):
     callable
         ``fn`` raising TypeError/ValueError, naming itself and the argument, on a bad argument.
     """
-    sig = inspect.signature(fn)
+    sig = _inspect.signature(fn)
 
-    @functools.wraps(fn)
+    @_functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
             bound = sig.bind(*args, **kwargs)
@@ -237,7 +335,7 @@ def single_node(mu: float, *, M: int, sigma_u2: float, sigma_v2: float, regresso
     if not rho < 1:
         raise UnstableError(f"single-node LMS is mean-square unstable: rho = {rho:.4g} >= 1 (mu = {mu:g})")
     if Qw is not None:
-        b = b + rho * float(np.trace(Qw))  # the walk enters before the update, so it is filtered by rho
+        b = b + rho * float(_np.trace(Qw))  # the walk enters before the update, so it is filtered by rho
     return SingleNode(rho=rho, b=b, msd=b / (1 - rho), mean_factor=mean)
 
 
@@ -245,7 +343,8 @@ def single_node(mu: float, *, M: int, sigma_u2: float, sigma_v2: float, regresso
 # helpers
 
 
-def perron_vector(A: np.ndarray) -> np.ndarray:
+@checked
+def perron_vector(A: _np.ndarray) -> _np.ndarray:
     """The Perron vector p: A p = p, 1^T p = 1 (A left-stochastic and primitive).
 
     Parameters
@@ -257,35 +356,36 @@ def perron_vector(A: np.ndarray) -> np.ndarray:
     (N,) ndarray
         The eigenvector for the eigenvalue nearest 1, normalised to sum 1.
     """
-    vals, vecs = np.linalg.eig(np.asarray(A, float))
-    p = np.real(vecs[:, np.argmin(np.abs(vals - 1))])
+    vals, vecs = _np.linalg.eig(_np.asarray(A, float))
+    p = _np.real(vecs[:, _np.argmin(_np.abs(vals - 1))])
     return p / p.sum()
 
 
 def _vec(x, N, name):
     """One value per node: a scalar or a one-element list/array is broadcast to N."""
-    x = np.asarray(x, float)
-    x = np.full(N, float(x.reshape(-1)[0])) if x.ndim == 0 or x.shape == (1,) else x
+    x = _np.asarray(x, float)
+    x = _np.full(N, float(x.reshape(-1)[0])) if x.ndim == 0 or x.shape == (1,) else x
     if x.shape != (N,):
         raise ValueError(f"{name} must be a scalar, one value, or one value per node ({N}), got shape {x.shape}")
     return x
 
 
-def _network(rec: Recursion, A, C, mu):
+def _network(rec: _Recursion, A, C, mu):
     """(A, C, mu) as float arrays, mu one value per node, after the recursion's ``network`` map."""
-    A, C = np.asarray(A, float), np.asarray(C, float)
+    A, C = _np.asarray(A, float), _np.asarray(C, float)
     N = A.shape[0]
     mu = _vec(mu, N, "mu")
     if rec.network is not None:
         A, C, mu = rec.network(A, C, mu)
-        A, C = np.asarray(A, float), np.asarray(C, float)
+        A, C = _np.asarray(A, float), _np.asarray(C, float)
         if A.shape != (N, N) or C.shape != (N, N):
             raise ValueError(f"a recursion's network must return N x N matrices A and C (N = {N}), got {A.shape} and {C.shape}")
+        check_weights("a recursion's network map", A, C)  # the recursion is written for a left-stochastic A
         mu = _vec(mu, N, "mu")
     return A, C, mu
 
 
-def _form(rec: Recursion) -> str:
+def _form(rec: _Recursion) -> str:
     """'outer' (Y is X, Z = I: B_i = X (I - M R_i)), 'inner' (Y = I, Z is X: B_i = (I - M R_i) X)
     or 'general', read from the declaration strings (functions are never called for this)."""
     decl = (rec.X, rec.Y, rec.Z)
@@ -298,37 +398,37 @@ def _form(rec: Recursion) -> str:
     return "general"
 
 
-def _walk_covariance(Q, M: int) -> np.ndarray | None:
+def _walk_covariance(Q, M: int) -> _np.ndarray | None:
     """The random-walk covariance as a symmetric PSD M x M array, or None for no walk (None, 0, a zero matrix).
 
     A scalar q means Q = q I_M."""
     if Q is None:
         return None
     try:
-        Q = np.asarray(Q, float)
+        Q = _np.asarray(Q, float)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"Q must be None, a scalar or an {M} x {M} matrix: {exc}") from None
-    if not np.all(np.isfinite(Q)):
+    if not _np.all(_np.isfinite(Q)):
         raise ValueError("Q must be finite")
     if Q.ndim == 0:
         if Q < 0:
             raise ValueError(f"the random-walk variance Q must be >= 0, got {float(Q):g}")
-        return None if Q == 0 else float(Q) * np.eye(M)
+        return None if Q == 0 else float(Q) * _np.eye(M)
     if Q.shape != (M, M):
         raise ValueError(f"Q must be a scalar or an {M} x {M} matrix (M = {M}), got shape {Q.shape}")
-    scale = float(np.max(np.abs(Q)))
+    scale = float(_np.max(_np.abs(Q)))
     if scale == 0:
         return None
-    if np.max(np.abs(Q - Q.T)) > 1e-12 * scale:
+    if _np.max(_np.abs(Q - Q.T)) > 1e-12 * scale:
         raise ValueError("Q must be symmetric")
     Q = 0.5 * (Q + Q.T)
-    lam = float(np.min(np.linalg.eigvalsh(Q)))
+    lam = float(_np.min(_np.linalg.eigvalsh(Q)))
     if lam < -1e-12 * scale:
         raise ValueError(f"Q must be positive semidefinite, its smallest eigenvalue is {lam:.4g}")
     return Q
 
 
-def regressor_variances(sigma_u2, M: int, regressor: str) -> np.ndarray:
+def regressor_variances(sigma_u2, M: int, regressor: str) -> _np.ndarray:
     """Per-node sigma_{u,l}^2 with R_l = sigma_{u,l}^2 I: as given (Gaussian), 1/M (unit sphere), 1 (identity).
 
     Parameters
@@ -342,10 +442,121 @@ def regressor_variances(sigma_u2, M: int, regressor: str) -> np.ndarray:
     (N,) ndarray
     """
     if regressor == "sphere":
-        return np.full_like(sigma_u2, 1.0 / M)
+        return _np.full_like(sigma_u2, 1.0 / M)
     if regressor == "identity":
-        return np.ones_like(sigma_u2)
+        return _np.ones_like(sigma_u2)
     return sigma_u2
+
+
+# ----------------------------------------------------------------------------------------------
+# combination matrices from a graph (model.md 4), the A and C a static simulation uses
+
+
+def noise_measure(mu, sigma_v2, sigma_u2, M: int, regressor: str = "gaussian") -> _np.ndarray:
+    """gamma_l^2 = mu_l^2 sigma_{v,l}^2 Tr R_l (model.md 4), the per-node noise that the
+    variance-based combination rules weigh, with R_l of :func:`regressor_variances`.
+
+    Parameters
+    ----------
+    mu, sigma_v2, sigma_u2 : (N,) array_like
+        Step sizes, noise and regressor variances per node.
+    M : int
+        Number of taps.
+    regressor : {"gaussian", "sphere", "identity"}
+
+    Returns
+    -------
+    (N,) ndarray
+        gamma_l^2 = mu_l^2 sigma_{v,l}^2 sigma_{u,l}^2 M (Tr R_l = M sigma_{u,l}^2; 1 for the sphere, M for identity).
+    """
+    su = regressor_variances(_np.asarray(sigma_u2, float), M, regressor)
+    return _np.asarray(mu, float) ** 2 * _np.asarray(sigma_v2, float) * su * M
+
+
+def _adjacency(fn: str, adjacency) -> _np.ndarray:
+    """A symmetric 0/1 square matrix as bool with a zero diagonal (self-loops are implied), or ValueError."""
+    x = _as_float(fn, "adjacency", adjacency)
+    if x.ndim != 2 or x.shape[0] != x.shape[1] or x.shape[0] == 0:
+        raise ValueError(f"{fn}: adjacency must be a square N x N matrix, got shape {x.shape}")
+    bad = _np.argwhere(~((x == 0) | (x == 1)))
+    if bad.size:
+        l, k = bad[0]
+        raise ValueError(f"{fn}: adjacency[{l}, {k}] = {x[l, k]:.6g}; its entries must be 0 or 1 (1: the nodes are linked)")
+    bad = _np.argwhere(x != x.T)
+    if bad.size:
+        l, k = bad[0]
+        raise ValueError(f"{fn}: adjacency[{l}, {k}] = {x[l, k]:g} but adjacency[{k}, {l}] = {x[k, l]:g}; it must be "
+                         "symmetric (an undirected graph, as every static network is)")
+    adj = x.astype(bool)
+    _np.fill_diagonal(adj, False)
+    return adj
+
+
+def combination_matrix(adjacency, rule: str, *, mu=None, sigma_v2=None, sigma_u2=1.0, M: int | None = None,
+                       regressor: str = "gaussian") -> _np.ndarray:
+    """The combination matrix A (column k: node k's weights) of combination rule ``rule`` on a graph:
+    the A that a static simulation of that graph uses (model.md 4), so no simulation is needed to get it.
+
+    ``rule`` is any rule of :data:`diffswarm.stages.weights.COMBINATION_RULES` (read now, so rules
+    registered later count): uniform, max_degree, metropolis, relative_degree,
+    relative_degree_variance, relative_variance, hastings. The weights come from the rule functions
+    themselves (:func:`diffswarm.stages.weights.combination_weights` on the graph's table), not from a
+    copy of their formulas. The same call gives a data-sharing C of that rule
+    (``diffusion.data_combination``); C = I without data sharing. The adaptive relative-variance rule
+    has no fixed A (it learns A during a run) and is refused.
+
+    The adjacency is symmetric with 0/1 entries (adjacency[k, l] = 1: k and l are linked); the diagonal
+    may hold 0s or 1s (self-loops or not): it is ignored, as k always belongs to its own neighbourhood
+    N_k. The graph need not be connected (tier 1 needs A primitive: a connected graph).
+
+    Parameters
+    ----------
+    adjacency : (N, N) array_like
+        Symmetric 0/1 (or bool) adjacency matrix.
+    rule : str
+        A registered combination rule.
+    mu, sigma_v2, sigma_u2 : float or array_like, optional
+        Step sizes, noise and regressor variances (a scalar, one value, or one per node); used
+        only by the variance-based rules (relative_degree_variance, relative_variance, hastings),
+        which weigh gamma_l^2 = mu_l^2 sigma_{v,l}^2 Tr R_l (:func:`noise_measure`) as a
+        simulation does; they need ``mu``, ``sigma_v2`` and ``M``.
+    M : int, optional
+        Number of taps (variance-based rules).
+    regressor : {"gaussian", "sphere", "identity"}
+        The regressors, for Tr R_l (variance-based rules).
+
+    Returns
+    -------
+    (N, N) ndarray
+        A, left-stochastic (every column sums to 1), zero off the links and the diagonal.
+
+    Raises
+    ------
+    ValueError
+        An unknown or adaptive rule, an adjacency that is not square, 0/1 and symmetric, or missing
+        or invalid data parameters for a variance-based rule.
+    """
+    from .stages.graph import table_of  # here: the stages import numba, which the theory does not need
+    from .stages.weights import ADAPTIVE_RULE, COMBINATION_RULES, as_matrix, combination_weights
+
+    fn = "combination_matrix"
+    if rule == ADAPTIVE_RULE:
+        raise ValueError(f"{fn}: rule {rule!r} learns A from the estimates during a run, so there is no fixed A "
+                         "(a static simulation starts it at 'uniform'); the theory does not describe it")
+    if not isinstance(rule, str) or rule not in COMBINATION_RULES:
+        raise ValueError(f"{fn}: rule must be a registered combination rule ({', '.join(COMBINATION_RULES)}), got {rule!r}")
+    adj = _adjacency(fn, adjacency)
+    N = adj.shape[0]
+    table = table_of(adj)
+    var = None
+    if COMBINATION_RULES[rule].needs_var:
+        missing = [n for n, v in (("mu", mu), ("sigma_v2", sigma_v2), ("M", M)) if v is None]
+        if missing:
+            raise ValueError(f"{fn}: rule {rule!r} weighs the nodes' noise gamma_l^2 = mu_l^2 sigma_v,l^2 Tr R_l; "
+                             f"give {', '.join(missing)}")
+        _check_arguments(fn, dict(mu=mu, sigma_v2=sigma_v2, sigma_u2=sigma_u2, M=M, regressor=regressor), N=N)
+        var = noise_measure(_vec(mu, N, "mu"), _vec(sigma_v2, N, "sigma_v2"), _vec(sigma_u2, N, "sigma_u2"), M, regressor)[None]
+    return as_matrix(*combination_weights(rule, table, var), table)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -355,10 +566,10 @@ def regressor_variances(sigma_u2, M: int, regressor: str) -> np.ndarray:
 def _check_tier1_form(fn, order, rec, A):
     """ValueError unless X = A^T and Y, Z are each I or A^T (checked on the matrices, after the network map)."""
     X, Y, Z = rec.matrices(A)
-    I = np.eye(A.shape[0])
+    I = _np.eye(A.shape[0])
 
     def near(P, Q):
-        return np.allclose(P, Q, rtol=0.0, atol=1e-12)
+        return _np.allclose(P, Q, rtol=0.0, atol=1e-12)
 
     if not (near(X, A.T) and all(near(P, I) or near(P, A.T) for P in (Y, Z))):
         raise ValueError(f"{fn}: tier 1 does not describe order {order!r} ({rec.describe()}): the small-mu closed form "
@@ -374,7 +585,7 @@ def _tier1(fn, A, C, mu, sigma_v2, sigma_u2, M, order):
     _check_tier1_form(fn, order, rec, A)
     sv, su = _vec(sigma_v2, N, "sigma_v2"), _vec(sigma_u2, N, "sigma_u2")
     q = C @ (mu * perron_vector(A))
-    return 0.5 * M * np.sum(q**2 * sv * su) / np.sum(q * su), q, su
+    return 0.5 * M * _np.sum(q**2 * sv * su) / _np.sum(q * su), q, su
 
 
 @checked
@@ -391,7 +602,8 @@ def first_order_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, order: str = "atc")
     Parameters
     ----------
     A, C : (N, N) array_like
-        Combination and data-sharing matrices (column k: node k's weights).
+        Combination and data-sharing matrices (column k: node k's weights): A left-stochastic, C
+        nonnegative (:func:`check_weights`; :func:`combination_matrix` builds them from a graph).
     mu, sigma_u2, sigma_v2 : float or array_like
         Step sizes, regressor and noise variances: a scalar, one value, or one value per node.
     M : int
@@ -439,7 +651,7 @@ def first_order_tracking_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, Q, order: 
     Qw = _walk_covariance(Q, M)
     if Qw is None:
         return float(base)
-    return float(base + 0.5 * float(np.trace(Qw)) / float(np.sum(q * su)))
+    return float(base + 0.5 * float(_np.trace(Qw)) / float(_np.sum(q * su)))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -448,28 +660,28 @@ def first_order_tracking_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, Q, order: 
 
 def _blocks(C, mu, R, sigma_v2):
     """(calM, calR, calG) of model.md 3.3 tier 2 for R (N, M, M) regressor covariances."""
-    C = np.asarray(C, float)
+    C = _np.asarray(C, float)
     N, M = R.shape[:2]
-    I = np.eye(M)
-    calM = np.kron(np.diag(mu), I)
-    Rbar = np.einsum("lk,lab->kab", C, R)  # sum_l c_lk R_l
-    calR = scipy.linalg.block_diag(*Rbar)
-    G = np.einsum("lk,lm,l,lab->kmab", C, C, sigma_v2, R)  # sum_l c_lk c_lm sigma_l^2 R_l
+    I = _np.eye(M)
+    calM = _np.kron(_np.diag(mu), I)
+    Rbar = _np.einsum("lk,lab->kab", C, R)  # sum_l c_lk R_l
+    calR = _linalg.block_diag(*Rbar)
+    G = _np.einsum("lk,lm,l,lab->kmab", C, C, sigma_v2, R)  # sum_l c_lk c_lm sigma_l^2 R_l
     calG = G.transpose(0, 2, 1, 3).reshape(N * M, N * M)
     return calM, calR, calG
 
 
 def _tier2(rec, A, C, mu, R, sigma_v2):
     """(B, Q) of tier 2 for a Recursion: B = calX - calY calM calR calZ, Q = calY calM calG calM calY^T."""
-    R = np.asarray(R, float)
+    R = _np.asarray(R, float)
     N, M = R.shape[:2]
     A, C, mu = _network(rec, A, C, mu)
     calM, calR, calG = _blocks(C, mu, R, _vec(sigma_v2, N, "sigma_v2"))
     # calP = P kron I_M, or None for a declared "I"; built as (P^T kron I)^T (the layout the ATC/CTA code always had)
-    cal = [None if isinstance(d, str) and d == "I" else np.kron(np.ascontiguousarray(P.T), np.eye(M)).T
+    cal = [None if isinstance(d, str) and d == "I" else _np.kron(_np.ascontiguousarray(P.T), _np.eye(M)).T
            for d, P in zip((rec.X, rec.Y, rec.Z), rec.matrices(A))]
     calX, calY, calZ = cal
-    I = np.eye(N * M)
+    I = _np.eye(N * M)
     form = _form(rec)
     if form == "outer":  # X (I - M R)
         B = I - calM @ calR if calX is None else calX @ (I - calM @ calR)
@@ -498,7 +710,7 @@ def error_recursion(A, C, mu, R_u, *, sigma_v2, order: str = "atc"):
     Parameters
     ----------
     A, C : (N, N) array_like
-        Combination and data-sharing matrices.
+        Combination and data-sharing matrices: A left-stochastic, C nonnegative (:func:`check_weights`).
     mu, sigma_v2 : float or array_like
         Step sizes and noise variances (a scalar, one value, or one per node).
     R_u : (N, M, M) array_like
@@ -510,11 +722,11 @@ def error_recursion(A, C, mu, R_u, *, sigma_v2, order: str = "atc"):
     -------
     B, Q : (N M, N M) ndarray
     """
-    R = np.asarray(R_u, float)  # the regressor covariances R_{u,l} (N, M, M)
+    R = _np.asarray(R_u, float)  # the regressor covariances R_{u,l} (N, M, M)
     return _tier2(_order_recursion("error_recursion", order), A, C, mu, R, sigma_v2)
 
 
-def isotropic(sigma_u2, M: int) -> np.ndarray:
+def isotropic(sigma_u2, M: int) -> _np.ndarray:
     """R_l = sigma_{u,l}^2 I_M as an (N, M, M) array.
 
     Parameters
@@ -528,26 +740,30 @@ def isotropic(sigma_u2, M: int) -> np.ndarray:
     -------
     (N, M, M) ndarray
     """
-    return np.asarray(sigma_u2, float)[:, None, None] * np.eye(M)
+    return _np.asarray(sigma_u2, float)[:, None, None] * _np.eye(M)
 
 
-@dataclass(frozen=True)
+@_dataclass(frozen=True)
 class MSDResult:
-    """A steady-state MSD and, when asked, the transient.
+    """The MSD of a network, as :func:`lyapunov_msd` (tier 2) and :func:`exact_msd` (tier 3) return it:
+    the steady state, network and per node, and, when ``iterations`` was asked, the transient.
+
+    Every value is linear (not dB; 10 log10 for dB), from W = E[w~ w~^T] of the tier, with the random
+    walk's tracking MSD when ``Q`` was given.
 
     Attributes
     ----------
     network : float
         Steady-state network MSD (1/N) sum_k Tr W_kk.
     per_node : (N,) ndarray
-        Steady-state MSD_k = Tr W_kk.
+        Steady-state MSD of each node, MSD_k = Tr W_kk.
     transient : (iterations,) ndarray or None
-        Network MSD_i, i = 0..iterations-1.
+        Network MSD_i for i = 0..iterations-1 from w_{k,-1} = 0 (None when no transient was asked).
     """
 
     network: float
-    per_node: np.ndarray
-    transient: np.ndarray | None = None
+    per_node: _np.ndarray
+    transient: _np.ndarray | None = None
 
 
 @checked
@@ -581,30 +797,30 @@ def lyapunov_msd(A, C, mu, R_u, *, sigma_v2, order: str = "atc", iterations: int
     -------
     MSDResult
     """
-    R = np.asarray(R_u, float)  # the regressor covariances R_{u,l} (N, M, M)
+    R = _np.asarray(R_u, float)  # the regressor covariances R_{u,l} (N, M, M)
     B, Qv = error_recursion(A, C, mu, R, sigma_v2=sigma_v2, order=order)
     _check_radius(B, "mean")
-    N, M = np.asarray(R).shape[:2]
+    N, M = _np.asarray(R).shape[:2]
     Qw = _walk_covariance(Q, M)
     if Qw is not None:
-        Qv = Qv + B @ np.kron(np.ones((N, N)), Qw) @ B.T
-    W = scipy.linalg.solve_discrete_lyapunov(B, Qv)
-    per_node = np.array([np.trace(W[k * M:(k + 1) * M, k * M:(k + 1) * M]) for k in range(N)])
+        Qv = Qv + B @ _np.kron(_np.ones((N, N)), Qw) @ B.T
+    W = _linalg.solve_discrete_lyapunov(B, Qv)
+    per_node = _np.array([_np.trace(W[k * M:(k + 1) * M, k * M:(k + 1) * M]) for k in range(N)])
     trans = None
     if iterations is not None:
-        w_o = np.asarray(w_o, float)
-        m = np.tile(w_o, N)
-        Wi = np.outer(m, m)
-        trans = np.empty(iterations)
+        w_o = _np.asarray(w_o, float)
+        m = _np.tile(w_o, N)
+        Wi = _np.outer(m, m)
+        trans = _np.empty(iterations)
         for i in range(iterations):
             if change is not None and i == change[0]:
-                dlt = np.tile(np.asarray(change[1], float) - w_o, N)
-                Wi = Wi + np.outer(dlt, m) + np.outer(m, dlt) + np.outer(dlt, dlt)
+                dlt = _np.tile(_np.asarray(change[1], float) - w_o, N)
+                Wi = Wi + _np.outer(dlt, m) + _np.outer(m, dlt) + _np.outer(dlt, dlt)
                 m = m + dlt
             Wi = B @ Wi @ B.T + Qv
             m = B @ m
-            trans[i] = np.trace(Wi) / N
-    return MSDResult(network=float(np.trace(W) / N), per_node=per_node, transient=trans)
+            trans[i] = _np.trace(Wi) / N
+    return MSDResult(network=float(_np.trace(W) / N), per_node=per_node, transient=trans)
 
 
 @checked
@@ -621,12 +837,12 @@ def error_recursion_radius(A, C, mu, R_u, *, order: str = "atc") -> float:
     float
         rho(B); UnstableError if it is >= 1.
     """
-    B, _ = error_recursion(A, C, mu, R_u, sigma_v2=np.zeros(np.asarray(R_u).shape[0]), order=order)
+    B, _ = error_recursion(A, C, mu, R_u, sigma_v2=_np.zeros(_np.asarray(R_u).shape[0]), order=order)
     return _check_radius(B, "mean")
 
 
 @checked
-def mean_error(A, C, mu, R_u, *, w_o, iterations: int, order: str = "atc") -> np.ndarray:
+def mean_error(A, C, mu, R_u, *, w_o, iterations: int, order: str = "atc") -> _np.ndarray:
     """The exact mean error (model.md 3.4): E w~_i = B E w~_{i-1}, E w~_{-1} = 1 kron w° (w_{k,-1} = 0),
     B = calX - calY calM calR calZ of :func:`error_recursion`.
 
@@ -644,11 +860,11 @@ def mean_error(A, C, mu, R_u, *, w_o, iterations: int, order: str = "atc") -> np
     (iterations, N, M) ndarray
         E w~_{k,i}.
     """
-    R = np.asarray(R_u, float)  # the regressor covariances R_{u,l} (N, M, M)
+    R = _np.asarray(R_u, float)  # the regressor covariances R_{u,l} (N, M, M)
     N, M = R.shape[:2]
-    B, _ = _tier2(_order_recursion("mean_error", order), A, C, mu, R, np.zeros(N))
-    m = np.tile(np.asarray(w_o, float), N)
-    out = np.empty((iterations, N, M))
+    B, _ = _tier2(_order_recursion("mean_error", order), A, C, mu, R, _np.zeros(N))
+    m = _np.tile(_np.asarray(w_o, float), N)
+    out = _np.empty((iterations, N, M))
     for i in range(iterations):
         m = B @ m
         out[i] = m.reshape(N, M)
@@ -656,7 +872,7 @@ def mean_error(A, C, mu, R_u, *, w_o, iterations: int, order: str = "atc") -> np
 
 
 def _check_radius(B, what):
-    r = float(np.max(np.abs(np.linalg.eigvals(B))))
+    r = float(_np.max(_np.abs(_np.linalg.eigvals(B))))
     if r >= 1:
         raise UnstableError(f"the {what} error recursion is unstable: spectral radius {r:.6g} >= 1; reduce the step sizes")
     return r
@@ -688,7 +904,7 @@ class ExactRecursion:
     Parameters
     ----------
     A, C : (N, N) array_like
-        Combination and data-sharing matrices.
+        Combination and data-sharing matrices: A left-stochastic, C nonnegative (:func:`check_weights`).
     mu, sigma_v2, sigma_u2 : float or array_like
         Steps, noise and regressor variances (a scalar, one value, or one per node); sigma_u2 is
         ignored for sphere regressors (R = I/M).
@@ -704,17 +920,17 @@ class ExactRecursion:
     """
 
     def __init__(self, A, C, mu, sigma_v2, sigma_u2=1.0, M: int = 2, regressor: str = "gaussian", order: str = "atc",
-                 *, Q=None, recursion: Recursion | None = None):
+                 *, Q=None, recursion: _Recursion | None = None):
         args = dict(A=A, C=C, mu=mu, sigma_v2=sigma_v2, sigma_u2=sigma_u2, M=M, regressor=regressor)
         if recursion is None:
             args["order"] = order
-        elif not isinstance(recursion, Recursion):
+        elif not isinstance(recursion, _Recursion):
             raise TypeError(f"ExactRecursion: recursion must be a diffswarm.stages.orders.Recursion, got {type(recursion).__name__}")
         _check_arguments("ExactRecursion", args)
         if regressor not in ("gaussian", "sphere"):
             raise ValueError(f"exact recursion: regressor must be 'gaussian' or 'sphere', got {regressor!r}")
         rec = recursion if recursion is not None else _order_recursion("ExactRecursion", order)
-        N = np.asarray(A).shape[0]
+        N = _np.asarray(A).shape[0]
         A, C, self.mu = _network(rec, A, C, mu)
         self.A, self.C, self.N, self.M = A, C, N, M
         self.sv = _vec(sigma_v2, N, "sigma_v2")
@@ -722,27 +938,27 @@ class ExactRecursion:
         self.regressor, self.order, self.recursion = regressor, (order if recursion is None else None), rec
         self.form = _form(rec)
         # node matrices, transposed as the contraction reads them (P^T; None for a declared "I")
-        self._t = [None if isinstance(d, str) and d == "I" else np.ascontiguousarray(P.T)
+        self._t = [None if isinstance(d, str) and d == "I" else _np.ascontiguousarray(P.T)
                    for d, P in zip((rec.X, rec.Y, rec.Z), rec.matrices(A))]
         # the contraction path of _sandwich, found once (optimize=True each call spent most of the time finding it)
-        self._path = np.einsum_path("lk,nm,lnab->kmab", A, A, np.empty((N, N, M, M)), optimize=True)[0]
+        self._path = _np.einsum_path("lk,nm,lnab->kmab", A, A, _np.empty((N, N, M, M)), optimize=True)[0]
         self.r = C.T @ self.su  # r_k
         cc = C[:, :, None] * C[:, None, :]  # (l, k, m): c_lk c_lm
         if regressor == "gaussian":
-            self.S = np.einsum("lkm,l->km", cc, self.su**2)
+            self.S = _np.einsum("lkm,l->km", cc, self.su**2)
         else:
             self.S = cc.sum(axis=0)
-        G = np.einsum("lkm,l,l->km", cc, self.sv, self.su)  # noise: sum_l c_lk c_lm sigma_v^2 sigma_u^2 (R_l = sigma_u^2 I)
-        self.noise = (self.mu[:, None] * self.mu[None, :] * G)[:, :, None, None] * np.eye(M)
+        G = _np.einsum("lkm,l,l->km", cc, self.sv, self.su)  # noise: sum_l c_lk c_lm sigma_v^2 sigma_u^2 (R_l = sigma_u^2 I)
+        self.noise = (self.mu[:, None] * self.mu[None, :] * G)[:, :, None, None] * _np.eye(M)
         self.Q = _walk_covariance(Q, M)
-        self._walk = None if self.Q is None else np.broadcast_to(self.Q, (N, N, M, M))  # (1 1^T) kron Q on blocks
+        self._walk = None if self.Q is None else _np.broadcast_to(self.Q, (N, N, M, M))  # (1 1^T) kron Q on blocks
 
     def _sandwich(self, Pt, Qt, W):
         """P W Q^T on blocks, (P W Q^T)_km = sum_{l,n} P_kl Q_mn W_ln, from Pt = P^T, Qt = Q^T (None: I)."""
         if Pt is None and Qt is None:
             return W
         N = self.N
-        return np.einsum("lk,nm,lnab->kmab", np.eye(N) if Pt is None else Pt, np.eye(N) if Qt is None else Qt, W,
+        return _np.einsum("lk,nm,lnab->kmab", _np.eye(N) if Pt is None else Pt, _np.eye(N) if Qt is None else Qt, W,
                          optimize=self._path)
 
     def expected_RXR(self, X):
@@ -761,10 +977,10 @@ class ExactRecursion:
         -------
         (N, N, M, M) ndarray
         """
-        X = np.asarray(X, float)
+        X = _np.asarray(X, float)
         M, r = self.M, self.r
         Xt = X.swapaxes(2, 3)
-        tr = np.trace(X, axis1=2, axis2=3)[:, :, None, None] * np.eye(M)
+        tr = _np.trace(X, axis1=2, axis2=3)[:, :, None, None] * _np.eye(M)
         if self.regressor == "gaussian":
             beta = self.S[:, :, None, None] * (Xt + tr)
         else:
@@ -786,9 +1002,9 @@ class ExactRecursion:
             return self._bracket(self._sandwich(Xt, Xt, W))
         mu, mr = self.mu, self.mu * self.r
         # Y M Rbar Z as one node matrix (transposed): (Y diag(mu r) Z)^T
-        YDZ = mr[:, None] * (np.eye(self.N) if Zt is None else Zt.T)
+        YDZ = mr[:, None] * (_np.eye(self.N) if Zt is None else Zt.T)
         YDZ = YDZ if Yt is None else Yt.T @ YDZ
-        YDZt = np.ascontiguousarray(YDZ.T)
+        YDZt = _np.ascontiguousarray(YDZ.T)
         # Y M Rbar Z W X^T and X W Z^T Rbar M Y^T: transposes of each other only for symmetric W, and
         # dense_operator applies T to unit (non-symmetric) blocks
         cross = self._sandwich(YDZt, Xt, W) + self._sandwich(Xt, YDZt, W)
@@ -837,7 +1053,7 @@ class ExactRecursion:
         (N, N, M, M) ndarray
             T(W) - T(0).
         """
-        return self._affine(W) - self._affine(np.zeros_like(W))
+        return self._affine(W) - self._affine(_np.zeros_like(W))
 
     def initial(self, w_o):
         """W_{-1} for w_{k,-1} = 0: every block w° w°^T.
@@ -852,12 +1068,12 @@ class ExactRecursion:
         (N, N, M, M) ndarray
             W_{-1} = (1 1^T) kron w° w°^T as blocks.
         """
-        w_o = np.asarray(w_o, float)
-        return np.broadcast_to(np.outer(w_o, w_o), (self.N, self.N, self.M, self.M)).copy()
+        w_o = _np.asarray(w_o, float)
+        return _np.broadcast_to(_np.outer(w_o, w_o), (self.N, self.N, self.M, self.M)).copy()
 
     _DENSE = 24  # N M up to this: build the (N M)^2 x (N M)^2 operator and use dense linear algebra
 
-    def dense_operator(self) -> np.ndarray:
+    def dense_operator(self) -> _np.ndarray:
         """The homogeneous part of T as a matrix on vec(W) (columns: T applied to unit blocks).
 
         Returns
@@ -866,10 +1082,10 @@ class ExactRecursion:
             The matrix of T_lin on vec(W) (blocks flattened row-major by (k, a, m, b)).
         """
         n = self.N * self.M
-        T = np.empty((n * n, n * n))
-        zero = self._affine(np.zeros((self.N, self.N, self.M, self.M)))  # = linear(E) column by column, T(0) once
+        T = _np.empty((n * n, n * n))
+        zero = self._affine(_np.zeros((self.N, self.N, self.M, self.M)))  # = linear(E) column by column, T(0) once
         for j in range(n * n):
-            e = np.zeros(n * n)
+            e = _np.zeros(n * n)
             e[j] = 1.0
             T[:, j] = _flat(self._affine(_blocks_of(e, self.N, self.M)) - zero)
         return T
@@ -892,15 +1108,15 @@ class ExactRecursion:
         """
         n = self.N * self.M
         if n <= self._DENSE:
-            return float(np.max(np.abs(np.linalg.eigvals(self.dense_operator()))))
+            return float(_np.max(_np.abs(_np.linalg.eigvals(self.dense_operator()))))
         from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
         shape = (self.N, self.N, self.M, self.M)
-        zero = self._affine(np.zeros(shape))
-        op = LinearOperator((n * n, n * n), matvec=lambda x: _flat(self._affine(_blocks_of(np.ravel(x), self.N, self.M)) - zero),
+        zero = self._affine(_np.zeros(shape))
+        op = LinearOperator((n * n, n * n), matvec=lambda x: _flat(self._affine(_blocks_of(_np.ravel(x), self.N, self.M)) - zero),
                             dtype=float)
         k = min(6, n * n - 2)
-        v0 = np.random.default_rng(0).standard_normal(n * n)
+        v0 = _np.random.default_rng(0).standard_normal(n * n)
         try:
             vals = eigs(op, k=k, which="LM", tol=tol, v0=v0, ncv=min(n * n - 1, max(2 * k + 1, 40)), maxiter=100_000,
                         return_eigenvectors=False)
@@ -908,9 +1124,9 @@ class ExactRecursion:
             if len(exc.eigenvalues) == 0:
                 raise UnstableError("cannot determine the mean-square spectral radius (ARPACK did not converge)") from None
             vals = exc.eigenvalues
-        return float(np.max(np.abs(vals)))
+        return float(_np.max(_np.abs(vals)))
 
-    def steady(self, tol: float = 1e-13, max_iter: int = 2_000_000) -> np.ndarray:
+    def steady(self, tol: float = 1e-13, max_iter: int = 2_000_000) -> _np.ndarray:
         """The fixed point W = T(W) (with a walk, W = T(W + (1 1^T) kron Q)): a direct solve
         (I - T_lin) vec W = vec T(0) for small N M, else iteration to relative change < tol.
 
@@ -937,17 +1153,17 @@ class ExactRecursion:
             raise UnstableError(f"the mean-square error recursion is unstable: spectral radius {rad:.6g} >= 1; reduce the step sizes")
         if n <= self._DENSE:
             T = self.dense_operator()
-            const = _flat(self(np.zeros((self.N, self.N, self.M, self.M))))
-            W = _blocks_of(np.linalg.solve(np.eye(n * n) - T, const), self.N, self.M)
-            if not np.isfinite(W).all():
+            const = _flat(self(_np.zeros((self.N, self.N, self.M, self.M))))
+            W = _blocks_of(_np.linalg.solve(_np.eye(n * n) - T, const), self.N, self.M)
+            if not _np.isfinite(W).all():
                 raise UnstableError("the exact steady state is not finite")
             return W
-        W = self(np.zeros((self.N, self.N, self.M, self.M)))
+        W = self(_np.zeros((self.N, self.N, self.M, self.M)))
         for _ in range(max_iter):
             Wn = self(W)
-            if not np.isfinite(Wn).all():  # an overflow must never pass the convergence test below
+            if not _np.isfinite(Wn).all():  # an overflow must never pass the convergence test below
                 raise UnstableError("the exact recursion overflowed: the network is not mean-square stable")
-            if np.linalg.norm(Wn - W) <= tol * np.linalg.norm(Wn):
+            if _np.linalg.norm(Wn - W) <= tol * _np.linalg.norm(Wn):
                 return Wn
             W = Wn
         raise UnstableError("the exact recursion did not converge")
@@ -979,7 +1195,7 @@ def exact_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, regressor: str = "gaussia
     Parameters
     ----------
     A, C : (N, N) array_like
-        Combination and data-sharing matrices.
+        Combination and data-sharing matrices: A left-stochastic, C nonnegative (:func:`check_weights`).
     mu, sigma_u2, sigma_v2 : float or array_like
         Steps, regressor and noise variances (a scalar, one value, or one per node).
     M : int
@@ -1003,24 +1219,24 @@ def exact_msd(A, C, mu, *, sigma_u2, sigma_v2, M: int, regressor: str = "gaussia
     """
     rec = ExactRecursion(A, C, mu, sigma_v2, sigma_u2, M, regressor, order, Q=Q)
     Wss = rec.steady()
-    per_node = np.trace(Wss[np.arange(rec.N), np.arange(rec.N)], axis1=1, axis2=2)
+    per_node = _np.trace(Wss[_np.arange(rec.N), _np.arange(rec.N)], axis1=1, axis2=2)
     trans = None
     if iterations is not None:
-        w_o = np.asarray(w_o, float)
+        w_o = _np.asarray(w_o, float)
         W = rec.initial(w_o)
-        m = np.tile(w_o, (rec.N, 1))
-        trans = np.empty(iterations)
+        m = _np.tile(w_o, (rec.N, 1))
+        trans = _np.empty(iterations)
         for i in range(iterations):
             if change is not None and i == change[0]:
-                delta = np.asarray(change[1], float) - w_o
+                delta = _np.asarray(change[1], float) - w_o
                 m_new = m + delta
-                W = W + np.einsum("ka,mb->kmab", np.broadcast_to(delta, m.shape), m) + \
-                    np.einsum("ka,mb->kmab", m, np.broadcast_to(delta, m.shape)) + \
-                    np.broadcast_to(np.outer(delta, delta), W.shape)
+                W = W + _np.einsum("ka,mb->kmab", _np.broadcast_to(delta, m.shape), m) + \
+                    _np.einsum("ka,mb->kmab", m, _np.broadcast_to(delta, m.shape)) + \
+                    _np.broadcast_to(_np.outer(delta, delta), W.shape)
                 m = m_new
             W = rec(W)
             m = rec.mean_step(m)
-            trans[i] = np.trace(W[np.arange(rec.N), np.arange(rec.N)], axis1=1, axis2=2).mean()
+            trans[i] = _np.trace(W[_np.arange(rec.N), _np.arange(rec.N)], axis1=1, axis2=2).mean()
     return MSDResult(network=float(per_node.mean()), per_node=per_node, transient=trans)
 
 
@@ -1041,7 +1257,7 @@ def check_stability(A, C, mu, *, sigma_u2, sigma_v2, M: int, regressor: str = "g
     dict
         ``{"mean": float, "mean_square": float}``; UnstableError if either is >= 1.
     """
-    N = np.asarray(A).shape[0]
+    N = _np.asarray(A).shape[0]
     su = regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
     B, _ = error_recursion(A, C, mu, isotropic(su, M), sigma_v2=sigma_v2, order=order)
     mean = _check_radius(B, "mean")
@@ -1055,18 +1271,21 @@ def check_stability(A, C, mu, *, sigma_u2, sigma_v2, M: int, regressor: str = "g
 # tracking: the common step that minimises the steady-state tracking MSD
 
 
-@dataclass(frozen=True)
+@_dataclass(frozen=True)
 class TrackingStep:
-    """The result of :func:`optimal_tracking_step`.
+    """The common step that tracks a random walk best, as :func:`optimal_tracking_step` returns it.
+
+    mu < mu_edge always: the optimum lies on the stable side of the edge, where the steady-state MSD
+    (noise ~ mu plus lag ~ 1/mu) is smallest.
 
     Attributes
     ----------
     mu : float
-        The common step minimising the steady-state tracking network MSD.
+        The common step (every node) minimising the steady-state tracking network MSD.
     msd : float
-        That MSD (of the tier asked).
+        That MSD, linear, of the tier asked ('exact', 'lyapunov' or 'first_order').
     mu_edge : float
-        The mean-square stability edge of the common step.
+        The mean-square stability edge of the common step (bisection to relative 1e-8).
     """
 
     mu: float
@@ -1077,15 +1296,15 @@ class TrackingStep:
 def _tracking_model(A, C, sigma_v2, sigma_u2, M, regressor, order, Q, tier):
     """(msd(mu), radius(mu)) for a common step: the tier's steady-state tracking network MSD and the
     spectral radius of its mean-square operator (tier 2 and the q-form: rho(B), as W -> B W B^T has rho(B)^2)."""
-    N = np.asarray(A).shape[0]
+    N = _np.asarray(A).shape[0]
     R = isotropic(regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor), M)
     if tier == "lyapunov" or regressor == "identity":  # tier 2 is exact in the q-form
         def msd(mu):
             return lyapunov_msd(A, C, mu, R, sigma_v2=sigma_v2, order=order, Q=Q).network
 
         def radius(mu):
-            B, _ = error_recursion(A, C, mu, R, sigma_v2=np.zeros(N), order=order)
-            return float(np.max(np.abs(np.linalg.eigvals(B))))
+            B, _ = error_recursion(A, C, mu, R, sigma_v2=_np.zeros(N), order=order)
+            return float(_np.max(_np.abs(_np.linalg.eigvals(B))))
         return msd, radius
 
     def msd(mu):
@@ -1143,7 +1362,7 @@ def optimal_tracking_step(A, C, *, sigma_u2, sigma_v2, M: int, regressor: str = 
     Parameters
     ----------
     A, C : (N, N) array_like
-        Combination and data-sharing matrices.
+        Combination and data-sharing matrices: A left-stochastic, C nonnegative (:func:`check_weights`).
     sigma_u2, sigma_v2 : float or array_like
         Regressor and noise variances (a scalar, one value, or one per node).
     M : int
@@ -1161,7 +1380,7 @@ def optimal_tracking_step(A, C, *, sigma_u2, sigma_v2, M: int, regressor: str = 
     """
     import scipy.optimize  # here, not at the top: the package imports theory, and scipy.optimize is slow to import
 
-    A, C = np.asarray(A, float), np.asarray(C, float)
+    A, C = _np.asarray(A, float), _np.asarray(C, float)
     N = A.shape[0]
     if tier not in ("exact", "lyapunov", "first_order"):
         raise ValueError(f"tier must be 'exact', 'lyapunov' or 'first_order', got {tier!r}")
@@ -1169,28 +1388,28 @@ def optimal_tracking_step(A, C, *, sigma_u2, sigma_v2, M: int, regressor: str = 
     if Qw is None:
         raise ValueError("optimal_tracking_step needs a nonzero random walk Q: with Q = 0 the MSD falls to 0 with mu")
     rec = _order_recursion("optimal_tracking_step", order)
-    An, Cn, _ = _network(rec, A, C, np.ones(N))  # the matrices the recursion is written for
+    An, Cn, _ = _network(rec, A, C, _np.ones(N))  # the matrices the recursion is written for
     if tier == "first_order":
         _check_tier1_form("optimal_tracking_step", order, rec, An)
     su = regressor_variances(_vec(sigma_u2, N, "sigma_u2"), M, regressor)
     sv = _vec(sigma_v2, N, "sigma_v2")
     msd, radius = _tracking_model(A, C, sv, sigma_u2, M, regressor, order, Qw, "exact" if tier == "first_order" else tier)
-    lo, hi = _stability_edge(radius, 2.0 / float(np.max(Cn.T @ su)))  # start at 2 / max r_k, the single-node mean edge
+    lo, hi = _stability_edge(radius, 2.0 / float(_np.max(Cn.T @ su)))  # start at 2 / max r_k, the single-node mean edge
     edge = 0.5 * (lo + hi)
     # tier 1 for q = mu C p: MSD ~ a mu + c / mu
     qb = Cn @ perron_vector(An)
-    a = 0.5 * M * np.sum(qb**2 * sv * su) / np.sum(qb * su)
-    c = 0.5 * float(np.trace(Qw)) / np.sum(qb * su)
-    mu1 = float(np.sqrt(c / a)) if a > 0 else np.inf  # no noise: tier 1 has no interior optimum
+    a = 0.5 * M * _np.sum(qb**2 * sv * su) / _np.sum(qb * su)
+    c = 0.5 * float(_np.trace(Qw)) / _np.sum(qb * su)
+    mu1 = float(_np.sqrt(c / a)) if a > 0 else _np.inf  # no noise: tier 1 has no interior optimum
     if tier == "first_order":
         if not mu1 < lo:
             raise UnstableError(f"the first-order optimal step {mu1:.4g} is not below the stability edge {edge:.4g}")
-        return TrackingStep(mu=mu1, msd=float(2 * np.sqrt(a * c)), mu_edge=edge)
+        return TrackingStep(mu=mu1, msd=float(2 * _np.sqrt(a * c)), mu_edge=edge)
     # over log mu: the optimum can sit decades below mu_edge when Q is small; the lower end is far below
     # the tier-1 optimum, the upper end is the stable side of the bisection
-    res = scipy.optimize.minimize_scalar(lambda t: msd(float(np.exp(t))), bounds=(np.log(1e-4 * min(mu1, lo)), np.log(lo)),
+    res = scipy.optimize.minimize_scalar(lambda t: msd(float(_np.exp(t))), bounds=(_np.log(1e-4 * min(mu1, lo)), _np.log(lo)),
                                          method="bounded", options={"xatol": 1e-10})
-    mu = float(np.exp(res.x))
+    mu = float(_np.exp(res.x))
     return TrackingStep(mu=mu, msd=float(msd(mu)), mu_edge=edge)
 
 
@@ -1198,7 +1417,8 @@ def optimal_tracking_step(A, C, *, sigma_u2, sigma_v2, M: int, regressor: str = 
 # 3.5
 
 
-def velocity_fixed_point(A, C, delta: float, V) -> np.ndarray:
+@checked
+def velocity_fixed_point(A, C, delta: float, V) -> _np.ndarray:
     """v^g_inf = delta (I - (1 - delta) A^T)^{-1} A^T C^T V for frozen velocities V (N x M), 0 < delta < 2.
 
     The limit of s = (1 - delta) v^g + delta C^T V, v^g <- A^T s (left-stochastic C).
@@ -1206,13 +1426,22 @@ def velocity_fixed_point(A, C, delta: float, V) -> np.ndarray:
     Parameters
     ----------
     A, C : (N, N) array_like
+        Combination and data-sharing matrices: A left-stochastic, C nonnegative (:func:`check_weights`).
     delta : float
+        The velocity step, 0 < delta < 2.
     V : (N, M) array_like
+        The frozen velocities, one row per node.
 
     Returns
     -------
     (N, M) ndarray
+        v^g_inf, one row per node.
     """
-    A, C, V = np.asarray(A, float), np.asarray(C, float), np.asarray(V, float)
+    A, C, V = _np.asarray(A, float), _np.asarray(C, float), _numeric("velocity_fixed_point", "V", V)
     N = A.shape[0]
-    return delta * np.linalg.solve(np.eye(N) - (1 - delta) * A.T, A.T @ C.T @ V)
+    d = _numeric("velocity_fixed_point", "delta", delta)
+    if d.ndim != 0 or not 0 < d < 2:
+        raise ValueError(f"velocity_fixed_point: delta must be one number in (0, 2) (where the recursion converges), got {delta!r}")
+    if V.ndim != 2 or V.shape[0] != N:
+        raise ValueError(f"velocity_fixed_point: V must be an N x M array of velocities (N = {N}), got shape {V.shape}")
+    return delta * _np.linalg.solve(_np.eye(N) - (1 - delta) * A.T, A.T @ C.T @ V)

@@ -44,9 +44,12 @@ class Real:
         return "must be a number " + " and ".join(parts) if parts else "must be a number"
 
     def __call__(self, value, path):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
             raise ConfigError(path, f"{self.describe()}, got {value!r}")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # an integer past the largest float (TOML integers have no bound)
+            raise ConfigError(path, f"{self.describe().replace('a number ', '')}, got an integer of {len(str(abs(value)))} digits") from None
         bad = not math.isfinite(value)
         if self.lo is not None:
             bad |= value <= self.lo if self.lo_open else value < self.lo
@@ -113,13 +116,32 @@ class Choice:
         return "must be one of " + ", ".join(repr(o) for o in self.options)
 
     def __call__(self, value, path):
-        if value not in self.options or isinstance(value, bool) != isinstance(self.options[0], bool):
+        options = self.options
+        match = next((o for o in options if _same_type(value, o) and value == o), _MISSING)
+        if match is _MISSING:
             hint = ""
             if isinstance(value, str):
-                close = difflib.get_close_matches(value, [str(o) for o in self.options], n=1)
+                close = difflib.get_close_matches(value, [str(o) for o in options], n=1)
                 hint = f" (did you mean {close[0]!r}?)" if close else ""
+            elif isinstance(value, float) and any(_same_type(0, o) for o in options):
+                hint = " (a float: write an integer without a decimal point or exponent)"
             raise ConfigError(path, f"{self.describe()}, got {value!r}{hint}")
-        return value
+        return match
+
+
+_MISSING = object()
+
+
+def _same_type(value, option) -> bool:
+    """Whether ``value`` is of ``option``'s kind, so that only a value of that kind can equal it:
+    2.0 and True are not the choice 2 (an integer field refuses them too), 1 is not True."""
+    if isinstance(option, (bool, np.bool_)):
+        return isinstance(value, (bool, np.bool_))
+    if isinstance(option, (int, np.integer)):
+        return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+    if isinstance(option, (float, np.floating)):
+        return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    return isinstance(value, type(option))
 
 
 class Bool:
@@ -135,9 +157,9 @@ class Bool:
         return "must be true or false"
 
     def __call__(self, value, path):
-        if not isinstance(value, bool):
+        if not isinstance(value, (bool, np.bool_)):
             raise ConfigError(path, f"{self.describe()}, got {value!r}")
-        return value
+        return bool(value)
 
 
 class Text:

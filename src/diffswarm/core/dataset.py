@@ -2,7 +2,8 @@
 
 Every simulator returns an xarray Dataset whose curves are averaged over runs in linear scale
 (model.md E20), with their standard errors, the per-run curves on request, and the scenario as
-TOML in the attributes; :func:`save` writes it atomically and never overwrites silently.
+TOML in the attributes; :func:`save` (public as :func:`diffswarm.save_results`) writes it
+atomically and never overwrites silently, and :func:`load` (:func:`diffswarm.load_results`) reads it.
 """
 
 from __future__ import annotations
@@ -142,8 +143,9 @@ WIDE = ("run",)
 
 
 def save(ds: xr.Dataset, path, force: bool = False) -> Path:
-    """Write NetCDF (NetCDF3 via scipy: no extra dependency), through a temporary file. Integer
-    coordinates past 32 bits are written as text and read back as int64 by :func:`load`.
+    """Write NetCDF (NetCDF3 via scipy: no extra dependency), through a temporary file; public as
+    :func:`diffswarm.save_results`. Integer coordinates past 32 bits are written as text and read
+    back as int64 by :func:`diffswarm.load_results` (:func:`load`).
 
     Parameters
     ----------
@@ -208,7 +210,8 @@ def write_whole(path: Path, write) -> Path:
 
 
 def load(path) -> xr.Dataset:
-    """Read a results file written by :func:`save` (fully into memory).
+    """Read a results file written by :func:`diffswarm.save_results` (this module's :func:`save`),
+    fully into memory; public as :func:`diffswarm.load_results`.
 
     Parameters
     ----------

@@ -11,12 +11,81 @@ batch. A stage's ``memory`` (a dict) lives for the whole simulation of a batch.
 
 from __future__ import annotations
 
+import warnings
 import zlib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from ..errors import ConfigError
 from .batch import Rows
+
+
+def read_matrix(path, field: str, base_dir=None, booleans: bool = False) -> np.ndarray:
+    """The numbers of a file that a config field names (``initial.file``, ``graph.adjacency_file``):
+    a .npy array, else a CSV table, as a 2-D float array of finite values. Anything else is a
+    one-line ConfigError naming the field and the file: a missing file, a folder or a device, a
+    pickle (never loaded), an .npz, an array of strings, objects, complex numbers or records, text
+    that is not numbers, NaN or infinity.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file, as the config gives it.
+    field : str
+        The config field, for messages.
+    base_dir : pathlib.Path, optional
+        Directory a relative ``path`` is resolved against.
+    booleans : bool, optional
+        Accept a .npy array of booleans (an adjacency matrix) as 0/1.
+
+    Returns
+    -------
+    numpy.ndarray
+        (rows, columns) float64, finite.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``field``, the file and what is wrong.
+    """
+    p = Path(path)
+    if not p.is_absolute() and base_dir is not None:
+        p = Path(base_dir) / p
+    if not p.exists():
+        raise ConfigError(field, f"file not found: {p}")
+    if p.is_dir():
+        raise ConfigError(field, f"{p} is a folder, not a .npy or CSV file")
+    if not p.is_file():  # a pipe or a device could block or never end
+        raise ConfigError(field, f"{p} is not a regular file")
+    try:
+        if p.suffix.lower() == ".npy":
+            x = np.load(p, allow_pickle=False, mmap_mode="r")  # mapped: the dtype and shape are checked before a copy
+        else:
+            with warnings.catch_warnings():  # an empty file: the shape check below says so
+                warnings.simplefilter("ignore")
+                x = np.loadtxt(p, delimiter=",", ndmin=2, dtype=float)
+    except (OSError, ValueError, EOFError) as exc:  # ValueError: a pickle, text that is not numbers, a bad header
+        text = " ".join(str(exc).split())
+        if "pickle" in text or "Python objects" in text:  # never unpickled: loading a pickle runs its code
+            raise ConfigError(field, f"{p} holds pickled Python objects, which are never loaded: save an array of numbers") from None
+        raise ConfigError(field, f"cannot read {p}: {text}") from None
+    if not isinstance(x, np.ndarray):  # an .npz archive named .npy
+        raise ConfigError(field, f"{p} is not a single .npy array (an .npz archive?)")
+    allowed = "biuf" if booleans else "iuf"
+    if x.dtype.kind not in allowed:
+        what = {"U": "strings", "S": "bytes", "O": "Python objects", "c": "complex numbers", "V": "records",
+                "M": "dates", "m": "time spans", "b": "booleans"}.get(x.dtype.kind, str(x.dtype))
+        raise ConfigError(field, f"{p} must hold real numbers, got an array of {what} (dtype {x.dtype})")
+    if x.ndim != 2:
+        raise ConfigError(field, f"{p} must hold a 2-D array (a table), got shape {x.shape}")
+    if x.size == 0:
+        raise ConfigError(field, f"{p} holds no numbers (shape {x.shape})")
+    x = np.array(x, dtype=float)  # a copy in memory: the mapped file is released
+    if not np.isfinite(x).all():
+        raise ConfigError(field, f"{p} must hold finite numbers (no NaN or infinity)")
+    return x
 
 
 def purpose_of(name: str) -> int:

@@ -21,11 +21,12 @@ import hashlib
 import json
 import os
 import shutil
+import threading
 import time
 from pathlib import Path
 
 from .._version import __version__
-from ..errors import DiffswarmError, OutputExistsError
+from ..errors import ConfigError, DiffswarmError, OutputExistsError
 
 MARK = ".diffswarm-set.json"
 
@@ -65,6 +66,113 @@ def read_mark(out: Path) -> dict | None:
         return None
 
 
+def _missing(folder: Path) -> list:
+    """The folders of ``folder`` and its parents that do not exist yet, innermost first."""
+    out = []
+    while not folder.exists() and folder != folder.parent:
+        out.append(folder)
+        folder = folder.parent
+    return out
+
+
+def unwritable(folder) -> str:
+    """Why nothing can be created in ``folder`` (or, where it does not exist yet, in its nearest
+    existing parent, where it would be made), or "" when something can. Tried by making and
+    removing an empty folder, which also holds where permissions do not apply (root) and on
+    read-only or virtual filesystems.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The folder that will hold the outputs.
+
+    Returns
+    -------
+    str
+        The reason, e.g. "a parent is a file, not a folder" or "Permission denied"; "" if writable.
+    """
+    folder = Path(folder).absolute()
+    missing = _missing(folder)
+    base = missing[-1].parent if missing else folder
+    if not base.is_dir():
+        return f"{base} is a file, not a folder"
+    probe = base / f".diffswarm-probe-{os.getpid()}-{threading.get_ident()}"
+    try:
+        probe.mkdir()
+        probe.rmdir()
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return ""
+
+
+def check_file(path, field: str = "out") -> Path:
+    """Refuse, before any work, an output file that cannot be written: a folder at ``path``, a
+    missing parent folder, a parent that is a file, or a parent in which nothing can be created.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    field : str, optional
+        The option or argument named in the error (``--out`` on the command line).
+
+    Returns
+    -------
+    Path
+        ``path`` as a Path.
+
+    Raises
+    ------
+    ConfigError
+        The parent folder does not exist, or is a file.
+    OutputError
+        ``path`` is a folder, or nothing can be written in its parent.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"cannot write {path}: it is a folder, not a file")
+    parent = path.parent
+    if not parent.exists():
+        above = next((p for p in parent.parents if p.exists()), None)
+        if above is not None and not above.is_dir():
+            raise ConfigError(field, f"cannot write {path}: {above} is a file, not a folder")
+        raise ConfigError(field, f"the folder {parent} does not exist")
+    if not parent.is_dir():
+        raise ConfigError(field, f"cannot write {path}: {parent} is a file, not a folder")
+    reason = unwritable(parent)
+    if reason:
+        raise OutputError(f"cannot write {path}: {reason}")
+    return path
+
+
+def write_file(path, write) -> Path:
+    """``write(tmp)`` into a temporary file beside ``path``, renamed into place when whole
+    (:func:`diffswarm.core.dataset.write_whole`); an operating-system error on the way (a full
+    disk, a folder that became read-only) is an :class:`OutputError` naming ``path``, and
+    nothing is left behind.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    write : callable
+        ``write(tmp_path)`` writes the whole file.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    from .dataset import write_whole
+
+    try:
+        return write_whole(Path(path), write)
+    except OSError as exc:
+        if exc.filename is None and not exc.strerror:
+            raise
+        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
 class OutputSet:
     """``with OutputSet(out, force).writing() as tmp: ...`` writes into ``tmp``; call
     :meth:`commit` to move it into place. Check the target with :meth:`check` before computing.
@@ -86,7 +194,8 @@ class OutputSet:
 
     def check(self) -> None:
         """Refuse before any work: a file in the way, an existing set without ``force``, a folder
-        that is not a set, or a parent folder that cannot be written."""
+        that is not a set, or a parent folder that cannot be written. Nothing is created (the
+        missing parents are made by :meth:`begin`), so a refusal later on leaves no trace."""
         out = self.out
         if not out.name or out == Path(out.anchor):
             raise OutputError(f"--out must name a folder below {out.anchor or '/'}, got {out}")
@@ -95,15 +204,9 @@ class OutputSet:
         self.existed = out.is_dir() and any(out.iterdir())
         if self.existed:
             self._check_set(out)
-        try:
-            out.parent.mkdir(parents=True, exist_ok=True)
-            probe = out.parent / f".{out.name}.probe-{os.getpid()}"
-            probe.mkdir()
-            probe.rmdir()
-        except (FileExistsError, NotADirectoryError):
-            raise OutputError(f"cannot write the output folder {out}: a parent is a file, not a folder") from None
-        except OSError as exc:
-            raise OutputError(f"cannot write the output folder {out}: {exc.strerror or exc}") from None
+        reason = unwritable(out.parent)
+        if reason:
+            raise OutputError(f"cannot write the output folder {out}: {reason}")
 
     def _check_set(self, out: Path) -> None:
         """``out`` must be an earlier set holding only its own files, and ``--force`` given."""
@@ -118,7 +221,7 @@ class OutputSet:
                                     "the folder first (--force replaces only a run's own files)")
 
     def begin(self) -> Path:
-        """A fresh temporary folder to write the set into.
+        """A fresh temporary folder to write the set into (and the missing parents of ``out``).
 
         Returns
         -------
@@ -127,15 +230,26 @@ class OutputSet:
         """
         self._clean_stale()
         shutil.rmtree(self.tmp, ignore_errors=True)
+        self._made = _missing(self.out.parent)
         try:
             self.tmp.mkdir(parents=True)
         except OSError as exc:
+            self._remove_made()
             raise OutputError(f"cannot write the output folder {self.out}: {exc.strerror or exc}") from None
         return self.tmp
 
     def abort(self) -> None:
-        """Remove the temporary folder; ``out`` is left as it was."""
+        """Remove the temporary folder and the parents :meth:`begin` made; ``out`` is left as it was."""
         shutil.rmtree(self.tmp, ignore_errors=True)
+        self._remove_made()
+
+    def _remove_made(self) -> None:
+        for folder in getattr(self, "_made", ()):  # innermost first; only if still empty
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+        self._made = []
 
     def commit(self, config_text: str, seed, status: str = "complete", **extra) -> Path:
         """Write the mark, then move the set into place as a whole.
@@ -215,4 +329,4 @@ class OutputSet:
                 pass
 
 
-__all__ = ["MARK", "OutputError", "OutputSet", "read_mark"]
+__all__ = ["MARK", "OutputError", "OutputSet", "check_file", "read_mark", "unwritable", "write_file"]

@@ -3,9 +3,15 @@
 from __future__ import annotations
 
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+
+#: The one sign convention of every difference diffswarm reports (summaries, the difference API,
+#: heat maps, figures): the first-named minus the second, run by run, in the variable's own units
+#: (dB for an MSD in dB). Negative means the first-named has the lower value (for an error: better).
+SIGN_CONVENTION = "difference = first named - second named, run by run; negative: the first is lower"
 
 
 def run_mean(values: np.ndarray, axis: int) -> np.ndarray:
@@ -93,3 +99,145 @@ def accumulate_rows(acc, x, square):
         for j in range(flat_x.shape[1]):
             v = flat_x[r, j]
             flat_acc[j] += v * v if square else v
+
+
+# ---- paired comparisons and rankings (summaries, the study report, the difference API) ----------
+
+#: a paired difference is told apart from zero when |mean| > SPREAD x SE (a 2-standard-error margin)
+SPREAD = 2.0
+
+
+class PairedDifference(NamedTuple):
+    """A paired difference over runs (see :data:`SIGN_CONVENTION`): its ``mean``, its standard
+    error ``se`` (NaN with fewer than two runs, or when a run diverged: +inf) and ``n``, the runs
+    it is taken over (those where both values are present, i.e. not NaN)."""
+
+    mean: np.ndarray
+    se: np.ndarray
+    n: np.ndarray
+
+
+def paired_difference(x, y, axis: int = -1) -> PairedDifference:
+    """The paired difference x - y over runs, run by run (:data:`SIGN_CONVENTION`).
+
+    d_r = x_r - y_r over the runs where neither is NaN; mean = (1/n) sum_r d_r, se = s_d / sqrt(n)
+    with s_d the sample standard deviation (ddof = 1). A run where either side diverged (+inf) is
+    kept: the mean is then infinite and the SE NaN (nothing but the divergence decides).
+
+    Parameters
+    ----------
+    x, y : array_like
+        Per-run values of the first-named and second-named side, the same shape.
+    axis : int, optional
+        The run axis.
+
+    Returns
+    -------
+    PairedDifference
+        ``mean``, ``se`` and ``n`` over the remaining axes.
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    with np.errstate(invalid="ignore"):
+        d = x - y
+    d = np.where(np.isnan(x) | np.isnan(y), np.nan, d)
+    return PairedDifference(run_mean(d, axis), run_se(d, axis), (~np.isnan(d)).sum(axis=axis))
+
+
+def told_apart(mean, se, spread: float = SPREAD):
+    """Whether a paired difference is told apart from zero: |mean| > spread x SE with a finite,
+    non-zero SE. A zero SE (up to rounding: identical runs) or a NaN one (one run, a diverged
+    run) tells nothing apart.
+
+    Parameters
+    ----------
+    mean, se : array_like
+        The paired mean and its standard error.
+    spread : float, optional
+        The margin in standard errors (default :data:`SPREAD`, 2).
+
+    Returns
+    -------
+    numpy.ndarray of bool or bool
+        True where the difference is told apart from zero.
+    """
+    mean, se = np.asarray(mean, float), np.asarray(se, float)
+    with np.errstate(invalid="ignore"):
+        out = np.isfinite(mean) & np.isfinite(se) & (se > 1e-12 * np.abs(mean)) & (np.abs(mean) > spread * se)
+    return out if out.ndim else bool(out)
+
+
+def tiers(means, difference, spread: float = SPREAD) -> list:
+    """Group a ranking into tiers that the runs cannot tell apart, lowest mean first.
+
+    The rule (compare with the tier's best): the entries with a finite mean are sorted by mean,
+    lowest first; the first opens a tier and is its leader. Each next entry joins the current
+    tier when its paired difference with the leader is not told apart from zero
+    (:func:`told_apart`: within ``spread`` standard errors, or no SE at all), and otherwise opens
+    a new tier as its leader. So every entry of a tier "cannot tell" from that tier's best, and
+    each tier's leader is told apart from (higher than) the previous tier's leader. Entries with a
+    non-finite mean (a diverged run: +inf; no value: NaN) are left out: the caller names them.
+
+    Parameters
+    ----------
+    means : sequence of float
+        The ranked quantity per entry (e.g. a late MSD in dB; lower ranks first).
+    difference : callable
+        ``difference(i, j) -> (mean, se)``: the paired difference entry i minus entry j.
+    spread : float, optional
+        The margin in standard errors (default 2).
+
+    Returns
+    -------
+    list of list of int
+        The tiers in order, each a list of entry indices sorted by mean.
+    """
+    means = np.asarray(means, float)
+    order = [int(k) for k in np.argsort(means, kind="stable") if np.isfinite(means[k])]
+    out = []
+    for k in order:
+        if out:
+            m, se = difference(k, out[-1][0])
+            if not told_apart(m, se, spread):
+                out[-1].append(k)
+                continue
+        out.append([k])
+    return out
+
+
+def format_difference(mean: float, se: float, n: int, unit: str = "", digits: int | None = None, note: bool = True) -> str:
+    """A paired difference as text: ``+0.2 ± 0.7 dB (± 2 SE, paired over 6 runs)``, or without an
+    SE the reason (one run, a diverged run, no run in common), never ``nan``.
+
+    Parameters
+    ----------
+    mean, se : float
+        The paired mean and its standard error (:class:`PairedDifference`).
+    n : int
+        The runs it is taken over.
+    unit : str, optional
+        The unit written after the numbers (default none).
+    digits : int, optional
+        Decimals (default: the margin to 2 significant digits, the mean to the same decimals).
+    note : bool, optional
+        Add ``(± 2 SE, paired over n runs)``; without it, say so once nearby.
+
+    Returns
+    -------
+    str
+        The text.
+    """
+    u = f" {unit}" if unit else ""
+    n = int(n)
+    if n == 0:
+        return "no run in common"
+    if not np.isfinite(mean):
+        return f"{'+' if mean > 0 else '-'}inf{u} (a run diverged)" if np.isinf(mean) else "undefined"
+    if digits is None:  # the margin's 2 significant digits set the decimals of both
+        scale = SPREAD * se if np.isfinite(se) and se > 0 else abs(mean)
+        digits = int(min(12, max(0, 1 - np.floor(np.log10(scale))))) if scale > 0 else 0
+    m = f"{mean:+.{digits}f}"
+    if n < 2:
+        return f"{m}{u} (one run: no SE)"
+    if not np.isfinite(se):
+        return f"{m}{u} (no SE)"
+    return f"{m} ± {SPREAD * se:.{digits}f}{u}" + (f" (± 2 SE, paired over {n} runs)" if note else "")

@@ -259,10 +259,16 @@ def config_fields(scenario_type) -> list:
     return out
 
 
+def _long(path: str, kind: str) -> str:
+    found = field_name(path, kind)
+    return found[0] if found else path
+
+
 def study_coordinates(study, more=lambda path: None) -> dict:
     """{coordinate: (long_name, units)} of a study's swept dimensions, laid out as
     :func:`diffswarm.study.store.coordinates` lays them out: a coordinate of a field's values is
-    named after the field and takes its units; a dimension of lists or of zipped fields is an index.
+    named after the field and takes its units and its long name (:data:`FIELD_NAMES`); a dimension
+    of lists or of zipped fields is an index.
     ``more(path)`` gives the units of paths the table lacks (a step rule's own parameters), or None.
 
     Parameters
@@ -281,13 +287,241 @@ def study_coordinates(study, more=lambda path: None) -> dict:
     out = {}
     for d in study.dims:
         if len(d.axes) == 1 and all(isinstance(v, (int, float, str)) and not isinstance(v, bool) for v in d.axes[0].values):
-            out[d.name] = (d.axes[0].path, units.get(d.axes[0].path) or more(d.axes[0].path))
+            out[d.name] = (_long(d.axes[0].path, study.kind), units.get(d.axes[0].path) or more(d.axes[0].path))
             continue
         out[d.name] = (f"index along {d.name}", ONE)
-        out.update({a.path: (a.path, units.get(a.path) or more(a.path)) for a in d.axes if a.path != d.name})
+        out.update({a.path: (_long(a.path, study.kind), units.get(a.path) or more(a.path)) for a in d.axes if a.path != d.name})
     # a field the table lacks stays undescribed, so a test fails instead of a guess passing
     return {k: v for k, v in out.items() if v[1] is not None}
 
 
-__all__ = ["DESCRIPTIONS", "FIELD_UNITS", "STATIC", "config_fields", "describe", "lookup", "study_coordinates",
-           "undescribed"]
+# ----------------------------------------------------------------------------------------------
+# names and symbols for figures: what a study's dimensions and variables are called on an axis
+
+_G = {  # greek names a step rule's parameter may have -> mathtext
+    **{g: "\\" + g for g in ("alpha", "beta", "gamma", "delta", "epsilon", "eta", "theta", "kappa", "lambda",
+                              "mu", "nu", "xi", "rho", "sigma", "tau", "phi", "chi", "psi", "omega")},
+    "eps": r"\epsilon",
+}
+
+_SHARED_NAMES = {  # fields of both scenarios: (long_name, mathtext symbol; "" for a choice)
+    "faults.nodes": ("nodes that fail", r"$\mathcal{F}$"),
+    "faults.fail_at": ("failure iteration", r"$i_{\mathrm{fail}}$"),
+    "faults.recover_at": ("recovery iteration", r"$i_{\mathrm{rec}}$"),
+    "faults.p_fail": ("failure probability", r"$p_{\mathrm{fail}}$"),
+    "faults.p_recover": ("recovery probability", r"$p_{\mathrm{rec}}$"),
+    "faults.p_link": ("link loss probability", r"$p_{\mathrm{link}}$"),
+    "faults.p_outlier": ("outlier probability", r"$p_{\mathrm{out}}$"),
+    "faults.outlier_scale": ("outlier noise factor", r"$c_{\mathrm{out}}$"),
+    "adversaries.nodes": ("lying nodes", r"$\mathcal{B}$"),
+    "adversaries.fraction": ("fraction of lying nodes", r"$f_{\mathrm{adv}}$"),
+    "adversaries.attack": ("attack", ""),
+    "adversaries.decoy": ("decoy point", r"$w_{\mathrm{decoy}}$"),
+    "adversaries.bias": ("attack bias", r"$b$"),
+    "adversaries.sigma": ("attack noise std", r"$\sigma_{\mathrm{adv}}$"),
+    "adversaries.start_at": ("attack start iteration", r"$i_{\mathrm{adv}}$"),
+    "simulation.algorithms": ("algorithms", ""),
+    "simulation.runs": ("Monte Carlo runs", r"$R$"),
+    "simulation.iterations": ("iterations", r"$T$"),
+    "simulation.seed": ("root seed", r"$\mathrm{seed}$"),
+    "simulation.divergence_factor": ("divergence factor", r"$c_{\mathrm{div}}$"),
+}
+
+#: kind -> {config path: (long_name, mathtext symbol)}: what a study dimension is called in figures
+#: (the symbol is "" for a choice among names, which has no symbol)
+FIELD_NAMES = {
+    "mobile": {
+        **_SHARED_NAMES,
+        "network.nodes": ("nodes", r"$N$"), "network.dim": ("dimension of space", r"$M$"),
+        "initial.placement": ("initial placement", ""), "initial.centre": ("placement centre", r"$c_0$"),
+        "initial.size": ("placement size", r"$L_0$"), "initial.file": ("placement file", ""),
+        "initial.draw": ("placement draw", ""), "initial.seed": ("placement seed", r"$\mathrm{seed}_0$"),
+        "initial.speed": ("initial speed", r"$|v_{k,0}|$"), "initial.w": ("initial estimate", r"$w_{k,-1}$"),
+        "initial.vg": ("initial velocity estimate", ""),
+        "target.position": ("target start", r"$w^\circ(0)$"), "target.trajectory": ("target trajectory", ""),
+        "target.velocity": ("target velocity", r"$v^\circ$"), "target.radius": ("target circle radius", r"$\rho$"),
+        "target.angular_speed": ("target angular speed", r"$\omega$"),
+        "target.waypoints": ("target waypoints", r"$w^\circ_j$"), "target.loop": ("waypoints loop", ""),
+        "target.speed": ("target speed", r"$|v^\circ|$"), "target.q2": ("target random-walk variance", r"$q^2$"),
+        "target.max_turn": ("target largest turn", r"$\theta_{\max}$"), "target.flee_from": ("target flees from", ""),
+        "target.capture_radius": ("capture radius", r"$r_{\mathrm{cap}}$"),
+        "sensing.model": ("sensing model", ""), "sensing.kappa": ("sensing noise factor", r"$\kappa$"),
+        "sensing.sigma_theta": ("direction noise std", r"$\sigma_\theta$"),
+        "sensing.eps": ("adaptation cut-off distance", r"$\epsilon$"),
+        "neighbors.rule": ("neighbour rule", ""), "neighbors.n_nn": ("nearest neighbours", r"$n_{nn}$"),
+        "neighbors.radius": ("communication radius", r"$R$"), "neighbors.backend": ("neighbour search", ""),
+        "diffusion.mu": ("step size", r"$\mu$"), "diffusion.delta": ("velocity step size", r"$\delta$"),
+        "diffusion.share_data": ("data sharing", ""), "diffusion.combination": ("combination rule", ""),
+        "diffusion.nu": ("adaptive-rule forgetting factor", r"$\nu$"),
+        "diffusion.trim": ("trimmed fraction", r"$\tau$"),
+        "stepsize.alpha": ("far-field growth factor", r"$\alpha$"),
+        "stepsize.beta": ("near-field forgetting factor", r"$\beta$"),
+        "stepsize.gamma": ("near-field error gain", r"$\gamma$"), "stepsize.mu0": ("initial step size", r"$\mu_0$"),
+        "stepsize.mu_max": ("largest step size", r"$\mu_{\max}$"),
+        "stepsize.mu_min": ("smallest step size", r"$\mu_{\min}$"),
+        "stepsize.s": ("far-field threshold", r"$s$"), "stepsize.far_test": ("far-field test", ""),
+        "selective.eta": ("noise-estimate forgetting factor", r"$\eta$"),
+        "selective.oracle_variance": ("oracle noise variance", ""),
+        "motion.xi1": ("pull weight", r"$\xi_1$"), "motion.xi2": ("velocity weight", r"$\xi_2$"),
+        "motion.xi3": ("spacing weight", r"$\xi_3$"), "motion.xi_g": ("noise-gradient weight", r"$\xi_g$"),
+        "motion.dt": ("time step", r"$\Delta t$"), "motion.r": ("desired spacing", r"$r$"),
+        "motion.h": ("pull function", ""), "motion.s_h": ("pull saturation radius", r"$s_h$"),
+        "motion.normalize_spacing": ("normalised spacing", ""),
+        "faults.failed_motion": ("motion of a failed node", ""),
+        "simulation.snapshots": ("snapshot iterations", r"$i_{\mathrm{snap}}$"),
+        "simulation.record_every": ("frame interval", r"$k_{\mathrm{frame}}$"),
+    },
+    "static": {
+        **_SHARED_NAMES,
+        "graph.kind": ("graph kind", ""), "graph.nodes": ("nodes", r"$N$"), "graph.radius": ("link radius", r"$r$"),
+        "graph.seed": ("graph seed", r"$\mathrm{seed}_G$"), "graph.adjacency": ("adjacency matrix", r"$\mathcal{A}$"),
+        "graph.adjacency_file": ("adjacency file", ""),
+        "data.taps": ("length of w°", r"$M$"), "data.regressors": ("regressors", ""),
+        "data.sigma_u2": ("regressor power", r"$\sigma_u^2$"), "data.sigma_v2": ("noise variance", r"$\sigma_v^2$"),
+        "data.w_o": ("true parameter", r"$w^\circ$"), "data.change_at": ("change iteration", r"$i_{\mathrm{change}}$"),
+        "data.w_o_after": ("parameter after the change", r"$w^\circ_{\mathrm{after}}$"),
+        "data.q2": ("random-walk variance", r"$q^2$"),
+        "diffusion.mu": ("step size", r"$\mu$"), "diffusion.combination": ("combination rule", ""),
+        "diffusion.share_data": ("data sharing", ""), "diffusion.data_combination": ("data combination rule", ""),
+        "diffusion.nu": ("adaptive-rule forgetting factor", r"$\nu$"),
+        "diffusion.trim": ("trimmed fraction", r"$\tau$"),
+        "simulation.steady_fraction": ("steady-state fraction", r"$f_{\mathrm{ss}}$"),
+        "simulation.theory": ("theory", ""),
+    },
+}
+
+#: variable -> (display name, mathtext symbol) of what a study (or a run) reports, for axis labels
+SYMBOLS = {
+    "msd": ("network MSD", r"$\mathrm{MSD}$"),
+    "msd_steady": ("steady-state MSD", r"$\mathrm{MSD}_{\mathrm{ss}}$"),
+    "msd_final": ("final MSD", r"$\mathrm{MSD}_{T-1}$"),
+    "msd_at": ("MSD at iteration", r"$\mathrm{MSD}_i$"),
+    "msd_steady_theory": ("steady-state MSD, exact theory", r"$\mathrm{MSD}_{\mathrm{ss}}$"),
+    "captured": ("runs that capture", r"$P_{\mathrm{cap}}$"),
+    "capture_mean": ("capture iteration", r"$i_{\mathrm{cap}}$"),
+    "diverged": ("runs that diverged", r"$P_{\mathrm{div}}$"),
+    "messages": ("messages", r"$m$"),
+    "step_size": ("mean step size", r"$\bar\mu_i$"),
+    "neighbors": ("mean neighbours combined", r"$|\mathcal{N}_k| - 1$"),
+    "distance_after_capture_mean": ("distance after capture", r"$\bar d$"),
+    "tracking_lag_mean": ("tracking lag after capture", r"$\bar\ell$"),
+    "centroid_distance": ("centroid distance to target", r"$\|\bar x_i - w^\circ(i)\|$"),
+}
+
+
+def _auto_symbol(key: str) -> str:
+    """A mathtext symbol from a parameter's own name: greek letters and a subscript ('mu_max' -> $\\mu_{max}$)."""
+    head, _, sub = key.partition("_")
+    base = _G.get(head, head if len(head) == 1 else rf"\mathrm{{{head}}}")
+    return f"${base}_{{{sub}}}$" if sub else f"${base}$"
+
+
+def field_name(path: str, kind: str = "mobile"):
+    """(long_name, symbol) of config field ``path`` of a ``kind`` scenario, for figures: from
+    :data:`FIELD_NAMES`; a step rule's own parameter 'stepsize.RULE.NAME' gets one from its name.
+
+    Parameters
+    ----------
+    path : str
+        A config path ('sensing.kappa', 'stepsize.nlms.eps').
+    kind : str, optional
+        'mobile' or 'static'.
+
+    Returns
+    -------
+    tuple of str or None
+        ``(long_name, symbol)`` (symbol "" for a choice), or None for a path no table knows.
+    """
+    table = FIELD_NAMES[kind]
+    if path in table:
+        return table[path]
+    parts = path.split(".")
+    if len(parts) == 3 and parts[0] == "stepsize":
+        return f"{parts[2]} of step rule {parts[1]}", _auto_symbol(parts[2])
+    return None
+
+
+def axis_label(long_name: str, symbol: str = "", units: str = "") -> str:
+    """'long name, symbol (units)': the text of an axis; the units are left out when there are
+    none ('1') or the value is a name ('label').
+
+    Parameters
+    ----------
+    long_name : str
+        What the quantity is.
+    symbol : str, optional
+        Its mathtext symbol ("" for none).
+    units : str, optional
+        Its units.
+
+    Returns
+    -------
+    str
+        The label.
+    """
+    text = f"{long_name}, {symbol}" if symbol else long_name
+    return f"{text} ({display_units(units)})" if units and units not in (ONE, LABEL) else text
+
+
+def display_units(units: str) -> str:
+    """Units as a figure writes them ('distance unit^2' -> 'distance unit²').
+
+    Parameters
+    ----------
+    units : str
+        Units as the Dataset attributes write them.
+
+    Returns
+    -------
+    str
+        The same units for display.
+    """
+    return units.replace("^2", "²")
+
+
+def variable_label(name: str, kind: str = "mobile", db: bool = False) -> str:
+    """The axis label of variable ``name`` ('msd_steady' -> 'steady-state MSD, $MSD_ss$ (dB)').
+
+    Parameters
+    ----------
+    name : str
+        A variable of a study or a run.
+    kind : str, optional
+        'mobile' or 'static' (the units of an MSD differ).
+    db : bool, optional
+        The values are drawn in dB.
+
+    Returns
+    -------
+    str
+        The label (the name itself only for a variable no table knows).
+    """
+    found = lookup(name, kind)
+    long_name, symbol = SYMBOLS.get(name, (found[0] if found else name, ""))
+    return axis_label(long_name, symbol, "dB" if db else (found[1] if found else ""))
+
+
+def study_symbols(study) -> dict:
+    """{coordinate: symbol} of a study's swept dimensions and of the axes of its zipped ones, laid
+    out as :func:`study_coordinates` lays them out; a zipped dimension's symbol joins its axes'.
+
+    Parameters
+    ----------
+    study : Study
+        The study (its ``kind`` and swept ``dims``).
+
+    Returns
+    -------
+    dict
+        coordinate name -> mathtext symbol ("" for a choice among names).
+    """
+    out = {}
+    for d in study.dims:
+        syms = [(field_name(a.path, study.kind) or (a.path, ""))[1] for a in d.axes]
+        out[d.name] = ", ".join(s for s in syms if s)
+        out.update({a.path: s for a, s in zip(d.axes, syms) if a.path != d.name})
+    return out
+
+
+__all__ = ["DESCRIPTIONS", "FIELD_NAMES", "FIELD_UNITS", "STATIC", "SYMBOLS", "axis_label", "config_fields", "describe",
+           "display_units", "field_name", "lookup", "study_coordinates", "study_symbols", "undescribed", "variable_label"]

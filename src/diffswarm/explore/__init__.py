@@ -86,6 +86,12 @@ def serve(port: int = 5006, host: str = "127.0.0.1", show: bool = True, warm: bo
         raise ConfigError("--port", f"must be an integer in 1..65535, got {port!r}")
     if not isinstance(host, str) or not host:
         raise ConfigError("--host", f"must be a host name or address, got {host!r}")
+    import socket
+
+    try:  # a name that does not resolve is the host's fault, not the port's
+        socket.getaddrinfo(host, port)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise ConfigError("--host", f"cannot resolve {host!r} ({getattr(exc, 'strerror', None) or exc})") from None
     import panel as pn
 
     from .app import configure_offline

@@ -3,6 +3,8 @@
 One :class:`Explorer` per browser session. Every change of a widget rebuilds the config from the
 chosen preset with ``preset().replace(...)``, reruns ``diffswarm.simulate`` and updates the plots in
 place; a ConfigError (or any other DiffswarmError) is shown in the page and the last good plots stay.
+Every algorithm has the colour, marker and name of :mod:`diffswarm.style` (the figures' and the
+animation's), and every legend sits below its plot, outside the area where the curves are drawn.
 """
 
 from __future__ import annotations
@@ -12,12 +14,12 @@ import time
 
 import numpy as np
 import panel as pn
-from bokeh.models import ColumnDataSource, Range1d, Span
-from bokeh.palettes import Category10_10
+from bokeh.models import ColumnDataSource, Legend, LegendItem, Range1d, Span
 from bokeh.plotting import figure
 
-from .. import simulate
+from .. import simulate, style
 from ..algorithms import ALGORITHMS
+from ..core.units import DIST
 from ..errors import ConfigError, DiffswarmError, SimulationDiverged
 from ..scenario.presets import PRESETS
 
@@ -52,6 +54,40 @@ FIELDS = {
     "Simulation": [("simulation.runs", "runs", "int"), ("simulation.iterations", "iterations", "int"),
                    ("explore.every", "snapshot every k iterations", "int"), ("simulation.seed", "seed", "int")],
 }
+
+
+#: matplotlib marker (diffswarm.style) -> (Bokeh marker, angle in radians)
+BOKEH_MARKERS = {"o": ("circle", 0.0), "*": ("star", 0.0), "^": ("triangle", 0.0), "v": ("inverted_triangle", 0.0),
+                 "<": ("triangle", math.pi / 2), ">": ("triangle", -math.pi / 2), "s": ("square", 0.0),
+                 "x": ("x", 0.0), "X": ("x", 0.0), "D": ("diamond", 0.0), "d": ("diamond", 0.0), "P": ("plus", 0.0),
+                 "h": ("hex", 0.0), "H": ("hex", 0.0), "p": ("hex_dot", 0.0), "8": ("circle_dot", 0.0),
+                 "1": ("y", 0.0), "2": ("y", math.pi), "3": ("y", math.pi / 2), "4": ("y", -math.pi / 2),
+                 "|": ("dash", math.pi / 2), ".": ("dot", 0.0)}
+
+
+def bokeh_marker(marker: str) -> tuple:
+    """(Bokeh marker name, angle) drawing a :mod:`diffswarm.style` (matplotlib) marker.
+
+    Parameters
+    ----------
+    marker : str
+        A matplotlib marker of :data:`diffswarm.style.STYLE` or its spares.
+
+    Returns
+    -------
+    tuple
+        ``(name, angle in radians)``; a circle for a marker the table lacks.
+    """
+    return BOKEH_MARKERS.get(marker, ("circle", 0.0))
+
+
+def _legend_below(fig, items) -> Legend:
+    """A legend under the plot area, so it covers no curve; hiding a curve by clicking its entry."""
+    legend = Legend(items=items, orientation="horizontal", nrows=2 if len(items) > 2 else 1, click_policy="hide",
+                    label_text_font_size="8pt", glyph_width=18, spacing=6, padding=2, margin=2,
+                    name=f"legend-{fig.name}")
+    fig.add_layout(legend, "below")
+    return legend
 
 
 def configure_offline() -> None:
@@ -235,7 +271,7 @@ class Explorer:
 
     def _status(self) -> str:
         ds, cfg = self.ds, self.cfg
-        final = ", ".join(f"{a} {float(ds.msd_db.sel(algorithm=a)[-1]):.1f} dB" for a in ds.algorithm.values)
+        final = ", ".join(f"{style.label(a)} {float(ds.msd_db.sel(algorithm=a)[-1]):.1f} dB" for a in ds.algorithm.values)
         return (f"**Run {self.runs_done}** ({self.preset.value}): N = {cfg.network.nodes}, "
                 f"{len(ds.algorithm)} algorithm(s), {cfg.simulation.runs} runs x {cfg.simulation.iterations} "
                 f"iterations, simulated in {self.seconds:.2f} s. Final MSD: {final}.")
@@ -274,38 +310,47 @@ class Explorer:
 
     def _build(self, algs) -> None:
         """New figures for this list of algorithms (a change of the list)."""
-        colors = {a: Category10_10[i % 10] for i, a in enumerate(algs)}
+        looks = style.styles(algs)
+        target = style.TARGET["color"]
+        tmarker, tangle = bokeh_marker(style.TARGET["marker"])
         self._nodes, self._targets, self._trails, self._paths, self._curves, self._figs = {}, {}, {}, {}, {}, {}
         swarm = []
         for a in algs:
-            fig = figure(title=ALGORITHMS[a].label, width=330, height=330, match_aspect=True,
+            colour = looks[a]["color"]
+            marker, angle = bokeh_marker(looks[a]["marker"])
+            fig = figure(title=style.label(a), width=330, height=390, match_aspect=True,
                          x_range=Range1d(0, 1), y_range=Range1d(0, 1), tools="pan,wheel_zoom,reset",
-                         name=f"swarm-{a}")
+                         name=f"swarm-{a}", x_axis_label=f"x ({DIST})", y_axis_label=f"y ({DIST})")
+            fig.title.text_color = colour
             self._paths[a] = ColumnDataSource({"x": [], "y": []})
             self._trails[a] = ColumnDataSource({"x": [], "y": []})
             self._nodes[a] = ColumnDataSource({"x": [], "y": []})
             self._targets[a] = ColumnDataSource({"x": [], "y": []})
-            fig.line("x", "y", source=self._paths[a], color="firebrick", alpha=0.35, line_dash="dashed")
-            fig.line("x", "y", source=self._trails[a], color=colors[a], alpha=0.5)
-            fig.scatter("x", "y", source=self._nodes[a], size=5, color=colors[a], name=f"nodes-{a}")
-            fig.scatter("x", "y", source=self._targets[a], size=16, marker="star", color="firebrick",
-                        name=f"target-{a}")
+            drawn = [("target path", fig.line("x", "y", source=self._paths[a], color=target, alpha=0.35, line_dash="dashed",
+                                              name=f"path-{a}")),
+                     ("centroid trail", fig.line("x", "y", source=self._trails[a], color=colour, alpha=0.5,
+                                                 name=f"trail-{a}")),
+                     ("nodes", fig.scatter("x", "y", source=self._nodes[a], size=6, color=colour, marker=marker,
+                                           angle=angle, name=f"nodes-{a}")),
+                     ("target", fig.scatter("x", "y", source=self._targets[a], size=12, marker=tmarker, angle=tangle,
+                                            color=target, name=f"target-{a}"))]
+            _legend_below(fig, [LegendItem(label=text, renderers=[r]) for text, r in drawn])
             fig.toolbar.logo = None
             self._figs[a] = fig
             swarm.append(pn.pane.Bokeh(fig))
         self._spans = []
         curves = []
         for var, title in (("msd_db", "network MSD (dB)"), ("step_size", "mean step size"),
-                           ("neighbors", "neighbours combined")):
-            fig = figure(title=title, width=330, height=260, tools="pan,wheel_zoom,reset", name=f"curve-{var}",
-                         x_axis_label="iteration i")
+                           ("neighbors", "neighbours combined (node)")):
+            fig = figure(title=title, width=330, height=300, tools="pan,wheel_zoom,reset", name=f"curve-{var}",
+                         x_axis_label="iteration i", y_axis_label=title)
+            items = []
             for a in algs:
                 src = self._curves.setdefault(a, {})[var] = ColumnDataSource({"i": [], "y": []})
-                fig.line("i", "y", source=src, color=colors[a], legend_label=a, line_width=2, name=f"{var}-{a}")
-            fig.legend.location = "top_right"
-            fig.legend.click_policy = "hide"
+                r = fig.line("i", "y", source=src, color=looks[a]["color"], line_width=2, name=f"{var}-{a}")
+                items.append(LegendItem(label=style.label(a), renderers=[r]))
+            _legend_below(fig, items)
             fig.toolbar.logo = None
-            fig.legend.label_text_font_size = "8pt"
             span = Span(location=0, dimension="height", line_color="gray", line_dash="dotted")
             fig.add_layout(span)
             self._spans.append(span)

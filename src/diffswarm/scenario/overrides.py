@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from .schema import path_hint
 
 
 def integer(value, path):
@@ -42,25 +43,33 @@ def integer(value, path):
         raise ConfigError(path, f"must be an integer, got {value!r}") from None
 
 
-def parse_set(item: str) -> tuple[str, object]:
+def parse_set(item: str, scenario=None) -> tuple[str, object]:
     """'section.key=value' -> ('section.key', value).
 
     Parameters
     ----------
     item : str
         A ``--set`` assignment; the value is TOML, else a bare string.
+    scenario : Scenario, optional
+        The scenario it changes: a key without its section is refused with the field paths it may
+        mean (``xi1`` -> motion.xi1).
 
     Returns
     -------
     tuple
         (key, value).
     """
+    if not isinstance(item, str):
+        raise ConfigError("--set", f"expected section.key=value, got {item!r}")
     key, sep, text = item.partition("=")
     key = key.strip()
     if not sep or "." not in key:
-        raise ConfigError("--set", f"expected section.key=value, got {item!r}")
+        hint = path_hint(key, scenario) if scenario is not None and key else ""
+        raise ConfigError("--set", f"expected section.key=value, got {item!r}{hint}")
     try:
         value = tomllib.loads(f"v = {text.strip()}")["v"]
+    except RecursionError:
+        raise ConfigError("--set", f"{key}: malformed TOML value: arrays or inline tables nested too deep") from None
     except (tomllib.TOMLDecodeError, ValueError):
         value = text.strip()
     return key, value
@@ -94,7 +103,9 @@ def apply(cfg, *, runs: int | Sequence[int] | None = None, iterations=None, seed
     tuple
         (scenario, run_ids): the changed scenario and the list of run ids.
     """
-    changes = dict(parse_set(s) for s in sets)
+    if isinstance(sets, str):  # one assignment, not its characters
+        sets = [sets]
+    changes = dict(parse_set(s, cfg) for s in sets)
     if algorithms is not None:
         if isinstance(algorithms, str):
             algorithms = [algorithms]

@@ -230,7 +230,8 @@ class Scenario:
         new = {}
         for sec, kv in by_section.items():
             if sec not in {f.name for f in fields(self)}:
-                raise ConfigError(sec, _unknown(sec, [f.name for f in fields(self)], "section"))
+                bare = path_hint(sec, self) if not name else ""  # a field named without its section
+                raise ConfigError(sec, f"not a section.field path{bare}" if bare else _unknown(sec, [f.name for f in fields(self)], "section"))
             cur = getattr(self, sec)
             valid = {f.name for f in fields(cur)}
             tables_name = _tables_field(cur)
@@ -241,7 +242,7 @@ class Scenario:
                 if tables is not None and k not in valid and (dot or isinstance(v, dict)):  # a rule's own parameter
                     tables.setdefault(rule, {}).update({param_name: v} if dot else v)
                 elif k not in valid:
-                    raise ConfigError(f"{sec}.{k}", _unknown(k, valid, "key", prefix=f"{sec}."))
+                    raise ConfigError(f"{sec}.{k}", _unknown_key(k, valid, sec, self))
                 else:
                     plain[k] = v
             if tables is not None and tables != getattr(cur, tables_name).as_dict():
@@ -265,6 +266,16 @@ class Scenario:
         Scenario
             The validated scenario; omitted keys take their defaults.
         """
+        try:
+            return cls._from_dict(data)
+        except ConfigError:
+            other = _kind_of_file(cls, data)
+            if other is None:
+                raise
+            raise WrongKindError(other) from None
+
+    @classmethod
+    def _from_dict(cls, data: dict) -> "Scenario":
         if not isinstance(data, dict):
             raise ConfigError("", f"a config must be a table of sections, got {type(data).__name__}")
         secs = cls.section_types()
@@ -282,8 +293,7 @@ class Scenario:
                 if tables_name and key not in valid and isinstance(value, dict):
                     tables[key] = value  # [section.RULE]: a step rule's own parameters
                 elif key not in valid or key == tables_name:
-                    raise ConfigError(f"{sec_name}.{key}", _unknown(key, [v for v in valid if v != tables_name], "key",
-                                                                    prefix=f"{sec_name}."))
+                    raise ConfigError(f"{sec_name}.{key}", _unknown_key(key, [v for v in valid if v != tables_name], sec_name, cls))
                 else:
                     plain[key] = value
             if tables:
@@ -310,11 +320,7 @@ class Scenario:
         ConfigError
             If the TOML is malformed or the scenario invalid.
         """
-        try:
-            data = tomllib.loads(text)
-        except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: an integer of more than 4300 digits
-            raise ConfigError("", f"malformed TOML: {exc}") from None
-        return cls.from_dict(data)
+        return cls.from_dict(parse_toml(text))
 
     def to_dict(self) -> dict:
         """The scenario as a nested dict of plain values (what :meth:`from_dict` reads).
@@ -507,7 +513,67 @@ def read_scenario(path: str | Path, kind: type) -> Scenario:
     Scenario
         The validated scenario.
     """
-    return read_file(path, "config", kind.from_toml)
+    def parse(text):
+        try:
+            return kind.from_toml(text)
+        except WrongKindError as exc:  # name the file in the command to run it with
+            raise WrongKindError(exc.other, str(path)) from None
+
+    return read_file(path, "config", parse)
+
+
+#: the tables of a study file (diffswarm sweep), told apart from a scenario's sections
+STUDY_TABLES = frozenset({"study", "sweep"})
+
+
+class WrongKindError(ConfigError):
+    """A file of another kind than the one being read: a static scenario given to ``diffswarm run``,
+    a mobile one to ``diffswarm static``, a study file to either. The message says which command
+    runs it.
+
+    Parameters
+    ----------
+    other : type or str
+        The Scenario class the file is, or ``"study"``.
+    file : str, optional
+        The file, as the command line names it (None: a document read in Python).
+    where : str, optional
+        What the message starts with (the file, when read from one).
+    """
+
+    def __init__(self, other, file: str | None = None, where: str = ""):
+        self.other, self.file = other, file
+        if other == "study":
+            what, command, reader = "a study file", "sweep", "read it with diffswarm.study.load_study"
+        else:
+            what, command, reader = f"a {other.kind} scenario", other.command, f"read it as a {other.__name__}"
+        if file is None:
+            super().__init__("", f"{where}this is {what}: {reader} (`diffswarm {command} FILE`)")
+        else:
+            super().__init__("", f"{where}this is {what}: run it with `diffswarm {command} {file}`")
+
+
+def _kind_of_file(cls, data):
+    """What a document that ``cls`` refuses is instead: ``"study"`` (only [study] and [sweep]), or
+    another Scenario class whose sections hold every table of it and that has a section, or a key
+    of a shared section, that ``cls`` lacks (a value wrong for ``cls`` says nothing of the kind); else None."""
+    if not isinstance(data, dict) or not data:
+        return None
+    tables = set(data)
+    if tables <= STUDY_TABLES:
+        return "study"
+    own = cls.section_types()
+    for other in Scenario.__subclasses__():
+        theirs = other.section_types()
+        if other is cls or other.kind == cls.kind or not tables <= set(theirs):
+            continue
+        if not tables <= set(own):
+            return other  # a section only the other kind has
+        for name, body in data.items():
+            mine, its = ({f.name for f in fields(t[name])} for t in (own, theirs))
+            if isinstance(body, dict) and any(k not in mine and k in its for k in body):
+                return other  # a key only the other kind's section has
+    return None
 
 
 def read_file(path: str | Path, what: str, parse):
@@ -544,8 +610,96 @@ def read_file(path: str | Path, what: str, parse):
         raise ConfigError("", f"cannot read {what} file {p}: {exc}") from None
     try:
         return parse(text)
+    except WrongKindError as exc:  # kept as such: a study tells a wrong base kind from a bad value
+        raise WrongKindError(exc.other, exc.file, where=f"{p}: ") from None
     except ConfigError as exc:
         raise ConfigError("", f"{p}: {exc}") from None
+
+
+def parse_toml(text: str, path: str = "") -> dict:
+    """The tables of a TOML document; malformed TOML is a one-line ConfigError (every TOML entry
+    point reads through here: scenario and study files, a study's base, ``--set`` values).
+
+    Parameters
+    ----------
+    text : str
+        The TOML document.
+    path : str, optional
+        The field or option reported in the error ('' for a whole file).
+
+    Returns
+    -------
+    dict
+        The parsed document.
+
+    Raises
+    ------
+    ConfigError
+        If the text is not TOML, holds an integer of more than 4300 digits, or nests arrays or
+        inline tables deeper than the parser can follow.
+    """
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        raise ConfigError(path, "malformed TOML: arrays or inline tables nested too deep") from None
+    except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: an integer of more than 4300 digits
+        raise ConfigError(path, f"malformed TOML: {exc}") from None
+
+
+def field_paths(scenario) -> list:
+    """Every field's path in a scenario, 'section.field', and the step rules' declared parameters
+    as 'section.RULE.NAME'.
+
+    Parameters
+    ----------
+    scenario : Scenario or type
+        The scenario, or its class (the rule parameters are those registered now).
+
+    Returns
+    -------
+    list of str
+        The paths, section by section.
+    """
+    from ..stages.stepsize import STEP_SIZE_POLICIES
+
+    out = []
+    for name, sec in scenario.section_types().items():
+        out += [f"{name}.{g.name}" for g in fields(sec) if not g.metadata.get("tables")]
+        if _tables_field(sec):
+            out += [f"{name}.{r}.{k}" for r, rule in STEP_SIZE_POLICIES.items() for k in rule.declared]
+    return out
+
+
+def path_hint(name: str, scenario) -> str:
+    """' (did you mean motion.xi1?)' for a name given without its section: the fields whose last
+    part is ``name``, else those whose last part is close to it ('' when none is).
+
+    Parameters
+    ----------
+    name : str
+        The name as given, e.g. 'xi1' (or a mistyped 'xl1').
+    scenario : Scenario or type
+        The scenario whose fields are meant, or its class.
+
+    Returns
+    -------
+    str
+        The hint, to append to a message, or ''.
+    """
+    paths = field_paths(scenario)
+    last = {}
+    for path in paths:
+        last.setdefault(path.rsplit(".", 1)[1], []).append(path)
+    found = last.get(name) or [p for close in difflib.get_close_matches(name, list(last), n=3, cutoff=0.6) for p in last[close]]
+    return f" (did you mean {' or '.join(found)}?)" if found else ""
+
+
+def _unknown_key(key, valid, section, scenario):
+    """'unknown key; ...' with a close key of the section, else the same key in other sections."""
+    if difflib.get_close_matches(key, list(valid), n=1, cutoff=0.6):
+        return _unknown(key, valid, "key", prefix=f"{section}.")
+    elsewhere = [p for p in field_paths(scenario) if p.rsplit(".", 1)[1] == key and not p.startswith(f"{section}.")]
+    return f"unknown key; did you mean {' or '.join(elsewhere)}?" if elsewhere else _unknown(key, valid, "key")
 
 
 def _unknown(name, valid, what, prefix=""):

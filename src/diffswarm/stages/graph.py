@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.inputs import read_matrix
 from ..errors import ConfigError
 from .neighbors import Table
 
@@ -95,13 +96,7 @@ def load_adjacency(inline, file: str, base_dir: Path | None = None) -> np.ndarra
         When the matrix is missing, unreadable or invalid.
     """
     if file:
-        p = Path(file)
-        if not p.is_absolute() and base_dir is not None:
-            p = base_dir / p
-        try:
-            adj = np.load(p) if p.suffix == ".npy" else np.loadtxt(p, delimiter=",")
-        except (OSError, ValueError) as exc:
-            raise ConfigError("graph.adjacency_file", f"cannot read {p}: {exc}") from None
+        adj = read_matrix(file, "graph.adjacency_file", base_dir, booleans=True)
         where = "graph.adjacency_file"
     elif inline:
         try:

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..core.rng import shared_generator
 from ..core.vec import norm
+from ..core.inputs import read_matrix
 from ..errors import ConfigError
 
 PLACEMENTS = ("box", "disc", "file")
@@ -91,14 +92,7 @@ def read_positions(path: str, N: int, M: int, base_dir: Path | None = None) -> n
     ConfigError
         When the file is unreadable, of the wrong shape or not finite.
     """
-    p = Path(path)
-    if not p.is_absolute() and base_dir is not None:
-        p = base_dir / p
-    try:
-        x = np.load(p) if p.suffix == ".npy" else np.loadtxt(p, delimiter=",", ndmin=2)
-    except (OSError, ValueError) as exc:
-        raise ConfigError("initial.file", f"cannot read {p}: {exc}") from None
-    x = np.asarray(x, float)
+    x = read_matrix(path, "initial.file", base_dir)
     if x.shape != (N, M):
         raise ConfigError("initial.file", f"must hold network.nodes x network.dim = {N} x {M} positions, got shape {x.shape}")
     if not np.isfinite(x).all():

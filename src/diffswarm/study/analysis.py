@@ -12,16 +12,21 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from ..core.stats import run_mean, run_se
+from ..core.stats import SIGN_CONVENTION, paired_difference, run_se
 from ..errors import ConfigError
 
 
 def difference(ds: xr.Dataset, variable: str, dim: str, a, b) -> xr.Dataset:
     """The paired difference ``variable`` at ``dim = a`` minus at ``dim = b``, run by run:
-    ``mean``, ``se`` (standard error of the paired mean), ``se_unpaired`` (what independent runs
-    would give) and ``z = mean / se`` (NaN where the SE is zero up to rounding). ``ds`` must come from ``open_study(..., runs=True)``.
+    ``mean``, ``se`` (standard error of the paired mean), ``n`` (the runs it is taken over),
+    ``se_unpaired`` (what independent runs would give) and ``z = mean / se`` (NaN where the SE is
+    zero up to rounding). ``ds`` must come from ``open_study(..., runs=True)``.
 
-    d_j = x_j(a) - x_j(b); mean = (1/R) sum_j d_j, se = std(d_j) / sqrt(R).
+    The sign is the one convention of diffswarm (:data:`diffswarm.core.stats.SIGN_CONVENTION`,
+    also in the result's ``sign_convention`` attribute): the first named (``a``) minus the second
+    (``b``), so a negative mean says ``a`` is lower. d_j = x_j(a) - x_j(b) over the n runs where
+    both are present; mean = (1/n) sum_j d_j, se = std(d_j) / sqrt(n)
+    (:func:`diffswarm.core.stats.paired_difference`).
 
     Parameters
     ----------
@@ -37,7 +42,8 @@ def difference(ds: xr.Dataset, variable: str, dim: str, a, b) -> xr.Dataset:
     Returns
     -------
     xarray.Dataset
-        ``mean``, ``se``, ``se_unpaired`` and ``z`` over the remaining dimensions of the variable.
+        ``mean``, ``se``, ``n``, ``se_unpaired`` and ``z`` over the remaining dimensions of the
+        variable; attributes ``sign_convention``, ``first`` (a) and ``second`` (b).
     """
     name = f"{variable}_run"
     if name not in ds:
@@ -51,20 +57,22 @@ def difference(ds: xr.Dataset, variable: str, dim: str, a, b) -> xr.Dataset:
         if v not in list(x[dim].values):
             raise ConfigError(label, f"must be a value of {dim} ({', '.join(map(str, x[dim].values))}), got {v!r}")
     xa, xb = x.sel({dim: a}, drop=True), x.sel({dim: b}, drop=True)
-    with np.errstate(invalid="ignore"):
-        d = xa - xb
-    axis = d.dims.index("run")
-    dims = tuple(k for k in d.dims if k != "run")
-    mean = run_mean(d.values, axis)
-    se = run_se(d.values, axis)
+    xb = xb.transpose(*xa.dims)
+    axis = xa.dims.index("run")
+    dims = tuple(k for k in xa.dims if k != "run")
+    mean, se, n = paired_difference(xa.values, xb.values, axis)
     unpaired = np.sqrt(run_se(xa.values, axis) ** 2 + run_se(xb.values, axis) ** 2)
     with np.errstate(invalid="ignore", divide="ignore"):  # a zero SE (identical runs) decides nothing: z = NaN
         z = np.where(se > 1e-12 * np.abs(mean), mean / se, np.nan)
-    coords = {k: c for k, c in d.coords.items() if "run" not in c.dims}
-    return xr.Dataset({"mean": (dims, mean, {"long_name": f"run mean of {variable}({dim}={a}) - {variable}({dim}={b})"}),
+    coords = {k: c for k, c in xa.coords.items() if "run" not in c.dims}
+    sign = f"{variable}({dim}={a}) - {variable}({dim}={b}); {SIGN_CONVENTION}"
+    return xr.Dataset({"mean": (dims, mean, {"long_name": f"run mean of {variable}({dim}={a}) - {variable}({dim}={b})",
+                                             "sign_convention": sign}),
                        "se": (dims, se, {"long_name": "standard error of the paired differences"}),
+                       "n": (dims, n, {"long_name": "runs in the paired difference (both values present)"}),
                        "se_unpaired": (dims, unpaired, {"long_name": "standard error if the runs were independent"}),
-                       "z": (dims, z, {"long_name": "mean / se"})}, coords=coords)
+                       "z": (dims, z, {"long_name": "mean / se"})}, coords=coords,
+                      attrs={"sign_convention": SIGN_CONVENTION, "first": str(a), "second": str(b)})
 
 
 def pareto_front(cost, error) -> np.ndarray:

@@ -51,6 +51,138 @@ def _workers(workers) -> int:
     return workers
 
 
+#: schemes of a scheduler that another process can reach (inproc:// lives inside one process)
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss")
+
+#: seconds to connect to a scheduler (its handshake and answer get 2 s more; then the client's own
+#: connect): an unreachable one is refused within about 12 s of the attempt
+SCHEDULER_TIMEOUT = 10.0
+
+
+def scheduler_address(address) -> str:
+    """A Dask scheduler's address, checked: ``[SCHEME://]HOST:PORT`` with a scheme another process can
+    reach (tcp when none is given) and an integer port from 1 to 65535.
+
+    Parameters
+    ----------
+    address : str
+        The address as given (``--scheduler``).
+
+    Returns
+    -------
+    str
+        ``SCHEME://HOST:PORT``.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``--scheduler``, the address and what is allowed.
+    """
+    form = f"must be [SCHEME://]HOST:PORT with SCHEME one of {', '.join(SCHEDULER_SCHEMES)} and PORT an integer from 1 to 65535"
+    if not isinstance(address, str) or not address.strip():
+        raise ConfigError("--scheduler", f"{form}, got {address!r}")
+    text = address.strip()
+    scheme, sep, loc = text.partition("://")
+    if not sep:
+        scheme, loc = "tcp", text
+    if scheme not in SCHEDULER_SCHEMES:
+        raise ConfigError("--scheduler", f"{form}, got {address!r} (scheme {scheme!r})")
+    if loc.startswith("["):  # [IPv6]:port
+        host, close, rest = loc[1:].partition("]")
+        port = rest[1:] if close and rest.startswith(":") else ""
+    else:
+        host, _, port = loc.rpartition(":")
+    bad_host = not host or any(c.isspace() or c in "/[]@?#" for c in host) or (":" in host and not loc.startswith("["))
+    if bad_host or not (port.isascii() and port.isdigit()) or not 1 <= int(port) <= 65535:
+        raise ConfigError("--scheduler", f"{form}, got {address!r}")
+    return f"{scheme}://{loc}"
+
+
+def _probe(address: str, timeout: float) -> dict:
+    """The identity a scheduler at ``address`` gives, asked over distributed's own comm: the connect
+    within ``timeout`` s, the handshake and the answer within min(2, timeout) s more (distributed
+    bounds only the connect, so a server that accepts and never answers would hang the client, and
+    one that answers HTTP makes it read a frame length of exabytes). Its own event loop, in a
+    thread: the caller may be inside a running loop (a notebook)."""
+    import asyncio
+    import threading
+
+    from distributed.comm import connect
+    from distributed.security import Security
+
+    async def ask():
+        comm = await connect(address, timeout=timeout, **Security().get_connection_args("client"))
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    box, answer = {}, min(2.0, timeout)  # seconds for the handshake and the answer, once connected
+
+    def target():
+        try:
+            box["info"] = asyncio.run(asyncio.wait_for(ask(), timeout + answer))  # the connect's own timeout first
+        except BaseException as exc:  # noqa: BLE001 (reported to the caller as one line)
+            box["error"] = exc
+
+    t = threading.Thread(target=target, name="diffswarm-scheduler-probe", daemon=True)
+    t.start()
+    t.join(timeout + 5)
+    if "info" in box:
+        return box["info"]
+    exc = box.get("error")
+    root = exc
+    while root is not None and root.__cause__ is not None:
+        root = root.__cause__
+    if exc is None or isinstance(exc, (TimeoutError, asyncio.TimeoutError)):
+        reason = f"it accepted the connection but gave no answer within {timeout + answer:g} s (is it a Dask scheduler?)"
+    elif isinstance(exc, MemoryError):
+        reason = "it answered, but not as a Dask scheduler (a web server, e.g. the dashboard's port?)"
+    elif isinstance(exc, OSError) and "Timed out" in str(exc):
+        why = getattr(root, "strerror", None) or str(root) if root is not exc else ""
+        reason = f"could not connect within {timeout:g} s" + (f" ({' '.join(str(why).split())})" if why else "")
+    else:
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+    raise ConfigError("--scheduler", f"cannot reach the Dask scheduler at {address}: {reason}")
+
+
+def connect_scheduler(address, timeout: float | None = None):
+    """A ``distributed.Client`` of the scheduler at ``address``, or a one-line ConfigError naming
+    ``--scheduler`` within about ``timeout + 2`` seconds, whatever the reason (a malformed address,
+    nothing listening, a server that is not a scheduler or never answers).
+
+    Parameters
+    ----------
+    address : str
+        The scheduler's address (:func:`scheduler_address`).
+    timeout : float, optional
+        Seconds to connect (default :data:`SCHEDULER_TIMEOUT`); the handshake and the scheduler's
+        answer get 2 s more.
+
+    Returns
+    -------
+    distributed.Client
+        The connected client.
+    """
+    import dask
+    from distributed import Client
+
+    address = scheduler_address(address)
+    timeout = SCHEDULER_TIMEOUT if timeout is None else timeout
+    info = _probe(address, timeout)
+    kind = info.get("type") if isinstance(info, dict) else None
+    if kind != "Scheduler":
+        what = f"a Dask {kind.lower()}" if isinstance(kind, str) and kind else "not a Dask scheduler"
+        raise ConfigError("--scheduler", f"cannot use {address}: it is {what}, not the scheduler"
+                          if kind else f"cannot use {address}: it answered, but it is {what}")
+    try:
+        with dask.config.set({"distributed.comm.timeouts.connect": f"{timeout}s"}):
+            return Client(address, timeout=f"{timeout}s")
+    except Exception as exc:  # noqa: BLE001 (any failure to connect: one line)
+        raise ConfigError("--scheduler", f"cannot reach the Dask scheduler at {address}: {' '.join(str(exc).split())}") from None
+
+
 def make_executor(kind: str, workers=None, scheduler: str | None = None, threads: int | None = None):
     """(executor, close, n_workers) for ``inline``, ``processes`` or ``dask`` (a LocalCluster of
     ``workers`` single-threaded worker processes, or the scheduler at ``scheduler``).
@@ -89,11 +221,7 @@ def make_executor(kind: str, workers=None, scheduler: str | None = None, threads
         except ImportError:
             raise ConfigError("--executor", "dask needs the dask extra: pip install 'diffswarm[dask]'") from None
         if scheduler:
-            try:
-                client = Client(scheduler, timeout="10s")
-            except (OSError, TimeoutError) as exc:
-                raise ConfigError("--scheduler", f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
-            cluster = None
+            client, cluster = connect_scheduler(scheduler), None
         else:
             cluster = LocalCluster(n_workers=_workers(workers), threads_per_worker=1, processes=True,
                                    dashboard_address=None, host="127.0.0.1")
@@ -189,6 +317,8 @@ def run(study: Study, out: Path, executor=None, *, resume=False, force=False, wo
     kind = "inline" if executor is None else executor
     if own and kind not in EXECUTORS:
         raise ConfigError("executor", f"must be one of {', '.join(EXECUTORS)} or a concurrent.futures.Executor, got {kind!r}")
+    if own and kind == "dask" and scheduler:
+        scheduler_address(scheduler)  # a malformed address is refused before the plan is made
     if not own and not callable(getattr(executor, "submit", None)):
         raise ConfigError("executor", f"must be one of {', '.join(EXECUTORS)} or a concurrent.futures.Executor, "
                           f"got {type(executor).__name__}")
@@ -279,4 +409,4 @@ def _drive(study, out, ex, todo, total, threads, progress, retry, remake, window
         bar.close()
 
 
-__all__ = ["EXECUTORS", "make_executor", "run", "sweep"]
+__all__ = ["EXECUTORS", "connect_scheduler", "make_executor", "run", "scheduler_address", "sweep"]

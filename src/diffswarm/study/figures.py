@@ -2,12 +2,17 @@
 
 - :func:`profile`: a value against one parameter, one line per algorithm, with +-2 SE bars;
 - :func:`heatmap`: a value over two parameters, one panel per algorithm, and the paired
-  difference of two algorithms with the cells where it is not significant (|z| < 2) hatched;
+  difference of two algorithms (first named minus second named, run by run:
+  :data:`diffswarm.core.stats.SIGN_CONVENTION`, stated on the figure) with the cells where the
+  runs cannot tell them apart (|difference| <= 2 paired SE) hatched, the hatch in the legend;
 - :func:`tradeoff`: error against communication over every point and algorithm, with the
   Pareto front (no other point has both fewer messages and a lower error) marked.
 
 Other dimensions of the study are held at the grid value nearest the base scenario's (or as the
-caller's ``at`` says), and the title says where.
+caller's ``at`` says), and the title says where. Axes name what they show, with its symbol and
+units (:func:`dim_label`, :func:`diffswarm.core.units.variable_label`), never a raw config path;
+algorithms are drawn in the colours, markers and names of :mod:`diffswarm.style`, the ones the
+animation and the explorer use; legends sit outside the axes.
 """
 
 from __future__ import annotations
@@ -17,24 +22,81 @@ import json
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..core.stats import db
-from .analysis import difference, pareto_front
+from ..core.stats import SPREAD, db, told_apart
+from ..core.units import FIELD_UNITS, SYMBOLS, axis_label, display_units, field_name, lookup, variable_label
+from ..errors import ConfigError
 from ..kinds import KINDS
-
-_MARKERS = ("*", "o", "^", "s", "x", "D", "v", "P", "<", ">")
+from ..style import label, styles
+from .analysis import difference, pareto_front
 
 
 def _style(ds, a):
-    from ..plots import _STYLE
-
-    j = list(ds.algorithm.values).index(a)
-    return _STYLE.get(a, dict(color=f"C{j}", marker=_MARKERS[j % len(_MARKERS)]))
+    return styles([str(x) for x in ds.algorithm.values])[str(a)]
 
 
-def _label(a):
-    from ..plots import _label as label
+def _kind(ds) -> str:
+    return ds.attrs.get("kind", "mobile")
 
-    return label(a)
+
+def _axes_of(ds, dim) -> list:
+    """The config paths a study dimension sweeps (one, or a zipped group's)."""
+    for d in json.loads(ds.attrs["study"])["dims"]:
+        if d["name"] == dim:
+            return [a["path"] for a in d["axes"]]
+    return [dim]
+
+
+def _name_symbol_units(ds, path):
+    """(long_name, symbol, units) of a swept field: the coordinate's attributes where it has its
+    own, else the tables."""
+    c = ds.coords.get(path)
+    if c is not None and not str(c.attrs.get("long_name", "")).startswith("index along") and "symbol" in c.attrs:
+        return c.attrs["long_name"], c.attrs["symbol"], c.attrs.get("units", "")
+    long_name, symbol = field_name(path, _kind(ds)) or (path.split(".")[-1], "")
+    return long_name, symbol, FIELD_UNITS[_kind(ds)].get(path, "")
+
+
+def dim_label(ds, dim) -> str:
+    """The axis label of a study dimension: 'long name, symbol (units)' (sensing.kappa ->
+    'sensing noise factor, $\\kappa$'); a zipped group lists its fields' symbols.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A study's results (:func:`diffswarm.study.open_study`).
+    dim : str
+        A study dimension (its name is the config path, or the zipped group's name).
+
+    Returns
+    -------
+    str
+        The label.
+    """
+    paths = _axes_of(ds, dim)
+    if len(paths) == 1:
+        return axis_label(*_name_symbol_units(ds, paths[0]))
+    return ", ".join(_short(ds, p) for p in paths) + " (zipped)"
+
+
+def _short(ds, path) -> str:
+    """The symbol of a swept field, or its long name when it has none (a choice)."""
+    long_name, symbol, _ = _name_symbol_units(ds, path)
+    return symbol or long_name
+
+
+def _point_text(ds, d, j: int) -> str:
+    """'symbol = value' at index ``j`` of study dimension ``d``, for titles."""
+    paths = _axes_of(ds, d)
+    if "values" in ds[d].attrs:  # list values: an index, the lists as text
+        return f"{_short(ds, paths[0])} = {labels(ds, d)[j]}"
+    if len(paths) == 1 and paths[0] == d:
+        return f"{_short(ds, d)} = {fmt(ds[d].values[j])}"
+    return ", ".join(f"{_short(ds, p)} = {fmt(ds[p].values[j])}" for p in paths if p in ds.coords)
+
+
+def _at_text(ds, at) -> str:
+    """'symbol = value, ...' of a selection {dim: value}, for titles."""
+    return ", ".join(f"{_short(ds, k)} = {fmt(v)}" for k, v in at.items())
 
 
 def study_dims(ds) -> list:
@@ -75,7 +137,8 @@ def hold(ds, keep, at=None):
     Returns
     -------
     tuple
-        ``(selection, description)``: {dim: value} for ``Dataset.sel`` and its text for a title.
+        ``(selection, description)``: {dim: value} for ``Dataset.sel`` and its text for a title
+        ('symbol = value, ...').
     """
     at = dict(at or {})
     sel, words = {}, []
@@ -92,7 +155,7 @@ def hold(ds, keep, at=None):
             except (TypeError, ValueError):
                 sel[d] = coord[0]
         found = np.flatnonzero(coord == sel[d])
-        words.append(point_label(ds, d, int(found[0])) if found.size else f"{d} = {fmt(sel[d])}")
+        words.append(_point_text(ds, d, int(found[0])) if found.size else f"{_short(ds, d)} = {fmt(sel[d])}")
     return sel, ", ".join(words)
 
 
@@ -126,10 +189,15 @@ def _values(ds, variable):
     if variable.startswith("msd"):
         lo = np.where(m - 2 * se > 0, db(np.maximum(m - 2 * se, 1e-300)), -np.inf) if se is not None else None
         hi = db(m + 2 * se) if se is not None else None
-        return db(m), lo, hi, f"{variable} (dB)"
+        return db(m), lo, hi, variable_label(variable, _kind(ds), db=True)
     if se is None:
-        return m, None, None, variable
-    return m, m - 2 * se, m + 2 * se, variable
+        return m, None, None, variable_label(variable, _kind(ds))
+    return m, m - 2 * se, m + 2 * se, variable_label(variable, _kind(ds))
+
+
+def _name(variable) -> str:
+    """What a variable is, in words (for titles)."""
+    return SYMBOLS[variable][0] if variable in SYMBOLS else (lookup(variable) or (variable,))[0]
 
 
 def labels(ds, dim) -> list | None:
@@ -212,13 +280,14 @@ def profile(ds, variable: str, axis: str, *, at=None, algorithms=None, title: st
     """
     sel, held = hold(ds, [axis], at)
     sub = ds.sel(sel)
-    fig = Figure(figsize=(6.4, 4.2))
+    fig = Figure(figsize=(8.4, 4.4), layout="constrained")
     ax = fig.add_subplot()
     x = sub[axis].values
     names = labels(ds, axis)
     numeric = np.issubdtype(x.dtype, np.number) and names is None
     xs = x if numeric else np.arange(len(x))
     diverged = []
+    ylabel = variable_label(variable, _kind(ds), db=variable.startswith("msd"))
     for k, a in enumerate(algorithms or list(ds.algorithm.values)):
         one = sub.sel(algorithm=a)
         y, lo, hi, ylabel = _values(one, variable)
@@ -229,37 +298,55 @@ def profile(ds, variable: str, axis: str, *, at=None, algorithms=None, title: st
             lo_plot = np.where(np.isfinite(lo), lo, floor)
             err = np.array([y - lo_plot, hi - y])
             ax.errorbar(xs, y, yerr=np.where(np.isfinite(err), err, 0), color=st["color"], marker=st["marker"],
-                        capsize=3, lw=1.3, ms=8 - 2 * min(k, 2), label=_label(a), zorder=3 - k * 0.1)
+                        capsize=3, lw=1.3, ms=8 - 2 * min(k, 2), label=label(a), zorder=3 - k * 0.1)
         else:
-            ax.plot(xs, y, color=st["color"], marker=st["marker"], lw=1.3, ms=8 - 2 * min(k, 2), label=_label(a))
+            ax.plot(xs, y, color=st["color"], marker=st["marker"], lw=1.3, ms=8 - 2 * min(k, 2), label=label(a))
     if numeric and (_geometric(x) or (len(x) > 2 and np.all(x > 0) and x.max() / x.min() > 20)):
         ax.set_xscale("log")
     if not numeric:
-        ax.set_xticks(xs, names or [str(v) for v in x], fontsize=8, rotation=20 if names else 0)
+        texts = names or [str(v) for v in x]
+        ax.set_xticks(xs, texts, fontsize=8, rotation=_rotation(texts, 60, 20 if names else 0))
+        ax.set_xlim(-0.5, len(x) - 0.5)  # half a step of margin: the outer labels stay off the y axis's
     elif len(x) <= 12:
-        ax.set_xticks(xs, [fmt(v) for v in x])
+        texts = [fmt(v) for v in x]
+        ax.set_xticks(xs, texts, rotation=_rotation(texts, 50 if ax.get_xscale() == "log" else 60))
         ax.minorticks_off()
     if variable in FRACTIONS:
         ax.set_ylim(-0.05, 1.05)
     if diverged:
         top = ax.get_ylim()[1]
-        for xv, a in diverged:
-            ax.plot([xv], [top], marker="^", ms=9, color=_style(ds, a)["color"], clip_on=False, ls="none")
-        ax.plot([], [], "^", color="0.3", label="diverged (+inf), marked at the top")
-    ax.set_xlabel(axis)
+        ax.scatter([xv for xv, _ in diverged], [top] * len(diverged), marker="^", s=60, clip_on=False,
+                   color=[_style(ds, a)["color"] for _, a in diverged], label="diverged (+inf), marked at the top")
+    ax.set_xlabel(dim_label(ds, axis))
     ax.set_ylabel(ylabel)
-    ax.set_title(title or (f"{variable} against {axis}" + (f"\n({held})" if held else "")), fontsize=9)
+    paths = _axes_of(ds, axis)
+    against = _name_symbol_units(ds, paths[0])[0] if len(paths) == 1 else ", ".join(_short(ds, p) for p in paths)
+    ax.set_title(title or (f"{_name(variable)} against {against}"
+                           + (f"\n(held at {held})" if held else "")), fontsize=9)
     ax.grid(alpha=0.3)
     ax.plot([], [], " ", label="bars: ±2 SE of the run mean")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    handles, texts = ax.get_legend_handles_labels()
+    order = sorted(range(len(texts)), key=lambda k: texts[k].startswith("bars"))  # the algorithms first
+    ax.legend([handles[k] for k in order], [texts[k] for k in order], loc="upper left", bbox_to_anchor=(1.02, 1),
+              fontsize=8, frameon=False)  # outside the axes: it covers no curve
     return fig
 
 
-def heatmap(ds, variable: str, x: str, y: str, *, at=None, algorithms=None, runs: bool | None = None) -> Figure:
+#: a hatched difference at least this large (dB) is flagged: the runs are heavy-tailed
+LARGE_DB = 3.0
+
+
+def heatmap(ds, variable: str, x: str, y: str, *, at=None, algorithms=None, runs: bool | None = None,
+            compare=None) -> Figure:
     """``variable`` over dimensions ``x`` and ``y``: a panel per algorithm, and (when ``ds`` has
-    per-run values and two or more algorithms) the paired difference of the second minus the
-    first, hatched where |z| < 2.
+    per-run values and two or more algorithms) the paired difference of two of them, first named
+    minus second named, run by run (:data:`diffswarm.core.stats.SIGN_CONVENTION`; by default the
+    second algorithm minus the first, the reference, as the summary compares them), hatched where
+    the runs cannot tell them apart (not :func:`~diffswarm.core.stats.told_apart`: |difference| <=
+    2 paired SE, unless one side alone diverged), the rule of the summary. The colour
+    bar and the legend say which is first; each hatched cell prints its paired z, and when a hatched
+    cell's difference is large (at least :data:`LARGE_DB` dB, or a quarter of the colour scale) the
+    legend says the runs are heavy-tailed there and gives the paired SE.
 
     Parameters
     ----------
@@ -275,6 +362,9 @@ def heatmap(ds, variable: str, x: str, y: str, *, at=None, algorithms=None, runs
         The algorithms drawn (default all).
     runs : bool, optional
         Draw the paired-difference panel (default: when per-run values exist).
+    compare : tuple of str, optional
+        ``(first, second)``: the difference drawn is first minus second (default: the second
+        algorithm drawn minus the first).
 
     Returns
     -------
@@ -284,8 +374,13 @@ def heatmap(ds, variable: str, x: str, y: str, *, at=None, algorithms=None, runs
     sel, held = hold(ds, [x, y], at)
     algs = list(algorithms or ds.algorithm.values)
     pair = len(algs) >= 2 and f"{variable}_run" in ds and (runs is None or runs)
+    if compare is not None and (len(compare) != 2 or compare[0] == compare[1]
+                                or any(c not in list(ds.algorithm.values) for c in compare)):
+        raise ConfigError("compare", f"must be two different algorithms of the study ({', '.join(map(str, ds.algorithm.values))}), "
+                          f"got {compare!r}")
+    first, second = compare if compare is not None else (algs[1], algs[0]) if len(algs) >= 2 else (None, None)
     n = len(algs) + int(pair)
-    fig = Figure(figsize=(3.6 * n + 0.6, 3.8), layout="constrained")
+    fig = Figure(figsize=(3.6 * n + 0.8, 4.4 + 0.3 * pair), layout="constrained")
     sub = ds.sel(sel)
     is_db = variable.startswith("msd")
     vals = [sub.sel(algorithm=a)[f"{variable}_db" if is_db else variable].transpose(y, x).values for a in algs]
@@ -294,25 +389,69 @@ def heatmap(ds, variable: str, x: str, y: str, *, at=None, algorithms=None, runs
     for k, (a, v) in enumerate(zip(algs, vals)):
         ax = fig.add_subplot(1, n, k + 1)
         im = ax.imshow(v, origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
-        _ticks(ax, sub, x, y)
-        ax.set_title(_label(a), fontsize=9)
-    fig.colorbar(im, ax=fig.axes[: len(algs)], label=f"{variable}{' (dB)' if is_db else ''}", shrink=0.9)
+        _ticks(ax, ds, sub, x, y)
+        ax.set_title(label(a), fontsize=9)
+    fig.colorbar(im, ax=fig.axes[: len(algs)], label=variable_label(variable, _kind(ds), db=is_db), shrink=0.9)
+    handles = []
     if pair:
-        d = difference(ds.sel(sel), f"{variable}", "algorithm", algs[1], algs[0])
-        mean = d["mean"].transpose(y, x).values
-        shown = db(sub.sel(algorithm=algs[1])[variable].transpose(y, x).values) - db(sub.sel(algorithm=algs[0])[variable].transpose(y, x).values) \
-            if is_db else mean
-        ax = fig.add_subplot(1, n, n)
-        lim = float(np.nanmax(np.abs(np.where(np.isfinite(shown), shown, np.nan)))) if np.isfinite(shown).any() else 1.0
-        im2 = ax.imshow(shown, origin="lower", aspect="auto", cmap="RdBu_r", vmin=-lim, vmax=lim)
-        weak = ~(np.abs(d["z"].transpose(y, x).values) >= 2)
-        for (j, i) in zip(*np.nonzero(weak)):
-            ax.add_patch(_hatch(i, j))
-        _ticks(ax, sub, x, y)
-        ax.set_title(f"{_label(algs[1])} − {_label(algs[0])}\n(hatched: |paired z| < 2)", fontsize=8)
-        fig.colorbar(im2, ax=ax, label=f"difference{' (dB)' if is_db else ''}", shrink=0.9)
-    fig.suptitle(f"{variable}" + (f" ({held})" if held else ""), fontsize=9)
+        handles = _difference_panel(fig, ds, sub, sel, variable, x, y, first, second, n, is_db)
+    fig.suptitle(_name(variable) + (f" (held at {held})" if held else ""), fontsize=9)
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncols=1, fontsize=8, frameon=False,
+                   handlelength=1.6)
     return fig
+
+
+def _difference_panel(fig, ds, sub, sel, variable, x, y, first, second, n, is_db) -> list:
+    """The last panel of :func:`heatmap`: first - second, hatched where the runs cannot tell; returns the
+    legend handles (the hatch, the sign convention and, where it applies, the heavy tails)."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    d = difference(ds.sel(sel), variable, "algorithm", first, second)
+    mean = d["mean"].transpose(y, x).values
+    se = d["se"].transpose(y, x).values
+    z = d["z"].transpose(y, x).values
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shown = db(sub.sel(algorithm=first)[variable].transpose(y, x).values) \
+            - db(sub.sel(algorithm=second)[variable].transpose(y, x).values) if is_db else mean
+    ax = fig.add_subplot(1, n, n)
+    ok = np.isfinite(shown)
+    lim = float(np.nanmax(np.abs(np.where(ok, shown, np.nan)))) if ok.any() else 1.0
+    lim = lim if lim > 0 else 1.0
+    im = ax.imshow(shown, origin="lower", aspect="auto", cmap="RdBu_r", vmin=-lim, vmax=lim)
+    va, vb = (sub.sel(algorithm=k)[variable].transpose(y, x).values for k in (first, second))
+    # the summary's rule: told apart by 2 paired SE, or by one side alone diverging
+    weak = ~(told_apart(mean, se) | (np.isinf(va) != np.isinf(vb)))
+    small = shown.shape[0] <= 8 and shown.shape[1] <= 8  # room in a cell for its z
+    for (j, i) in zip(*np.nonzero(weak)):
+        ax.add_patch(_hatch(i, j))
+        if small:
+            ax.text(i, j, f"z = {z[j, i]:.1f}" if np.isfinite(z[j, i]) else "SE = 0", ha="center", va="center",
+                    fontsize=7, color="k", bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
+    _ticks(ax, ds, sub, x, y)
+    a, b = label(first), label(second)
+    ax.set_title(f"paired difference\n{a} − {b}", fontsize=8)
+    units = "dB" if is_db else (lookup(variable, _kind(ds)) or ("", ""))[1]
+    fig.colorbar(im, ax=ax, label=f"{a}\n− {b}" + (f" ({display_units(units)})" if units and units != "1" else ""), shrink=0.9)
+    handles = [Line2D([], [], ls="none", label=f"difference = {a} − {b}, run by run; negative: {a} is lower "
+                      f"({'in dB: 10 log10 of the ratio of the run means' if is_db else 'the run mean of the differences'})"),
+               Patch(facecolor="white", edgecolor="0.3", hatch="///",
+                     label=f"hatched: cannot tell, |difference| ≤ {SPREAD:g} paired SE (|paired z| ≤ {SPREAD:g}, from the "
+                           "run-by-run differences)" + ("; each prints its z" if small and weak.any() else ""))]
+    big = weak & ok & (np.abs(shown) >= (LARGE_DB if is_db else lim / 4))
+    if big.any():
+        j, i = np.unravel_index(int(np.argmax(np.where(big, np.abs(shown), -1))), shown.shape)
+        lin = (lookup(variable, _kind(ds)) or ("", ""))[1]
+        unit = f" {display_units(lin)}" if lin and lin != "1" else ""
+        where = f"{_short(ds, x)} = {_tick_text(sub[x].values[i])}, {_short(ds, y)} = {_tick_text(sub[y].values[j])}"
+        bound = f"{LARGE_DB:g} dB" if is_db else f"{lim / 4:.3g}"
+        handles.append(Line2D([], [], ls="none", label=(
+            f"{int(big.sum())} hatched cell(s) with a large difference (|·| ≥ {bound}): the runs are heavy-tailed "
+            "(a few runs carry the mean), so the paired SE is large too;\n"
+            f"largest at {where}: {shown[j, i]:+.3g}{' dB' if is_db else ''}, run-mean difference "
+            f"{mean[j, i]:.3g}{unit} with paired SE {se[j, i]:.3g}{unit}")))
+    return handles
 
 
 def _hatch(i, j):
@@ -321,12 +460,36 @@ def _hatch(i, j):
     return Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, hatch="///", edgecolor="0.3", lw=0)
 
 
-def _ticks(ax, sub, x, y):
-    xv, yv = sub[x].values, sub[y].values
-    ax.set_xticks(range(len(xv)), [f"{v:g}" if isinstance(v, (int, float, np.number)) else str(v) for v in xv], fontsize=8)
-    ax.set_yticks(range(len(yv)), [f"{v:g}" if isinstance(v, (int, float, np.number)) else str(v) for v in yv], fontsize=8)
-    ax.set_xlabel(x, fontsize=8)
-    ax.set_ylabel(y, fontsize=8)
+def _tick_text(v) -> str:
+    return f"{v:g}" if isinstance(v, (int, float, np.number)) else str(v)
+
+
+def _rotation(texts, room: int, default: float = 0) -> float:
+    """Upright tick labels when they fit (``room``: characters across the axis, gaps included),
+    else vertical, so that neighbouring labels never overlap."""
+    return default if sum(len(t) + 2 for t in texts) <= room else 90
+
+
+def _ticks(ax, ds, sub, x, y):
+    for d, set_ticks, set_label in ((x, ax.set_xticks, ax.set_xlabel), (y, ax.set_yticks, ax.set_ylabel)):
+        names = labels(ds, d)
+        vals = sub[d].values
+        texts = names if names is not None else [_tick_text(v) for v in vals]
+        set_ticks(range(len(vals)), texts, fontsize=8, rotation=_rotation(texts, 36) if d == x else 0)
+        set_label(_wrap(dim_label(ds, d), 42), fontsize=8)
+
+
+def _wrap(text: str, width: int) -> str:
+    """``text`` broken at its ', ' into lines of about ``width`` characters (never inside a
+    $...$ symbol), for the axes of a small panel."""
+    lines = [""]
+    for part in text.split(", "):
+        if lines[-1] and len(lines[-1]) + len(part) + 2 > width:
+            lines[-1] += ","
+            lines.append(part)
+        else:
+            lines[-1] = f"{lines[-1]}, {part}" if lines[-1] else part
+    return "\n".join(lines)
 
 
 def environment(ds) -> list:
@@ -404,9 +567,10 @@ def tradeoff(ds, error: str = "msd_steady", cost: str = "messages", *, at=None, 
         The figure.
     """
     algs = list(algorithms or ds.algorithm.values)
+    full = ds
     if at:
         ds = ds.sel(at)
-    fig = Figure(figsize=(6.4, 4.6))
+    fig = Figure(figsize=(8.6, 4.8), layout="constrained")
     ax = fig.add_subplot()
     is_db = error.startswith("msd")
     allc, alle, who = [], [], []
@@ -414,8 +578,8 @@ def tradeoff(ds, error: str = "msd_steady", cost: str = "messages", *, at=None, 
         c = ds[cost].sel(algorithm=a).values.ravel()
         e = ds[error].sel(algorithm=a).values.ravel()
         e = db(e) if is_db else e
-        st = _style(ds, a)
-        ax.scatter(c, e, s=18, marker=st["marker"], color=st["color"], alpha=0.55, label=_label(a), lw=0.8)
+        st = _style(full, a)
+        ax.scatter(c, e, s=18, marker=st["marker"], color=st["color"], alpha=0.55, label=label(a), lw=0.8)
         allc.append(c)
         alle.append(e)
         who += [a] * c.size
@@ -424,19 +588,20 @@ def tradeoff(ds, error: str = "msd_steady", cost: str = "messages", *, at=None, 
     hidden = int((~(np.isfinite(c) & np.isfinite(e))).sum())
     order = np.argsort(c[front])
     ax.step(c[front][order], e[front][order], where="post", color="k", lw=1.2, label="Pareto front (all algorithms)")
-    for k in np.flatnonzero(front):
-        ax.scatter(c[k], e[k], s=70, facecolors="none", edgecolors=_style(ds, who[k])["color"], lw=1.4)
-    ax.set_xlabel(f"{cost} (scalars sent per iteration)" if cost == "messages" else cost)
-    ax.set_ylabel(f"{error} (dB)" if is_db else error)
-    shares = {a: int(sum(1 for k in np.flatnonzero(front) if who[k] == a)) for a in algs}
-    ax.set_title(f"{error} against {cost}" + (f" at {describe_at(at)}" if at else "") + f": {int(front.sum())} points on the front\n("
-                 + ", ".join(f"{_label(a)} {n}" for a, n in shares.items()) + ")", fontsize=9)
+    on = np.flatnonzero(front)
+    ax.scatter(c[on], e[on], s=70, facecolors="none", edgecolors=[_style(full, who[k])["color"] for k in on], lw=1.4,
+               label="on the front (ringed in its algorithm's colour)")
+    ax.set_xlabel(variable_label(cost, _kind(full)))
+    ax.set_ylabel(variable_label(error, _kind(full), db=is_db))
+    shares = {a: int(sum(1 for k in on if who[k] == a)) for a in algs}
+    ax.set_title(f"{_name(error)} against {_name(cost)}" + (f" at {_at_text(full, at)}" if at else "")
+                 + f": {int(front.sum())} points on the front\n("
+                 + ", ".join(f"{label(a)} {n}" for a, n in shares.items()) + ")", fontsize=9)
     if hidden:
         ax.text(0.99, 0.01, f"{hidden} point(s) not shown: diverged or undefined", transform=ax.transAxes,
                 ha="right", va="bottom", fontsize=8, color="0.3")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1), fontsize=8, frameon=False)  # outside: it covers no point
     return fig
 
 
@@ -494,4 +659,4 @@ def _safe(name: str) -> str:
     return name.replace(".", "_")
 
 
-__all__ = ["environment", "environments", "heatmap", "hold", "profile", "tradeoff", "write_figures"]
+__all__ = ["dim_label", "environment", "environments", "heatmap", "hold", "profile", "tradeoff", "write_figures"]

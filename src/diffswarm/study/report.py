@@ -4,7 +4,10 @@ standard errors of common random numbers.
 For every algorithm against the study's first one (the reference) it counts the points where
 the algorithm reaches a lower error with fewer messages; "lower" means the paired difference is
 more than 2 standard errors below zero, so a point where the runs cannot tell the two apart is
-counted as such, not as a win or a loss.
+counted as such, not as a win or a loss. Every difference follows the one sign convention
+(:data:`diffswarm.core.stats.SIGN_CONVENTION`): the algorithm minus the reference, so negative
+means the algorithm is lower; each is given with its paired ± 2 SE. A "NO" needs every task done:
+an incomplete study's answer is "not decided".
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import json
 
 import numpy as np
 
-from ..core.stats import db
+from ..core.stats import SIGN_CONVENTION, SPREAD, db, format_difference
 from .analysis import difference, pareto_front
 from .figures import fmt, describe_at, environments, point_label, study_dims
 
@@ -24,6 +27,13 @@ def _where(ds, flat_index, dims=None, ignored=()):
     dims = study_dims(ds) if dims is None else dims
     ix = np.unravel_index(flat_index, [ds.sizes[d] for d in dims])
     return ", ".join(f"{d} = any" if d in ignored else point_label(ds, d, j) for d, j in zip(dims, ix))
+
+
+def _band(m, se) -> str:
+    """`` ± x dB``: the half-width in dB of a run mean's 2 s.e. band (by the delta method), or why none."""
+    if not (np.isfinite(se) and np.isfinite(m) and m > 0):
+        return " (no s.e.)"
+    return f" ± {SPREAD * 10 / np.log(10) * se / m:.2f}"
 
 
 def unused(ds, algorithm, variables=("msd_steady", "messages")) -> set:
@@ -60,7 +70,8 @@ def unused(ds, algorithm, variables=("msd_steady", "messages")) -> set:
 
 
 def compare(ds, a: str, ref: str, error: str = "msd_steady", cost: str = "messages") -> dict:
-    """Per point: the paired difference of ``error`` (a - ref, linear), its z, and whether ``a``
+    """Per point: the paired difference of ``error`` (a - ref, linear: the sign convention of
+    :data:`~diffswarm.core.stats.SIGN_CONVENTION`), its SE and z, the dB gap, and whether ``a``
     sends fewer messages; and counts over the grid.
 
     Parameters
@@ -79,14 +90,16 @@ def compare(ds, a: str, ref: str, error: str = "msd_steady", cost: str = "messag
     Returns
     -------
     dict
-        Flat arrays over the grid: ``z``, ``mean``, ``gain_db`` (dB of ref minus dB of a), ``lower``,
-        ``higher``, ``undecided`` and, with the cost, ``cheaper``, ``saving``; and ``points``, the
-        grid size.
+        Flat arrays over the grid: ``z``, ``mean`` and ``se`` (a - ref, linear), ``n`` (runs paired),
+        ``diff_db`` (dB of a minus dB of ref: negative, a lower), ``lower``, ``higher``, ``undecided``
+        and, with the cost, ``cheaper``, ``saving``; and ``points``, the grid size.
     """
     d = difference(ds, error, "algorithm", a, ref)
     dims = study_dims(ds)
     z = d["z"].transpose(*dims).values.ravel()
     mean = d["mean"].transpose(*dims).values.ravel()
+    se = d["se"].transpose(*dims).values.ravel()
+    n = d["n"].transpose(*dims).values.ravel()
     err_a = ds[error].sel(algorithm=a).transpose(*dims).values.ravel()
     err_r = ds[error].sel(algorithm=ref).transpose(*dims).values.ravel()
     with np.errstate(invalid="ignore"):
@@ -95,8 +108,8 @@ def compare(ds, a: str, ref: str, error: str = "msd_steady", cost: str = "messag
     lower |= np.isinf(err_r) & np.isfinite(err_a)
     higher |= np.isinf(err_a) & np.isfinite(err_r)
     with np.errstate(invalid="ignore", divide="ignore"):
-        gain = db(err_r) - db(err_a)
-    out = {"z": z, "mean": mean, "gain_db": gain, "points": z.size, "lower": lower, "higher": higher}
+        gap = db(err_a) - db(err_r)
+    out = {"z": z, "mean": mean, "se": se, "n": n, "diff_db": gap, "points": z.size, "lower": lower, "higher": higher}
     if cost in ds:
         cost_a = ds[cost].sel(algorithm=a).transpose(*dims).values.ravel()
         cost_r = ds[cost].sel(algorithm=ref).transpose(*dims).values.ravel()
@@ -107,10 +120,22 @@ def compare(ds, a: str, ref: str, error: str = "msd_steady", cost: str = "messag
     return out
 
 
+def _diff_text(c, k) -> str:
+    """One point's difference: the dB gap, then the linear paired difference ± 2 SE and z."""
+    z = f", z = {c['z'][k]:.1f}" if np.isfinite(c["z"][k]) else ""
+    return f"{c['diff_db'][k]:+.2f} dB (linear {format_difference(c['mean'][k], c['se'][k], c['n'][k], note=False)}{z})"
+
+
 def _against_reference(ds, algs, error, cost) -> list:
     lines = []
     ref = algs[0]
+    complete = bool(ds.attrs.get("complete", True))
     lines.append(f"## Against {ref} ({error}; paired over common random numbers)")
+    lines.append("")
+    lines.append(f"Differences are each algorithm minus {ref} ({SIGN_CONVENTION}): the dB gap of the run means, then "
+                 f"the linear paired difference ± {SPREAD:g} SE over the runs, which decides (z = mean / SE).")
+    if int(ds.attrs.get("runs", 2)) < 2:
+        lines.append("With one run per point there is no standard error: every point is 'cannot tell'.")
     lines.append("")
     for a in algs[1:]:
         c = compare(ds, a, ref, error, cost)
@@ -123,7 +148,11 @@ def _against_reference(ds, algs, error, cost) -> list:
             both = c["lower"] & c["cheaper"]
             lines.append(f"- Fewer messages per iteration at {int(c['cheaper'].sum())} of {c['points']} points "
                          f"(median saving {100 * np.nanmedian(c['saving']):.0f} %).")
-            answer = "YES" if both.any() else "NO"
+            if both.any():
+                answer = "YES" if complete else "YES (among the points done so far)"
+            else:
+                answer = "NO" if complete else (f"not decided: only {ds.attrs.get('tasks_done')} of "
+                                                f"{ds.attrs.get('tasks_total')} tasks done")
             lines.append(f"- **Lower {error} at fewer messages: {answer}** ({int(both.sum())} of {c['points']} points).")
             if both.any():
                 dims = study_dims(ds)
@@ -131,18 +160,17 @@ def _against_reference(ds, algs, error, cost) -> list:
                 for d, j in zip(dims, ix):
                     counts = [f"{fmt(v)}: {int(both[j == k].sum())}/{int((j == k).sum())}" for k, v in enumerate(ds[d].values)]
                     lines.append(f"  - by {d}: " + ", ".join(counts))
-                best = np.flatnonzero(both)[np.nanargmax(c["gain_db"][both])]
-                lines.append(f"  - Largest gain {c['gain_db'][best]:.2f} dB (z = {c['z'][best]:.1f}) with "
+                best = np.flatnonzero(both)[np.nanargmin(c["diff_db"][both])]
+                lines.append(f"  - Largest reduction: {a} - {ref} = {_diff_text(c, best)} with "
                              f"{100 * c['saving'][best]:.0f} % fewer messages, at {_where(ds, best)}.")
                 for k in np.flatnonzero(both)[:12]:
-                    lines.append(f"  - {_where(ds, k)}: {c['gain_db'][k]:+.2f} dB, z = {c['z'][k]:.1f}, "
-                                 f"{100 * c['saving'][k]:.0f} % fewer messages")
+                    lines.append(f"  - {_where(ds, k)}: {_diff_text(c, k)}, {100 * c['saving'][k]:.0f} % fewer messages")
                 if both.sum() > 12:
                     lines.append(f"  - ... and {int(both.sum()) - 12} more")
-        finite = c["gain_db"][np.isfinite(c["gain_db"])]
+        finite = c["diff_db"][np.isfinite(c["diff_db"])]
         if finite.size:
-            lines.append(f"- Gain over {ref} in {error} (dB, positive = {a} lower): from {finite.min():.2f} to {finite.max():.2f}, "
-                         f"median {np.median(finite):.2f}.")
+            lines.append(f"- {a} - {ref} in {error} (dB; negative: {a} lower): from {finite.min():+.2f} to {finite.max():+.2f}, "
+                         f"median {np.median(finite):+.2f}.")
         lines.append("")
     return lines
 
@@ -210,11 +238,15 @@ def summary(ds, error: str = "msd_steady", cost: str = "messages") -> str:
             where = f" at {describe_at(at)}" if at else ""
             lines.append(f"## Pareto front of {error} against {cost}{where}")
             lines.append("")
-            lines.append("- Points on the front by algorithm: " + ", ".join(f"{a} {int(front[j].sum())}" for j, a in enumerate(algs)) + ".")
+            lines.append("- Points on the front by algorithm: " + ", ".join(f"{a} {int(front[j].sum())}" for j, a in enumerate(algs))
+                         + f". The front is drawn through the run means; each point's {error} carries its ± 2 s.e. band in dB.")
+            se = (np.stack([sub[f"{error}_se"].sel(algorithm=a).transpose(*sub_dims).values.ravel() for a in algs])
+                  if f"{error}_se" in sub else np.full(errs.shape, np.nan))
             for j, a in enumerate(algs):
                 ignored = unused(sub, a, (error, cost))
                 for k in np.flatnonzero(front[j])[:8]:
-                    lines.append(f"  - {a} at {_where(sub, k, sub_dims, ignored)}: {errs[j, k]:.2f} dB, {costs[j, k]:.1f} messages per iteration")
+                    lines.append(f"  - {a} at {_where(sub, k, sub_dims, ignored)}: {errs[j, k]:.2f} dB{_band(10 ** (errs[j, k] / 10), se[j, k])}, "
+                                 f"{costs[j, k]:.1f} messages per iteration")
             lines.append("")
     return "\n".join(lines) + "\n"
 

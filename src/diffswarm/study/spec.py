@@ -28,7 +28,6 @@ import dataclasses
 import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import ClassVar
@@ -39,7 +38,8 @@ from .. import kinds
 from ..errors import ConfigError
 from ..scenario import presets
 from ..scenario.mobile import Config
-from ..scenario.schema import MAX_SEED, Choice, Int, ListOf, Real, Section, Text, param, read_file, read_scenario
+from ..scenario.schema import (MAX_SEED, Choice, Int, ListOf, Real, Section, Text, WrongKindError, param, parse_toml, path_hint,
+                               read_file, read_scenario)
 from ..scenario.static import StaticConfig
 
 #: at most this many points in one study (each is a full scenario in memory while planning)
@@ -272,7 +272,13 @@ def load_study(path: str | Path) -> Study:
     Study
         The validated study; relative base files resolve against the file's folder.
     """
-    return read_file(path, "study", lambda text: from_toml(text, base_dir=Path(path).resolve().parent))
+    def parse(text):
+        try:
+            return from_toml(text, base_dir=Path(path).resolve().parent)
+        except WrongKindError as exc:  # a scenario file: name the command that runs it
+            raise WrongKindError(exc.other, str(path)) from None
+
+    return read_file(path, "study", parse)
 
 
 def from_toml(text: str, base_dir: str | Path | None = None) -> Study:
@@ -290,11 +296,7 @@ def from_toml(text: str, base_dir: str | Path | None = None) -> Study:
     Study
         The validated study, with ``source`` = ``text``.
     """
-    try:
-        data = tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, ValueError) as exc:
-        raise ConfigError("", f"malformed TOML: {exc}") from None
-    return dataclasses.replace(from_dict(data, base_dir), source=text)
+    return dataclasses.replace(from_dict(parse_toml(text), base_dir), source=text)
 
 
 def from_dict(data: dict, base_dir: str | Path | None = None) -> Study:
@@ -312,8 +314,13 @@ def from_dict(data: dict, base_dir: str | Path | None = None) -> Study:
     Study
         The validated study.
     """
+    if not isinstance(data, dict):
+        raise ConfigError("", f"a study file must be a table of [study] and [sweep], got {type(data).__name__}")
     for key in data:
         if key not in ("study", "sweep"):
+            network = kinds.from_sections(data)
+            if set(data) <= set(network.config.section_types()):  # a scenario file, not a study
+                raise WrongKindError(network.config)
             raise ConfigError(key, "unknown table in a study file; expected [study] and [sweep]")
     body = data.get("study", {})
     if not isinstance(body, dict):
@@ -329,7 +336,7 @@ def from_dict(data: dict, base_dir: str | Path | None = None) -> Study:
     sweep = data.get("sweep", {})
     if not isinstance(sweep, dict):
         raise ConfigError("sweep", f"must be a table of axes, got {sweep!r}")
-    axes = [axis(path, spec) for path, spec in sweep.items()]
+    axes = [axis(path, spec, base) for path, spec in sweep.items()]
     study = Study(settings, base, _dims(axes), None if base_dir is None else str(base_dir))
     names = [d.name for d in study.dims]
     for j, e in enumerate(settings.environment):
@@ -357,15 +364,19 @@ def _base(settings: StudySection, base_dir):
         path = Path(name) if base_dir is None or Path(name).is_absolute() else Path(base_dir) / name
         if not path.exists():
             raise ConfigError("study.base", f"must be a preset ({', '.join(presets.PRESETS)}) or a scenario file, got {name!r}")
-        if settings.kind == "auto":
-            try:
-                sections = tomllib.loads(path.read_text(encoding="utf-8"))
-            except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-                raise ConfigError("study.base", f"cannot read {path}: {exc}") from None
-            kind = kinds.from_sections(sections)
-        else:
-            kind = kinds.KINDS[settings.kind]
-        cfg = read_scenario(path, kind.config)
+        try:
+            sections = read_file(path, "scenario", parse_toml)  # the size limit, and one line for malformed TOML
+        except ConfigError as exc:
+            raise ConfigError("study.base", str(exc)) from None
+        found = kinds.from_sections(sections)
+        kind = found if settings.kind == "auto" else kinds.KINDS[settings.kind]
+        try:
+            cfg = read_scenario(path, kind.config)
+        except WrongKindError as exc:
+            what = "a study file" if exc.other == "study" else f"a {exc.other.kind} scenario"
+            field = "study.base" if exc.other == "study" or settings.kind == "auto" else "study.kind"
+            raise ConfigError(field, f"{path} is {what}, not {kind.name!r}" if field == "study.kind" else
+                              f"must be a scenario file, but {path} is {what}") from None
         base_file_dir = str(path.resolve().parent)  # the base's own relative files (adjacency, positions)
     changes = dict(kinds.of(cfg).study_changes)  # a study keeps no positions, frames or theory curves
     if settings.algorithms:
@@ -389,7 +400,7 @@ def _base(settings: StudySection, base_dir):
     return cfg, base_file_dir
 
 
-def axis(path, spec) -> Axis:
+def axis(path, spec, scenario=None) -> Axis:
     """An :class:`Axis` from its table entry: a list, or {values | linspace | logspace | range, zip}.
 
     Parameters
@@ -399,6 +410,8 @@ def axis(path, spec) -> Axis:
     spec : list or dict
         Its values, or a table with ``values``, ``linspace``, ``logspace`` or ``range`` and optional
         ``zip``.
+    scenario : Config or StaticConfig, optional
+        The base scenario: a path without its section is refused with the fields it may mean.
 
     Returns
     -------
@@ -407,7 +420,8 @@ def axis(path, spec) -> Axis:
     """
     where = f"sweep.{path}"
     if not isinstance(path, str) or "." not in path:
-        raise ConfigError(where, "an axis is a config path section.field, e.g. \"diffusion.mu\"")
+        hint = path_hint(path, scenario) if isinstance(path, str) and path and scenario is not None else ""
+        raise ConfigError(where, f"an axis is a config path section.field, e.g. \"diffusion.mu\"{hint}")
     if path in NOT_AXES:
         raise ConfigError(where, "is set by the [study] table (runs, seed, algorithms), not swept")
     group = None
@@ -444,6 +458,12 @@ def _expand(kind, spec, where) -> tuple:
         ok = isinstance(spec, list) and len(spec) in (2, 3) and all(isinstance(v, int) and not isinstance(v, bool) for v in spec)
         if not ok or (len(spec) == 3 and spec[2] == 0):
             raise ConfigError(where, f"must be [start, stop] or [start, stop, step] of integers (step != 0), got {spec!r}")
+        try:  # counted before a single value is made (len() of a range past 2**63 overflows; indexing does not)
+            range(*spec)[MAX_POINTS]
+        except IndexError:
+            pass
+        else:
+            raise ConfigError(where, f"gives more than the {MAX_POINTS} values a study may have, got {spec!r}")
         return tuple(range(*spec))
     ok = (isinstance(spec, list) and len(spec) == 3 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in spec)
           and all(math.isfinite(v) for v in spec[:2]) and isinstance(spec[2], int) and 1 <= spec[2] <= MAX_POINTS)
@@ -485,11 +505,16 @@ def _validate_points(study: Study) -> None:
         raise ConfigError("sweep", f"{n} points is more than the {MAX_POINTS} a study may have")
     for d in study.dims:  # each value alone first: the error then names the axis and the value
         for a in d.axes:
+            seen = {}  # the scenario each value makes: 6 and 6.0 of a float field are one point
             for j, v in enumerate(a.values):
                 try:
-                    study.base.replace(**{a.path: v})
+                    point = study.base.replace(**{a.path: v})
                 except ConfigError as exc:
                     raise ConfigError(f"sweep.{a.path}[{j}]", str(exc)) from None
+                first = seen.setdefault(point, j)  # a scenario is frozen, its values hashable (lists are tuples)
+                if first != j:
+                    raise ConfigError(f"sweep.{a.path}", f"lists {a.values[first]!r} and {v!r}, the same value of the field "
+                                      "(each value is one point of the grid)")
     cache = {}  # what a kind's point check keeps between points (a static graph's node count)
     for ix, point in _points_checked(study):
         try:

@@ -27,7 +27,7 @@ import xarray as xr
 
 from .._version import __version__
 from ..core.stats import db, run_mean, run_se
-from ..core.units import describe, study_coordinates
+from ..core.units import describe, study_coordinates, study_symbols
 from ..stages.stepsize import declared_units
 from ..errors import ConfigError, OutputExistsError
 from . import plan as planning
@@ -488,7 +488,8 @@ def summarise(raw: xr.Dataset, study: Study, runs: bool, meta: dict, n_done: int
     Returns
     -------
     xarray.Dataset
-        The summaries, with the study attributes.
+        The summaries, with the study attributes; each study dimension (its name the config path)
+        carries ``long_name``, ``units`` and ``symbol`` (mathtext, for figures).
     """
     data = {}
     for name, var in raw.data_vars.items():
@@ -523,7 +524,11 @@ def summarise(raw: xr.Dataset, study: Study, runs: bool, meta: dict, n_done: int
              "diffswarm_version": meta["diffswarm_version"], "runs": study.runs, "seed": str(study.seed),
              "tasks_done": n_done, "tasks_total": len(meta["tasks"]), "complete": int(n_done == len(meta["tasks"])),
              "dims": json.dumps([d.name for d in study.dims])}
-    return describe(xr.Dataset(data, coords=coords, attrs=attrs), study.kind, study_coordinates(study, declared_units))
+    ds = describe(xr.Dataset(data, coords=coords, attrs=attrs), study.kind, study_coordinates(study, declared_units))
+    for name, symbol in study_symbols(study).items():  # read, not stored: an older store gets them too
+        if name in ds.variables:
+            ds.variables[name].attrs["symbol"] = symbol
+    return ds
 
 
 __all__ = ["create", "done", "open_or_create", "open_study", "status", "write_task"]
