@@ -10,7 +10,7 @@ import xarray as xr
 from PIL import Image
 
 import diffswarm
-from diffswarm import presets
+from diffswarm import presets, style
 from diffswarm.animate import PANEL_INCHES, frame_figure, frames
 from diffswarm.cli import main
 from diffswarm.core import budget
@@ -141,7 +141,7 @@ def test_frame_axes_have_units_and_the_legend_names_every_artist(recorded, densi
     texts = _legend_texts(fig)
     i = int(recorded.frame_iteration.values[-1])
     for ax in fig.axes:
-        assert ax.get_xlabel() == "x (distance unit)" and ax.get_ylabel() == "y (distance unit)"
+        assert (ax.get_xlabel(), ax.get_ylabel()) == style.POSITION == (r"$x_1$ (distance units)", r"$x_2$ (distance units)")
         drawn = list(_drawn(ax))
         for artist in drawn:
             assert artist.get_label() in texts, (ax.get_title(), artist, artist.get_label())

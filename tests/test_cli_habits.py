@@ -223,8 +223,7 @@ def test_a_refusal_imports_no_simulation_module(files):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     rc, eager, *heavy = r.stdout.split()
     assert rc == "2" and "not a diffswarm output folder" in r.stderr
-    if eager == "True":
-        pytest.skip("diffswarm/__init__.py imports the simulation modules itself (it needs lazy attributes)")
+    assert eager == "False", "import diffswarm loads numba: the package's names must stay lazy"
     assert heavy == ["False"] * 4, heavy
 
 
@@ -326,6 +325,20 @@ def test_an_error_while_a_study_writes_is_one_line(files, capsys, monkeypatch, t
     monkeypatch.setattr(execute, "run", full)
     assert main(["sweep", str(files / "study.toml"), "--out", str(tmp_path / "o")]) == 2
     one_line(capsys, f"cannot write the study in {tmp_path / 'o'}: No space left on device")
+
+
+def test_a_scheduler_lost_during_a_study_is_one_line(files, capsys, monkeypatch, tmp_path):
+    from diffswarm.study import execute
+
+    class CommClosedError(OSError):  # what distributed raises: an OSError with no file name
+        pass
+
+    def lost(*a, **k):
+        raise CommClosedError("in <TCP (closed) ConnectionPool.gather local=tcp://127.0.0.1:5 remote=tcp://127.0.0.1:8786>: Stream is closed")
+
+    monkeypatch.setattr(execute, "run", lost)
+    assert main(["sweep", str(files / "study.toml"), "--out", str(tmp_path / "o")]) == 2
+    one_line(capsys, "the study stopped: CommClosedError: in <TCP (closed)")
 
 
 class _FullStdout(io.StringIO):

@@ -358,3 +358,22 @@ def test_an_explorer_host_that_does_not_resolve_is_named_as_the_host():
 
     with pytest.raises(ConfigError, match=r"--host.*no such host"):
         serve(port=5999, host="no such host", show=False, warm=False)
+
+
+def test_the_integer_hint_is_only_for_a_choice_of_integers():
+    with pytest.raises(ConfigError, match="write an integer") as info:
+        Choice((2, 3))(2.0, "network.dim")
+    with pytest.raises(ConfigError) as info:
+        Choice((0.5, 1.0))(0.7, "x.y")
+    assert "integer" not in str(info.value) and "must be one of 0.5, 1.0, got 0.7" in str(info.value)
+
+
+def test_a_text_file_named_npy_is_not_called_a_pickle(tmp_path):
+    (tmp_path / "x.npy").write_text("1,2\n3,4\n")
+    with pytest.raises(ConfigError, match=r"initial\.file: .*x\.npy is not a \.npy file \(it has no NumPy header\)"):
+        read_matrix("x.npy", "initial.file", tmp_path)
+    import pickle
+
+    (tmp_path / "p.npy").write_bytes(pickle.dumps([[1.0, 2.0]]))
+    with pytest.raises(ConfigError, match="pickled Python objects, which are never loaded"):
+        read_matrix("p.npy", "initial.file", tmp_path)

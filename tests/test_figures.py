@@ -276,8 +276,12 @@ def test_unknown_names_get_a_colour_and_marker_no_drawn_name_has():
 
 
 def test_db_states_its_reference():
-    assert style.db("distance unit^2") == "dB re 1 distance unit$^{2}$"
+    assert style.db("distance unit^2") == "dB re 1 distance unit²"
     assert style.db("1") == "dB re 1"
+    from diffswarm.core.units import variable_label
+
+    assert variable_label("msd_steady", "mobile", db=True).endswith("(dB re 1 distance unit²)")  # study figures too
+    assert variable_label("msd_steady", "static", db=True).endswith("(dB re 1)")
 
 
 def test_snapshot_letters_stay_apart_where_the_swarm_stands_still(paper):

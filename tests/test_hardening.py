@@ -424,8 +424,10 @@ def test_simulate_static_takes_a_custom_A_and_C():
     plain = diffswarm.simulate_static(cfg)
     assert not np.array_equal(plain.msd.values, ds.msd.values)
     bad = A * 1.1
-    with pytest.raises(ValueError, match="columns must each sum to 1"):
+    with pytest.raises(ValueError, match="A's column 0 sums to 1.1 .*A must be left-stochastic"):
         diffswarm.simulate_static(cfg, A=bad)
+    with pytest.raises(ValueError, match=r"C's columns \(or its rows\) must each sum to 1"):
+        diffswarm.simulate_static(cfg, C=A * 1.1)
     far = np.argwhere(~adj)[0]
     bad = A.copy()
     bad[tuple(far)] = 0.1

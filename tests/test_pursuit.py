@@ -288,7 +288,9 @@ def test_run_writes_the_world_figures(preset, tmp_path, capsys):
                  "--set", "simulation.snapshots=[1, 100]"]) == 0
     name = {"pursuit": "fig_pursuit.png", "faults": "fig_faults.png", "attack": "fig_attack.png"}[preset]
     assert (tmp_path / "o" / name).stat().st_size > 10_000
-    assert "## Against the baseline" in (tmp_path / "o" / "summary.md").read_text()
+    text = (tmp_path / "o" / "summary.md").read_text()
+    assert "## Against the baseline" in text
+    assert "(linear " in text and "no SE: per-run curves" not in text  # the CLI keeps the baselines' runs: costs get 2 SE
 
 
 BAD = [

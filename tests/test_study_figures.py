@@ -138,7 +138,7 @@ def test_every_axis_is_labelled_without_raw_names(ds, figs):
             assert _has_raw(fig._suptitle.get_text(), raw) is None, (name, fig._suptitle.get_text())
     ax = figs["profile msd_steady sensing.kappa"].axes[0]
     assert ax.get_xlabel() == r"sensing noise factor, $\kappa$"
-    assert ax.get_ylabel() == r"steady-state MSD, $\mathrm{MSD}_{\mathrm{ss}}$ (dB)"
+    assert ax.get_ylabel() == r"steady-state MSD, $\mathrm{MSD}_{\mathrm{ss}}$ (dB re 1 distance unit²)"
     assert figs["profile captured neighbors.n_nn"].axes[0].get_xlabel() == r"nearest neighbours, $n_{nn}$ (node)"
     assert "(scalars per iteration)" in figs["tradeoff"].axes[0].get_xlabel()
     assert r"$\kappa$ = 0.008" in figs["tradeoff at"].axes[0].get_title()

@@ -76,6 +76,8 @@ def test_no_run_captured_says_so_instead_of_nan():
     text = summary.world_summary(ds, base)
     assert text.count("no run captured (0 of 2)") == 4  # both algorithms, moving and still target
     assert "nan" not in text
+    table = text.split("### Moving target")[1].split("\n\n")[1].splitlines()[2:]
+    assert len(table) == 2 and all(" (linear " in row and " ± " in row for row in table)  # the cost carries its paired 2 SE
     assert summary.capture_text([np.nan, 193.0, np.nan]) == "193.0 (one run: no s.e.) (1 of 3 runs capture)"
 
 
@@ -175,3 +177,26 @@ def test_the_paired_standard_error():
     assert stats.format_difference(gone.mean, gone.se, gone.n) == "+inf (a run diverged)"
     assert "nan" not in stats.format_difference(0.5, np.nan, 1) + stats.format_difference(np.nan, np.nan, 3)
     assert stats.format_difference(-0.2, 0.35, 6, "dB", 2) == "-0.20 ± 0.70 dB (± 2 SE, paired over 6 runs)"
+
+
+def test_a_run_where_both_sides_diverged_leaves_the_difference_undefined():
+    # inf - inf has no value: it must neither vanish from n nor let the other runs decide
+    both = stats.paired_difference([np.inf, 1.0, 2.0, 3.0], [np.inf, 0.0, 0.0, 0.5])
+    assert np.isnan(both.mean) and np.isnan(both.se) and both.n == 4
+    assert not stats.told_apart(both.mean, both.se)
+    one = stats.paired_difference([np.inf, 1.0, 2.0, 3.0], [1.0, 0.0, 0.0, 0.5])
+    assert one.mean == np.inf and np.isnan(one.se) and one.n == 4
+    d = np.array([1.0, 2.0, 0.5])
+    rest = stats.paired_difference(d, np.zeros(3))
+    assert np.isclose(rest.mean, d.mean()) and np.isclose(rest.se, d.std(ddof=1) / np.sqrt(3)) and rest.n == 3
+
+
+def test_a_run_that_never_arrives_leaves_the_arrival_claim_undecided():
+    ds = _mobile()
+    fig3 = {c.figure: c for c in summary.check_claims(ds, CFG)}["Fig. 3"]
+    assert fig3.verdict == "HELD"  # every run arrives: the known answer (proposed earlier)
+    cap = ds.capture.values.copy()
+    cap[0, 4] = np.nan  # ATC's run 4 never arrives: dropping it would bias the paired mean
+    ds["capture"] = (("algorithm", "run"), cap)
+    fig3 = {c.figure: c for c in summary.check_claims(ds, CFG)}["Fig. 3"]
+    assert not fig3.decided and "in 1 of 10 runs a swarm did not reach the target" in fig3.verdict

@@ -28,7 +28,7 @@ import numpy as np
 import xarray as xr
 
 from . import style
-from .core.units import DIST
+
 from .errors import ConfigError, DiffswarmError, OutputExistsError
 
 #: swarms of this many nodes or more are drawn as a density image (2-D histogram)
@@ -221,8 +221,8 @@ class _Scene:
             ax.set_aspect("equal", adjustable="box")
             ax.grid(alpha=0.3)
             ax.set_title(style.label(a) + proj, fontsize=9, color=colour)
-            ax.set_xlabel(f"x ({DIST})", fontsize=8)
-            ax.set_ylabel(f"y ({DIST})", fontsize=8)
+            ax.set_xlabel(style.POSITION[0], fontsize=8)
+            ax.set_ylabel(style.POSITION[1], fontsize=8)
             ax.tick_params(labelsize=7)
             j = self.algs.index(a)
             path = self.target[j]

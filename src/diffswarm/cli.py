@@ -285,10 +285,11 @@ def _sweep(args) -> int:
         print(f"diffswarm: interrupted{where}", file=sys.stderr)
         return 130
     except OSError as exc:
-        if exc.filename is None:  # not about a file (a lost connection to a scheduler, ...)
-            raise
         st = store.status(out) if store.is_study(out) else None
         kept = f"; {st['done']} of {st['total']} tasks are done and kept: --resume continues" if st else ""
+        if exc.filename is None:  # not about a file: a lost connection to a scheduler or a worker (CommClosedError)
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise DiffswarmError(f"the study stopped: {type(exc).__name__}: {reason}{kept}") from None
         raise OutputError(f"cannot write the study in {out}: {exc.strerror or exc} ({exc.filename}){kept}") from None
     if not args.quiet:
         print(f"study: {info['computed']} task(s) computed, {info['skipped']} already done, {info['seconds']:.1f} s; "

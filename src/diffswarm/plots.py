@@ -42,7 +42,7 @@ MIN_FONT = 8
 
 ITERATION = "iteration i (time steps)"
 DISTANCE = "distance units"
-X1, X2 = (f"{style.SYMBOLS[k]} ({DISTANCE})" for k in ("x1", "x2"))
+X1, X2 = style.POSITION
 
 
 def _every(n: int, j: int, k: int, marks: int = 10):

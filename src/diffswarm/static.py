@@ -674,23 +674,22 @@ def custom_weights(name: str, W, adjacency, columns_only: bool) -> np.ndarray:
     numpy.ndarray
         W as a float (N, N) array.
     """
+    N = adjacency.shape[0]
     try:
         W = np.asarray(W, dtype=float)
     except (TypeError, ValueError):
         raise TypeError(f"simulate_static: {name} must be an N x N array of numbers, got {type(W).__name__}") from None
-    N = adjacency.shape[0]
-    if W.shape != (N, N):
-        raise ValueError(f"simulate_static: {name} must be {N} x {N} (the graph's nodes), got shape {W.shape}")
-    if not np.isfinite(W).all() or (W < 0).any():
-        raise ValueError(f"simulate_static: {name} must be finite and non-negative")
-    off = (W != 0) & ~(adjacency.astype(bool) | np.eye(N, dtype=bool))
-    if off.any():
-        l, k = np.argwhere(off)[0]
-        raise ValueError(f"simulate_static: {name}[{l}, {k}] = {W[l, k]:g}, but nodes {l} and {k} are not linked")
-    cols = np.allclose(W.sum(axis=0), 1, atol=1e-12)
-    rows = np.allclose(W.sum(axis=1), 1, atol=1e-12)
-    if not cols and (columns_only or not rows):
-        raise ValueError(f"simulate_static: {name}'s columns must each sum to 1" + ("" if columns_only else " (or its rows)"))
+    if W.shape == (N, N):  # a weight on a missing link is the first thing to name: it also spoils the sums
+        off = (W != 0) & ~(adjacency.astype(bool) | np.eye(N, dtype=bool))
+        if off.any():
+            l, k = np.argwhere(off)[0]
+            raise ValueError(f"simulate_static: {name}[{l}, {k}] = {W[l, k]:g}, but nodes {l} and {k} are not linked")
+    # the theory's own checks (one place): shape, finite, nonnegative, and A left-stochastic
+    theory.check_weights("simulate_static", **{"A" if columns_only else "C": W}, N=N)
+    if not columns_only:  # the simulation's C mixes data: its columns or its rows must sum to 1
+        tol = 1e-12 * max(N, 100)
+        if not (np.abs(W.sum(axis=0) - 1) <= tol).all() and not (np.abs(W.sum(axis=1) - 1) <= tol).all():
+            raise ValueError(f"simulate_static: {name}'s columns (or its rows) must each sum to 1")
     return W
 
 

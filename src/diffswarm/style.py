@@ -8,10 +8,10 @@ reference (:func:`db`).
 
 from __future__ import annotations
 
-import re
 
 from .algorithms import ALGORITHMS
 from .core.units import SYMBOLS as _VARIABLES
+from .core.units import db_reference
 
 #: {algorithm: {"color": hex, "marker": matplotlib marker}} of the built-in algorithms
 STYLE = {"atc": dict(color="#1f77b4", marker="*"), "proposed": dict(color="#d62728", marker="o"),
@@ -36,6 +36,8 @@ SYMBOLS = {"x1": r"$x_1$", "x2": r"$x_2$", "mu": r"$\mu$", "target": r"$w^\circ(
            # the variables' own symbols, from the one table of the results' variables
            "mu_bar": _VARIABLES["step_size"][1], "neighbors": _VARIABLES["neighbors"][1],
            "centroid_distance": _VARIABLES["centroid_distance"][1]}
+#: the axis labels of a position in the plane, in every drawing of the swarm
+POSITION = tuple(f"{SYMBOLS[k]} (distance units)" for k in ("x1", "x2"))
 
 
 def label(name) -> str:
@@ -78,7 +80,8 @@ def styles(names) -> dict:
         if n in STYLE:
             out[n] = dict(STYLE[n])
         else:  # the next colour and marker that no known name of ``names`` has
-            out[n] = dict(color=colours[spare % len(colours)], marker=next(markers, "."))
+            # when the spare markers run out they repeat, never SNAPSHOT's "."
+            out[n] = dict(color=colours[spare % len(colours)], marker=next(markers, SPARE_MARKERS[spare % len(SPARE_MARKERS)]))
             spare += 1
     return out
 
@@ -94,9 +97,7 @@ def db(units: str) -> str:
     Returns
     -------
     str
-        E.g. "dB re 1 distance unit$^{2}$" (mathtext exponents), or "dB re 1" for a dimensionless one.
+        E.g. "dB re 1 distance unit²" (:func:`diffswarm.core.units.db_reference`), or "dB re 1" for
+        a dimensionless one.
     """
-    units = str(units).strip()
-    if units in ("", "1"):
-        return "dB re 1"
-    return "dB re 1 " + re.sub(r"\^(\d+)", r"$^{\1}$", units)
+    return db_reference(units)

@@ -236,7 +236,8 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
         verdict = decide(d.mean, d.se)
         lower += verdict == "lower"
         higher += verdict == "higher"
-        word = {"undecided": "no significant difference" if d.se > 0 else "zero standard error"}.get(verdict, verdict)
+        word = {"undecided": "no significant difference" if d.se > 0 else (
+            "zero standard error" if d.se == 0 else "no standard error")}.get(verdict, verdict)
         gap = float(prop.msd_db[i]) - float(atc.msd_db[i])
         parts.append(f"i={i}: proposed {float(prop.msd_db[i]):.1f} dB vs ATC {float(atc.msd_db[i]):.1f} dB ({gap:+.1f} dB; "
                      f"linear {format_difference(d.mean, d.se, d.n, note=False)}; {word})")
@@ -253,7 +254,13 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
     transit = slice(min(20, T - 1), max(min(150, T), min(20, T - 1) + 1))
     sp_atc, sp_prop = float(atc.mean_speed[transit].mean()), float(prop.mean_speed[transit].mean())
     d = paired_difference(a_prop, a_atc)  # over the runs in which both arrive
-    if d.n >= 2:
+    late = int(R - (np.isfinite(a_atc) & np.isfinite(a_prop)).sum())
+    if late and d.n >= 2:  # a run that never arrives is later than any that does: dropping it biases the mean
+        v = (f"{NOT_DECIDED}: in {late} of {R} runs a swarm did not reach the target within {T} iterations, "
+             "so the arrival times of the others cannot decide")
+        detail = (f"arrival (centroid within {ds.attrs.get('capture_radius', 10):g} of w°): both swarms arrive in "
+                  f"{int(d.n)} of {R} runs")
+    elif d.n >= 2:
         both = np.isfinite(a_atc) & np.isfinite(a_prop)
         v = {"lower": "HELD", "higher": "NOT HELD", "undecided": "CANNOT TELL"}[decide(d.mean, d.se)]
         detail = (f"arrival (centroid within {ds.attrs.get('capture_radius', 10):g} of w°): proposed {a_prop[both].mean():.1f} vs "
@@ -567,13 +574,14 @@ def world_summary(ds, baselines: dict) -> str:
         b = baselines["pursuit"]
         lines += ["### Moving target (baseline: the target stands still at its start)", "",
                   "| algorithm | capture | capture i (mean ± 1 s.e. of the runs that capture) | still target: capture i | "
-                  "distance after capture | tracking lag (time) | late MSD (dB) | still target: late MSD (dB) |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "distance after capture | tracking lag (time) | late MSD (dB) | still target: late MSD (dB) | "
+                  "cost: moving - still target (dB; linear ± 2 SE) |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for a in algs:
             d, e = ds.sel(algorithm=a), b.sel(algorithm=a)
             lines.append(f"| {a} | {float(d.captured):.0%} | {capture_text(d.capture.values)} | {capture_text(e.capture.values)} | "
                          f"{_num(float(d.distance_after_capture_mean))} | {_num(float(d.tracking_lag_mean))} | "
-                         f"{_tail_db(ds, a):.1f} | {_tail_db(b, a):.1f} |")
+                         f"{_tail_db(ds, a):.1f} | {_tail_db(b, a):.1f} | {_cost(ds, b, a)} |")
         lines += [""] + ranking(ds, algs, "late MSD while tracking") + [""]
     if "faults" in baselines:
         b = baselines["faults"]

@@ -463,6 +463,7 @@ def noise_measure(mu, sigma_v2, sigma_u2, M: int, regressor: str = "gaussian") -
     M : int
         Number of taps.
     regressor : {"gaussian", "sphere", "identity"}
+        The regressors' distribution (data.regressors), which sets Tr R_l.
 
     Returns
     -------

@@ -123,7 +123,8 @@ class Choice:
             if isinstance(value, str):
                 close = difflib.get_close_matches(value, [str(o) for o in options], n=1)
                 hint = f" (did you mean {close[0]!r}?)" if close else ""
-            elif isinstance(value, float) and any(_same_type(0, o) for o in options):
+            elif isinstance(value, float) and any(isinstance(o, (int, np.integer)) and not isinstance(o, (bool, np.bool_))
+                                                  for o in options):  # a choice of integers
                 hint = " (a float: write an integer without a decimal point or exponent)"
             raise ConfigError(path, f"{self.describe()}, got {value!r}{hint}")
         return match

@@ -59,6 +59,13 @@ def read_matrix(path, field: str, base_dir=None, booleans: bool = False) -> np.n
         raise ConfigError(field, f"{p} is a folder, not a .npy or CSV file")
     if not p.is_file():  # a pipe or a device could block or never end
         raise ConfigError(field, f"{p} is not a regular file")
+    if p.suffix.lower() == ".npy":
+        with open(p, "rb") as f:
+            head = f.read(6)
+        # numpy calls anything without its header "pickled": tell a pickle from another file
+        if not head.startswith(b"\x93NUMPY") and not head.startswith(b"\x80") and not head.startswith(b"PK"):
+            raise ConfigError(field, f"{p} is not a .npy file (it has no NumPy header): save it with numpy.save, "
+                                     "or give a CSV file a .csv name")
     try:
         if p.suffix.lower() == ".npy":
             x = np.load(p, allow_pickle=False, mmap_mode="r")  # mapped: the dtype and shape are checked before a copy

@@ -110,7 +110,8 @@ SPREAD = 2.0
 class PairedDifference(NamedTuple):
     """A paired difference over runs (see :data:`SIGN_CONVENTION`): its ``mean``, its standard
     error ``se`` (NaN with fewer than two runs, or when a run diverged: +inf) and ``n``, the runs
-    it is taken over (those where both values are present, i.e. not NaN)."""
+    it is taken over (those where both values are present, i.e. not NaN; a run where both sides
+    diverged counts, and makes the mean and the SE NaN)."""
 
     mean: np.ndarray
     se: np.ndarray
@@ -121,8 +122,10 @@ def paired_difference(x, y, axis: int = -1) -> PairedDifference:
     """The paired difference x - y over runs, run by run (:data:`SIGN_CONVENTION`).
 
     d_r = x_r - y_r over the runs where neither is NaN; mean = (1/n) sum_r d_r, se = s_d / sqrt(n)
-    with s_d the sample standard deviation (ddof = 1). A run where either side diverged (+inf) is
-    kept: the mean is then infinite and the SE NaN (nothing but the divergence decides).
+    with s_d the sample standard deviation (ddof = 1). A run where one side diverged (+inf) is
+    kept: the mean is then infinite and the SE NaN (nothing but the divergence decides). A run
+    where both sides diverged has no difference (inf - inf): the mean and the SE are NaN, and
+    ``n`` still counts it, so no decision is drawn from the runs that are left.
 
     Parameters
     ----------
@@ -139,8 +142,14 @@ def paired_difference(x, y, axis: int = -1) -> PairedDifference:
     x, y = np.asarray(x, float), np.asarray(y, float)
     with np.errstate(invalid="ignore"):
         d = x - y
-    d = np.where(np.isnan(x) | np.isnan(y), np.nan, d)
-    return PairedDifference(run_mean(d, axis), run_se(d, axis), (~np.isnan(d)).sum(axis=axis))
+    missing = np.isnan(x) | np.isnan(y)
+    d = np.where(missing, np.nan, d)
+    # a run where both sides diverged (inf - inf) has no difference, and it must not vanish from
+    # the count: the mean and the SE are then undefined (NaN), so nothing is decided from the rest
+    undefined = (np.isnan(d) & ~missing).any(axis=axis)
+    mean, se = run_mean(d, axis), run_se(d, axis)
+    return PairedDifference(np.where(undefined, np.nan, mean), np.where(undefined, np.nan, se),
+                            (~missing).sum(axis=axis))
 
 
 def told_apart(mean, se, spread: float = SPREAD):
@@ -231,7 +240,7 @@ def format_difference(mean: float, se: float, n: int, unit: str = "", digits: in
     if n == 0:
         return "no run in common"
     if not np.isfinite(mean):
-        return f"{'+' if mean > 0 else '-'}inf{u} (a run diverged)" if np.isinf(mean) else "undefined"
+        return f"{'+' if mean > 0 else '-'}inf{u} (a run diverged)" if np.isinf(mean) else "undefined (both sides diverged in a run)"
     if digits is None:  # the margin's 2 significant digits set the decimals of both
         scale = SPREAD * se if np.isfinite(se) and se > 0 else abs(mean)
         digits = int(min(12, max(0, 1 - np.floor(np.log10(scale))))) if scale > 0 else 0

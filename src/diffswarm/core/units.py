@@ -498,7 +498,25 @@ def variable_label(name: str, kind: str = "mobile", db: bool = False) -> str:
     """
     found = lookup(name, kind)
     long_name, symbol = SYMBOLS.get(name, (found[0] if found else name, ""))
-    return axis_label(long_name, symbol, "dB" if db else (found[1] if found else ""))
+    units = found[1] if found else ""
+    return axis_label(long_name, symbol, db_reference(units) if db else units)
+
+
+def db_reference(units) -> str:
+    """The unit of a level in dB, with its reference: 10 log10(x / 1 unit) is "dB re 1 unit".
+
+    Parameters
+    ----------
+    units : str
+        The units of the linear quantity ("distance unit^2"; "1" or "" for a dimensionless one).
+
+    Returns
+    -------
+    str
+        E.g. "dB re 1 distance unit²", or "dB re 1" for a dimensionless quantity.
+    """
+    units = str(units).strip()
+    return "dB re 1" if units in ("", "1") else f"dB re 1 {display_units(units)}"
 
 
 def study_symbols(study) -> dict:

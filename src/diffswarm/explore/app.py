@@ -19,7 +19,8 @@ from bokeh.plotting import figure
 
 from .. import simulate, style
 from ..algorithms import ALGORITHMS
-from ..core.units import DIST
+from ..core.units import DIST2 as MSD_UNITS
+from ..core.units import db_reference
 from ..errors import ConfigError, DiffswarmError, SimulationDiverged
 from ..scenario.presets import PRESETS
 
@@ -320,7 +321,7 @@ class Explorer:
             marker, angle = bokeh_marker(looks[a]["marker"])
             fig = figure(title=style.label(a), width=330, height=390, match_aspect=True,
                          x_range=Range1d(0, 1), y_range=Range1d(0, 1), tools="pan,wheel_zoom,reset",
-                         name=f"swarm-{a}", x_axis_label=f"x ({DIST})", y_axis_label=f"y ({DIST})")
+                         name=f"swarm-{a}", x_axis_label="x₁ (distance units)", y_axis_label="x₂ (distance units)")
             fig.title.text_color = colour
             self._paths[a] = ColumnDataSource({"x": [], "y": []})
             self._trails[a] = ColumnDataSource({"x": [], "y": []})
@@ -340,7 +341,7 @@ class Explorer:
             swarm.append(pn.pane.Bokeh(fig))
         self._spans = []
         curves = []
-        for var, title in (("msd_db", "network MSD (dB)"), ("step_size", "mean step size"),
+        for var, title in (("msd_db", f"network MSD ({db_reference(MSD_UNITS)})"), ("step_size", "mean step size"),
                            ("neighbors", "neighbours combined (node)")):
             fig = figure(title=title, width=330, height=300, tools="pan,wheel_zoom,reset", name=f"curve-{var}",
                          x_axis_label="iteration i", y_axis_label=title)

@@ -427,7 +427,8 @@ def _difference_panel(fig, ds, sub, sel, variable, x, y, first, second, n, is_db
     for (j, i) in zip(*np.nonzero(weak)):
         ax.add_patch(_hatch(i, j))
         if small:
-            ax.text(i, j, f"z = {z[j, i]:.1f}" if np.isfinite(z[j, i]) else "SE = 0", ha="center", va="center",
+            why = "SE = 0" if se[j, i] == 0 else ("both diverged" if np.isinf(va[j, i]) and np.isinf(vb[j, i]) else "no SE")
+            ax.text(i, j, f"z = {z[j, i]:.1f}" if np.isfinite(z[j, i]) else why, ha="center", va="center",
                     fontsize=7, color="k", bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
     _ticks(ax, ds, sub, x, y)
     a, b = label(first), label(second)
@@ -447,8 +448,8 @@ def _difference_panel(fig, ds, sub, sel, variable, x, y, first, second, n, is_db
         where = f"{_short(ds, x)} = {_tick_text(sub[x].values[i])}, {_short(ds, y)} = {_tick_text(sub[y].values[j])}"
         bound = f"{LARGE_DB:g} dB" if is_db else f"{lim / 4:.3g}"
         handles.append(Line2D([], [], ls="none", label=(
-            f"{int(big.sum())} hatched cell(s) with a large difference (|·| ≥ {bound}): the runs are heavy-tailed "
-            "(a few runs carry the mean), so the paired SE is large too;\n"
+            f"{int(big.sum())} hatched cell(s) with a large difference (|·| ≥ {bound}) that the runs cannot tell: the "
+            "run-by-run differences spread widely (as when a few heavy-tailed runs carry the mean), so the paired SE is large too;\n"
             f"largest at {where}: {shown[j, i]:+.3g}{' dB' if is_db else ''}, run-mean difference "
             f"{mean[j, i]:.3g}{unit} with paired SE {se[j, i]:.3g}{unit}")))
     return handles

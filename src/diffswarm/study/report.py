@@ -16,7 +16,7 @@ import json
 
 import numpy as np
 
-from ..core.stats import SIGN_CONVENTION, SPREAD, db, format_difference
+from ..core.stats import SIGN_CONVENTION, SPREAD, db, format_difference, told_apart
 from .analysis import difference, pareto_front
 from .figures import fmt, describe_at, environments, point_label, study_dims
 
@@ -102,8 +102,8 @@ def compare(ds, a: str, ref: str, error: str = "msd_steady", cost: str = "messag
     n = d["n"].transpose(*dims).values.ravel()
     err_a = ds[error].sel(algorithm=a).transpose(*dims).values.ravel()
     err_r = ds[error].sel(algorithm=ref).transpose(*dims).values.ravel()
-    with np.errstate(invalid="ignore"):
-        lower, higher = z < -2, z > 2
+    apart = told_apart(mean, se)  # the one 2-SE rule of every output
+    lower, higher = apart & (mean < 0), apart & (mean > 0)
     # a diverged side (+inf) against a finite one is decided whatever the standard error says
     lower |= np.isinf(err_r) & np.isfinite(err_a)
     higher |= np.isinf(err_a) & np.isfinite(err_r)
