@@ -30,7 +30,7 @@ from matplotlib.text import OffsetFrom, Text
 from matplotlib.transforms import Bbox
 
 from . import style
-from .core.stats import run_se
+from .core.stats import db_half_width, run_se
 from .core.units import lookup
 
 #: figure file formats the writers accept
@@ -171,8 +171,8 @@ def _msd_band(ds, a):
     """+-2 SE of the run mean on the dB scale (delta method: SE of 10 log10 m is (10 / ln 10) SE / m),
     so the band is symmetric in dB and never runs to -inf where m - 2 SE <= 0."""
     m, se = ds.msd.sel(algorithm=a).values, ds.msd_se.sel(algorithm=a).values
+    half = db_half_width(m, se)
     with np.errstate(invalid="ignore", divide="ignore"):
-        half = 2 * (10 / np.log(10)) * se / m
         return 10 * np.log10(m) - half, 10 * np.log10(m) + half
 
 

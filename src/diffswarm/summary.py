@@ -254,14 +254,14 @@ def check_claims(ds: xr.Dataset, cfg) -> list[Claim]:
     transit = slice(min(20, T - 1), max(min(150, T), min(20, T - 1) + 1))
     sp_atc, sp_prop = float(atc.mean_speed[transit].mean()), float(prop.mean_speed[transit].mean())
     d = paired_difference(a_prop, a_atc)  # over the runs in which both arrive
-    late = int(R - (np.isfinite(a_atc) & np.isfinite(a_prop)).sum())
+    both = np.isfinite(a_atc) & np.isfinite(a_prop)
+    late = int(R - both.sum())
     if late and d.n >= 2:  # a run that never arrives is later than any that does: dropping it biases the mean
         v = (f"{NOT_DECIDED}: in {late} of {R} runs a swarm did not reach the target within {T} iterations, "
              "so the arrival times of the others cannot decide")
         detail = (f"arrival (centroid within {ds.attrs.get('capture_radius', 10):g} of w°): both swarms arrive in "
                   f"{int(d.n)} of {R} runs")
     elif d.n >= 2:
-        both = np.isfinite(a_atc) & np.isfinite(a_prop)
         v = {"lower": "HELD", "higher": "NOT HELD", "undecided": "CANNOT TELL"}[decide(d.mean, d.se)]
         detail = (f"arrival (centroid within {ds.attrs.get('capture_radius', 10):g} of w°): proposed {a_prop[both].mean():.1f} vs "
                   f"ATC {a_atc[both].mean():.1f}, proposed - ATC {format_difference(d.mean, d.se, d.n, 'iterations')}")

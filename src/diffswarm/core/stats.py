@@ -152,6 +152,46 @@ def paired_difference(x, y, axis: int = -1) -> PairedDifference:
                             (~missing).sum(axis=axis))
 
 
+def paired_z(mean, se):
+    """z = mean / SE of a paired difference, NaN where the SE decides nothing: not finite, or zero
+    up to rounding (identical runs: SE <= 1e-12 |mean|), or the mean not finite.
+
+    Parameters
+    ----------
+    mean, se : array_like
+        The paired mean and its standard error.
+
+    Returns
+    -------
+    numpy.ndarray or float
+        mean / se, or NaN.
+    """
+    mean, se = np.asarray(mean, float), np.asarray(se, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z = np.where(np.isfinite(mean) & np.isfinite(se) & (se > 1e-12 * np.abs(mean)), mean / se, np.nan)
+    return z if z.ndim else float(z)
+
+
+def db_half_width(m, se, spread: float = SPREAD):
+    """Half-width in dB of the band m +- spread x SE of a run mean m, by the delta method:
+    SE(10 log10 m) = (10 / ln 10) SE / m, so the band is symmetric in dB.
+
+    Parameters
+    ----------
+    m, se : array_like
+        The run mean (linear, > 0) and its standard error.
+    spread : float, optional
+        The margin in standard errors (default :data:`SPREAD`, 2).
+
+    Returns
+    -------
+    numpy.ndarray or float
+        spread (10 / ln 10) se / m.
+    """
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return spread * (10 / np.log(10)) * np.asarray(se, float) / np.asarray(m, float)
+
+
 def told_apart(mean, se, spread: float = SPREAD):
     """Whether a paired difference is told apart from zero: |mean| > spread x SE with a finite,
     non-zero SE. A zero SE (up to rounding: identical runs) or a NaN one (one run, a diverged
@@ -169,9 +209,8 @@ def told_apart(mean, se, spread: float = SPREAD):
     numpy.ndarray of bool or bool
         True where the difference is told apart from zero.
     """
-    mean, se = np.asarray(mean, float), np.asarray(se, float)
     with np.errstate(invalid="ignore"):
-        out = np.isfinite(mean) & np.isfinite(se) & (se > 1e-12 * np.abs(mean)) & (np.abs(mean) > spread * se)
+        out = np.abs(np.asarray(paired_z(mean, se))) > spread  # NaN z: not told apart
     return out if out.ndim else bool(out)
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from ..core.stats import SIGN_CONVENTION, paired_difference, run_se
+from ..core.stats import SIGN_CONVENTION, paired_difference, paired_z, run_se
 from ..errors import ConfigError
 
 
@@ -62,8 +62,7 @@ def difference(ds: xr.Dataset, variable: str, dim: str, a, b) -> xr.Dataset:
     dims = tuple(k for k in xa.dims if k != "run")
     mean, se, n = paired_difference(xa.values, xb.values, axis)
     unpaired = np.sqrt(run_se(xa.values, axis) ** 2 + run_se(xb.values, axis) ** 2)
-    with np.errstate(invalid="ignore", divide="ignore"):  # a zero SE (identical runs) decides nothing: z = NaN
-        z = np.where(se > 1e-12 * np.abs(mean), mean / se, np.nan)
+    z = np.asarray(paired_z(mean, se))  # a zero SE (identical runs) decides nothing: z = NaN
     coords = {k: c for k, c in xa.coords.items() if "run" not in c.dims}
     sign = f"{variable}({dim}={a}) - {variable}({dim}={b}); {SIGN_CONVENTION}"
     return xr.Dataset({"mean": (dims, mean, {"long_name": f"run mean of {variable}({dim}={a}) - {variable}({dim}={b})",

@@ -16,7 +16,7 @@ import json
 
 import numpy as np
 
-from ..core.stats import SIGN_CONVENTION, SPREAD, db, format_difference, told_apart
+from ..core.stats import SIGN_CONVENTION, SPREAD, db, db_half_width, format_difference, told_apart
 from .analysis import difference, pareto_front
 from .figures import fmt, describe_at, environments, point_label, study_dims
 
@@ -33,7 +33,7 @@ def _band(m, se) -> str:
     """`` ± x dB``: the half-width in dB of a run mean's 2 s.e. band (by the delta method), or why none."""
     if not (np.isfinite(se) and np.isfinite(m) and m > 0):
         return " (no s.e.)"
-    return f" ± {SPREAD * 10 / np.log(10) * se / m:.2f}"
+    return f" ± {db_half_width(m, se):.2f}"
 
 
 def unused(ds, algorithm, variables=("msd_steady", "messages")) -> set:
