@@ -388,9 +388,10 @@ def bench_b(sizes, dims, rules) -> list[dict]:
 
 
 def bench_c(naive_runs: int, engine_seconds: float | None) -> dict:
+    from naive_reference import naive_run
+
     import diffswarm
     from diffswarm.core.rng import run_generators
-    from naive_reference import naive_run
 
     cfg = diffswarm.presets.paper()
     t = time.perf_counter()

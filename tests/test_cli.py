@@ -3,10 +3,10 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import diffswarm
-import numpy as np
 from diffswarm.cli import MOBILE_OUTPUTS, main
 
 

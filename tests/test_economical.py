@@ -9,9 +9,9 @@ import pytest
 import diffswarm
 from diffswarm import presets
 from diffswarm.errors import ConfigError
-from diffswarm.static import resolve
 from diffswarm.stages import channel, draws, economical
 from diffswarm.stages.graph import table_of
+from diffswarm.static import resolve
 
 STATIC = presets.static().replace(**{"simulation.runs": 2, "simulation.iterations": 30, "simulation.theory": False})
 SHARED = STATIC.replace(**{"diffusion.share_data": True})

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_hardening import one_line_error  # one line on stderr, no traceback
 
 from diffswarm import Config, StaticConfig, presets
 from diffswarm.cli import main
@@ -23,7 +24,6 @@ from diffswarm.scenario import overrides
 from diffswarm.study import execute
 from diffswarm.study.spec import from_toml as study_from_toml
 from diffswarm.study.spec import load_study
-from test_hardening import one_line_error  # one line on stderr, no traceback
 
 DEEP = 600  # deeper than tomllib can follow within Python's recursion limit
 DEEP_ARRAY = "[" * DEEP + "]" * DEEP

@@ -2,13 +2,13 @@
 
 import numpy as np
 import pytest
+from naive_reference import naive_run
 
 import diffswarm
 from diffswarm import presets
 from diffswarm.core.rng import run_generators
 from diffswarm.mobile import initial_state, make_batch
 from diffswarm.stages.weights import COMBINATION_RULES
-from naive_reference import naive_run
 
 
 def test_first_iteration_msd_single_node_noise_free():

@@ -377,7 +377,7 @@ def _data_points(fig):
             elif len(c.get_offsets()):
                 pts.append((ax, box, c.get_offset_transform().transform(c.get_offsets())))
     out = []
-    for ax, box, xy in pts:
+    for _ax, box, xy in pts:
         xy = xy[np.isfinite(xy).all(1)]
         inside = (xy[:, 0] >= box.x0) & (xy[:, 0] <= box.x1) & (xy[:, 1] >= box.y0) & (xy[:, 1] <= box.y1)
         out.append(xy[inside])
@@ -566,7 +566,7 @@ def test_a_slow_compiling_first_step_is_explained_once_and_kept_out_of_the_eta(m
     monkeypatch.setattr(progress, "SLOW", 0.2)
     err = io.StringIO()
     monkeypatch.setattr(sys, "stderr", err)
-    for k in range(2):
+    for _ in range(2):
         b = progress._Bar(_tqdm(err))
         with event.trigger_event("numba:compile", data={}):
             time.sleep(0.4)  # the first step compiles for longer than SLOW

@@ -17,14 +17,13 @@ import numpy as np
 import pytest
 
 import diffswarm
-from diffswarm.scenario.schema import rule_registry
 from diffswarm import Config, StaticConfig
 from diffswarm.cli import main
 from diffswarm.core import budget
 from diffswarm.core.outputs import MARK, read_mark
 from diffswarm.errors import ConfigError
 from diffswarm.scenario import load_config
-from diffswarm.scenario.schema import Bool, Choice, Int, ListOf, Real, Text
+from diffswarm.scenario.schema import Bool, Choice, Int, ListOf, Real, Text, rule_registry
 
 
 def _err(capsys):
@@ -147,7 +146,7 @@ def test_the_corpus_covers_every_field():
 def test_bad_input_corpus_is_refused_by_the_loader(kind, tmp_path):
     """Every case of the corpus, read by the CLI's loader: a ConfigError naming the field and the value."""
     wrong = []
-    for n, (_, k, case) in enumerate(c for c in CORPUS if c[1] is kind):
+    for n, (_, _k, case) in enumerate(c for c in CORPUS if c[1] is kind):
         sec, name, value, what, _ = case
         path = tmp_path / f"{n}.toml"
         path.write_text(f"[{sec}]\n{name} = {value}\n")

@@ -55,7 +55,7 @@ def test_the_trace_follows_the_single_node_chain_and_the_small_step_closed_form(
     out = cycle_msd(c, MU, SV, SU, 2, "gaussian", iterations=50, w_o=[0.6, -0.8])
     x = 1.0  # ||w°||^2
     curve = []
-    for i in range(50):
+    for _ in range(50):
         nodes = np.empty(N)
         for k in c:
             sn = theory.single_node(MU[k], M=2, sigma_u2=SU[k], sigma_v2=SV[k])

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 import diffswarm
-from diffswarm import presets
-from diffswarm import engine, mobile
+from diffswarm import engine, mobile, presets
 from diffswarm.core.progress import bar
 from diffswarm.core.record import Curves
 from diffswarm.core.rng import NoiseStream, run_generators

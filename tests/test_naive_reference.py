@@ -10,11 +10,11 @@ other than its default, on 20 nodes and 60-80 iterations.
 
 import numpy as np
 import pytest
+from naive_reference import naive_run
 
 import diffswarm
 from diffswarm import presets
 from diffswarm.core.rng import run_generators
-from naive_reference import naive_run
 
 ITERATIONS = 150
 RUN = 2

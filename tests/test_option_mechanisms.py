@@ -21,7 +21,6 @@ import xarray as xr
 import diffswarm
 from diffswarm import presets
 
-
 # ----------------------------------------------------------------------------------------------
 # simulation.divergence_factor
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from diffswarm import StaticConfig, theory
-from diffswarm.static import resolve, simulate_static_batch
 from diffswarm.stages.orders import Recursion
 from diffswarm.stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
+from diffswarm.static import resolve, simulate_static_batch
 
 # 5 nodes, node 0 linked to 1 and 2: column 0 of 0.3 * ADJ sums to 0.6 (the example)
 ADJ = np.zeros((5, 5))

@@ -218,3 +218,5 @@ def main():
 
 if __name__ == "__main__":
     main()
+
+# sphinx_gallery_thumbnail_path = "gallery/fish_school.png"

@@ -16,7 +16,7 @@ close.
 
 Here: N = 10 nodes of a random geometric graph in three clusters (4, 4 and 2 nodes), M = 2, white
 Gaussian regressors (sigma_u^2 = 1), sigma_v^2 = 0.1, mu = 0.05, Metropolis A restricted to the
-clusters, C = I, rho_kl = 1 / |N_k \\ C(k)|; two sets of tasks: distinct (w°_C = (0.5, -0.4),
+clusters, C = I, rho_kl = 1 / ``|N_k \\ C(k)|``; two sets of tasks: distinct (w°_C = (0.5, -0.4),
 (0.6, -0.2), (0.3, -0.5)) and close (the same offsets from (0.5, -0.4) scaled by 0.2). The figure
 draws diffswarm's exact theory (:func:`diffswarm.theory.multitask_msd`) against eta and the
 simulated steady states +-2 SE, with ATC run blindly on the same data and the nodes alone.
@@ -248,3 +248,5 @@ def main():
 
 if __name__ == "__main__":
     main()
+
+# sphinx_gallery_thumbnail_path = "gallery/multitask.png"

@@ -188,3 +188,5 @@ def figure(ds, i0, rows):
 
 if __name__ == "__main__":
     main()
+
+# sphinx_gallery_thumbnail_path = "gallery/rls.png"

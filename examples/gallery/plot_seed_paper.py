@@ -185,3 +185,5 @@ def main():
 
 if __name__ == "__main__":
     main()
+
+# sphinx_gallery_thumbnail_path = "gallery/seed_paper.png"

@@ -6,7 +6,7 @@ Liu, Li & Zhang (2012, "Diffusion sparse least-mean squares over networks", IEEE
 Lorenzo & Sayed (2013, "Sparse distributed learning based on diffusion adaptation", IEEE TSP
 61(6)) add to ATC's adapt step a zero attractor, the subgradient of a sparsity penalty:
 psi_k = w_k + mu_k sum_l c_lk u_l^T (d_l - u_l w_k) - mu_k rho df(w_k), with df = sign(w) (ZA,
-the l1 norm) or sign(w_m) / (eps + |w_m|) (RZA, a log-sum penalty that attracts only the small
+the l1 norm) or ``sign(w_m) / (eps + |w_m|)`` (RZA, a log-sum penalty that attracts only the small
 coefficients). Both papers report, in figures, that on a sparse w° both reach a lower steady-state
 MSD than ATC at the same step, RZA the lowest, and that ZA loses its advantage as w° fills up.
 
@@ -173,3 +173,5 @@ def main():
 
 if __name__ == "__main__":
     main()
+
+# sphinx_gallery_thumbnail_path = "gallery/sparse.png"

@@ -1,8 +1,10 @@
 """diffswarm: adaptive networks by diffusion adaptation, static and mobile.
 
 >>> import diffswarm
->>> ds = diffswarm.simulate(diffswarm.presets.paper(), runs=10)
->>> ds.msd_db.sel(algorithm="atc")
+>>> cfg = diffswarm.presets.paper().replace(**{"simulation.iterations": 40, "simulation.snapshots": [1]})
+>>> ds = diffswarm.simulate(cfg, algorithms=["atc", "proposed"], runs=2, seed=1)
+>>> ds.msd_db.dims, ds.sizes["iteration"]
+(('algorithm', 'iteration'), 40)
 
 The names below are imported on first use (PEP 562), so that ``import diffswarm`` and the
 command line's refusals stay quick (numba, xarray and dask load only when a simulation needs them).
@@ -62,6 +64,22 @@ class _Package(types.ModuleType):
             return
         super().__setattr__(name, value)
 
+
+from typing import TYPE_CHECKING  # noqa: E402
+
+if TYPE_CHECKING:  # what a type checker sees of the lazy names above (at run time they stay lazy)
+    from . import theory
+    from .algorithms import ALGORITHMS
+    from .animate import animate
+    from .core.dataset import load as load_results
+    from .core.dataset import save as save_results
+    from .export import export
+    from .kinds import simulate, simulate_batch
+    from .scenario import load_config, presets
+    from .scenario.mobile import Config
+    from .scenario.static import StaticConfig
+    from .static import simulate_static, simulate_static_batch
+    from .study import load_study, open_study, sweep
 
 import sys as _sys  # noqa: E402
 

@@ -21,8 +21,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .errors import ConfigError
-from .stages import clustering, incremental, multitask, rls, sparse  # noqa: F401  (they register the field's orders)
-from .stages import economical  # noqa: F401  (the communication-saving orders)
+from .stages import (  # noqa: F401  (they register the field's orders)
+    clustering,
+    economical,  # noqa: F401  (the communication-saving orders)
+    incremental,
+    multitask,
+    rls,
+    sparse,
+)
 from .stages.orders import ORDERS
 from .stages.stepsize import STEP_SIZE_POLICIES
 from .stages.weights import ADAPTIVE_RULE
@@ -147,6 +153,7 @@ def any_adaptive(algorithms, scenario_rule: str) -> bool:
     return any(a.combine_mode(scenario_rule) == "adaptive" for a in algorithms)
 
 
+#: the selectable algorithms, name -> :class:`Algorithm` (filled by :func:`register`)
 ALGORITHMS: dict[str, Algorithm] = {}
 BOTH = ("mobile", "static")
 

@@ -28,7 +28,6 @@ import numpy as np
 import xarray as xr
 
 from . import style
-
 from .errors import ConfigError, DiffswarmError, OutputExistsError
 
 #: swarms of this many nodes or more are drawn as a density image (2-D histogram)
@@ -367,7 +366,7 @@ def animate(ds_or_path, out="swarm.gif", run: int = 0, fps: float = 10, force: b
     run : int
         The recorded run; must be 0.
     fps : float
-        Frames per second, up to :data:`MAX_FPS`.
+        Frames per second, up to ``MAX_FPS``.
     force : bool
         Replace an existing file.
     dpi : int

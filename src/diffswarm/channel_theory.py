@@ -35,9 +35,12 @@ from dataclasses import dataclass as _dataclass
 
 import numpy as _np
 
-from .theory import (ExactRecursion as _ExactRecursion, MSDResult as _MSDResult, UnstableError as _UnstableError,
-                     _blocks_of, _check_arguments, _check_radius, _flat, _network, _order_recursion, _vec,
-                     check_weights as _check_weights, regressor_variances as _regressor_variances)
+from .theory import ExactRecursion as _ExactRecursion
+from .theory import MSDResult as _MSDResult
+from .theory import UnstableError as _UnstableError
+from .theory import _blocks_of, _check_arguments, _check_radius, _flat, _network, _order_recursion, _vec
+from .theory import check_weights as _check_weights
+from .theory import regressor_variances as _regressor_variances
 
 __all__ = [
     "quantisation_variance", "link_noise_forcing", "data_noise_forcing", "activation_moments",
@@ -106,7 +109,7 @@ def quantisation_variance(bits: int, range: float = 1.0) -> float:  # noqa: A002
 
     for Q(x) = clip(Delta (floor(x / Delta) + 1/2), -range + Delta/2, range - Delta/2).
     Exact for subtractive dither (Q(x + delta) - delta, delta ~ U(-Delta/2, Delta/2) known to the
-    receiver) without overload (|x| + Delta/2 <= range): the error is then U(-Delta/2, Delta/2),
+    receiver) without overload (``|x| + Delta/2 <= range``): the error is then U(-Delta/2, Delta/2),
     independent of x and across scalars (Schuchman 1964), so the theory may treat it as additive
     white noise. Without dither it is an approximation (the error is a deterministic function of x,
     close to uniform only when x spreads over many steps), and overload adds clipping error.
@@ -288,7 +291,7 @@ def activation_moments(A, p_link: float):
     inactive link's weight moves to the self weight: a_lk(i) = a_lk e_lk (l != k),
     a_kk(i) = a_kk + sum_{l != k} a_lk (1 - e_lk). Each a_lk(i) is affine in the e's,
     a_lk(i) = E a_lk(i) + sum_{j != k} D^k_lj (e_jk - p) with D^k_lj = a_jk (delta_lj - delta_lk), and
-    links into different nodes are independent, so
+    links into different nodes are independent, so::
 
         E a_lk(i) = p a_lk (l != k),   E a_kk(i) = 1 - p (1 - a_kk),
         K[l, k, n, m] = E[a_lk(i) a_nm(i)] = E a_lk E a_nm

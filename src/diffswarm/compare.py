@@ -19,14 +19,23 @@ from __future__ import annotations
 
 import importlib.util
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from .algorithms import ALGORITHMS
-from .core.stats import SIGN_CONVENTION, SPREAD, db, db_half_width, format_difference, ratio_db, tiers, told_apart
+from .core.stats import (
+    SIGN_CONVENTION,
+    SPREAD,
+    db,
+    db_half_width,
+    format_difference,
+    ratio_db,
+    tiers,
+    told_apart,
+)
 from .errors import ConfigError, DiffswarmError, SimulationDiverged
 
 

@@ -45,8 +45,8 @@ what is available. :func:`insert` places a caller's stages before or after any n
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -54,7 +54,6 @@ from .core.record import DEFINED, Curves, guard
 from .core.stage import Stage, stage, writes  # noqa: F401  (the engine's vocabulary, re-exported)
 from .core.threads import Governor
 from .errors import CompositionError, SimulationDiverged
-
 
 #: where :func:`insert` may place a stage, relative to a named one
 PLACES = ("before", "after")

@@ -151,7 +151,7 @@ def read_results(path: Path, field: str = "results") -> xr.Dataset:
 
 def matlab_names(names) -> dict:
     """{name: a distinct MATLAB identifier}: letters, digits and underscores, starting with a
-    letter, at most 63 characters, none of :data:`RESERVED`; unchanged where already valid.
+    letter, at most 63 characters, none of ``RESERVED``; unchanged where already valid.
 
     Parameters
     ----------

@@ -25,14 +25,15 @@ import math
 import numbers
 import os
 import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .core.outputs import check_file
-from .errors import OutputExistsError
 from .core.stats import SPREAD, db_half_width, ratio_db
+from .errors import OutputExistsError
 
 #: the environment variable that shrinks every entry (runs and iterations) for the test suite
 SCALE_VARIABLE = "DIFFSWARM_GALLERY_SCALE"
@@ -168,7 +169,7 @@ def db_row(quantity: str, published, theory_linear, mean_linear, se_linear, appr
     mean_linear, se_linear : float
         The simulated run mean and its SE (linear).
     approximate : bool, optional
-        The theory is an approximation (:attr:`Row.approximate`).
+        The theory is an approximation (the ``approximate`` field of :class:`Row`).
 
     Returns
     -------
@@ -427,7 +428,8 @@ def arguments(description: str) -> argparse.Namespace:
     """The command line every entry takes: ``--out DIR`` (default: gallery_output/ in the working
     directory) and ``--force``. Without ``--force``, refuses at once (one line, exit status 1)
     when the calling script's outputs from an earlier run are in ``DIR`` (:data:`MANIFEST`), before
-    anything is simulated; under sphinx-gallery, ``force`` is always set.
+    anything is simulated; under sphinx-gallery, ``force`` is always set and the default folder is a
+    new temporary one (the docs build runs the entries in the source tree).
 
     Parameters
     ----------
@@ -444,7 +446,8 @@ def arguments(description: str) -> argparse.Namespace:
     p.add_argument("--force", action="store_true", help="overwrite the entry's files")
     args, _ = p.parse_known_args()  # sphinx-gallery runs scripts with its own argv
     if args.out is None:
-        args.out = Path("gallery_output")
+        # the docs build runs the entries in the source tree: their files go to a temporary folder
+        args.out = Path(tempfile.mkdtemp(prefix="diffswarm-gallery-")) if _sphinx_gallery() else Path("gallery_output")
     if _sphinx_gallery():
         args.force = True  # the docs build regenerates every entry
     if not args.force:

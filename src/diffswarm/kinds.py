@@ -11,8 +11,9 @@ are the front doors for either.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Any
 
 from . import mobile, static
 from .algorithms import names_for
@@ -20,6 +21,11 @@ from .core.units import STATIC
 from .errors import ConfigError
 from .scenario.mobile import Config
 from .scenario.static import StaticConfig
+
+if TYPE_CHECKING:
+    import xarray as xr
+
+    from .scenario.schema import Scenario
 
 
 @dataclass(frozen=True)
@@ -105,12 +111,14 @@ class Kind:
         return getattr(cfg.simulation, "steady_fraction", 0.25)
 
 
+#: the mobile network kind (``diffswarm run``, :class:`~diffswarm.scenario.mobile.Config`)
 MOBILE = Kind("mobile", Config, "run", mobile.EXAMPLE, mobile.PER_POINT, mobile.METRICS,
               ("msd_steady", "msd_final", "messages", "neighbors", "capture", "diverged_at"), ("msd", "messages", "neighbors"),
               True, mobile.simulate, mobile.simulate_batch,
               lambda cfg, P, R, keep_runs=False: mobile.memory_needed(cfg, P, R, keep_runs=keep_runs), mobile.default_chunk,
               lambda cfg, base_dir=None, cache=None: None,
               study_changes={"simulation.snapshots": [], "simulation.record_every": 0})
+#: the static network kind (``diffswarm static``, :class:`~diffswarm.scenario.static.StaticConfig`)
 STATIC_KIND = Kind("static", StaticConfig, "static", static.EXAMPLE, static.STATIC_PER_POINT, static.STATIC_METRICS,
                    ("msd_steady", "msd_final", "diverged_at"), ("msd",), False, static.simulate_static, static.simulate_static_batch,
                    static.memory_for, static.default_chunk, static.check_per_node,
@@ -163,7 +171,7 @@ def from_sections(sections) -> Kind:
     return next((k for k in KINDS.values() if k.sections & set(sections)), MOBILE)
 
 
-def simulate(config=None, *args, **kwargs):
+def simulate(config: Scenario | None = None, *args: Any, **kwargs: Any) -> xr.Dataset:
     """Simulate a mobile or a static scenario (by its kind): :func:`diffswarm.mobile.simulate` or
     :func:`diffswarm.static.simulate_static`, whose arguments it takes.
 
@@ -182,7 +190,7 @@ def simulate(config=None, *args, **kwargs):
     return (MOBILE if config is None else of(config)).simulate(config, *args, **kwargs)
 
 
-def simulate_batch(points, *args, **kwargs):
+def simulate_batch(points: Sequence[Scenario], *args: Any, **kwargs: Any) -> xr.Dataset:
     """Several scenarios of one kind on one batch (:func:`diffswarm.mobile.simulate_batch` or
     :func:`diffswarm.static.simulate_static_batch`); the Dataset gains a ``point`` dimension.
 

@@ -29,15 +29,27 @@ from .core import budget
 from .core import progress as progress_bar
 from .core import threads as threads_setting
 from .core.batch import Batch, column
-from .core.stats import run_mean, run_se
 from .core.dataset import attributes, curve_variables, describe, one_point
 from .core.record import DEFINED, Curves, cluster_purity, largest_component, swarm_metrics, target_metrics
 from .core.rng import NoiseStream, run_generators
+from .core.stats import run_mean, run_se
 from .errors import SimulationDiverged
 from .scenario import overrides
 from .scenario.mobile import Config
 from .scenario.schema import check_batchable, row_values
-from .stages import channel, diffusion, faults, motion, neighbors, orders, placement, sensing, stepsize, target, weights
+from .stages import (
+    channel,
+    diffusion,
+    faults,
+    motion,
+    neighbors,
+    orders,
+    placement,
+    sensing,
+    stepsize,
+    target,
+    weights,
+)
 
 #: the orders whose ``messages`` keeps its formula (and numbers) from before the accounting of
 #: stages/channel.py; every other order's ``messages`` is its ``scalars_unicast``
@@ -563,11 +575,21 @@ def simulate(config: Config | None = None, algorithms: Sequence[str] | None = No
     Returns
     -------
     xarray.Dataset
-        Curves of :data:`METRICS` (``msd``, ``msd_db``, ``msd_se``, ``step_size``, ``neighbors``, ...)
+        Curves of ``METRICS`` (``msd``, ``msd_db``, ``msd_se``, ``step_size``, ``neighbors``, ...)
         over (algorithm, iteration); ``capture``, ``captured`` and the tracking variables;
         ``diverged_at`` (algorithm, run); ``positions``, ``velocities`` (algorithm, snapshot, node,
         dim); ``target`` (dim); ``target_path``, ``centroid_path`` (algorithm, iteration, dim); with
         ``simulation.record_every`` also ``frame_positions``, ``frame_velocities``.
+
+    Examples
+    --------
+    >>> import diffswarm
+    >>> cfg = diffswarm.presets.paper().replace(**{"simulation.iterations": 30, "simulation.snapshots": [1]})
+    >>> ds = diffswarm.simulate(cfg, algorithms=["atc"], runs=3, seed=7)
+    >>> one = diffswarm.simulate(cfg, algorithms=["atc"], runs=[2], seed=7, keep_runs=True)
+    >>> both = diffswarm.simulate(cfg, algorithms=["atc"], runs=3, seed=7, keep_runs=True)
+    >>> bool((one.msd_run.sel(run=2) == both.msd_run.sel(run=2)).all())  # run 2 alone or among 3
+    True
     """
     cfg = _config(config)
     return one_point(lambda: simulate_batch([cfg], algorithms, runs, iterations, seed, keep_runs, progress, chunk_runs,

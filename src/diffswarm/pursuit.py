@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from .scenario.mobile import Config
 from .scenario.communication import MobileCommunicationSection
+from .scenario.mobile import Config
 from .scenario.world import AdversariesSection, MobileFaultsSection
 
 #: the kinds of change, in the order their figures are drawn

@@ -40,9 +40,16 @@ from .scenario import overrides
 from .scenario.schema import check_batchable, row_values
 from .scenario.static import StaticConfig
 from .stages import channel, diffusion, faults, neighbors, orders, sensing, stepsize, target, weights
-from .stages.orders import ORDERS, Prediction
 from .stages.graph import load_adjacency, random_geometric_graph, table_of
-from .stages.weights import ADAPTIVE_RULE, adaptive_memory, as_matrix, combination_weights, from_matrix, identity_weights
+from .stages.orders import ORDERS, Prediction
+from .stages.weights import (
+    ADAPTIVE_RULE,
+    adaptive_memory,
+    as_matrix,
+    combination_weights,
+    from_matrix,
+    identity_weights,
+)
 
 
 @dataclass(frozen=True)
@@ -418,6 +425,17 @@ def simulate_static(cfg=None, algorithms=None, runs=None, iterations=None, seed=
     -------
     xarray.Dataset
         The variables listed above, for one point.
+
+    Examples
+    --------
+    >>> import diffswarm
+    >>> cfg = diffswarm.presets.static().replace(**{"simulation.iterations": 300})
+    >>> ds = diffswarm.simulate_static(cfg, algorithms=["noncooperative", "atc"], runs=50, seed=1)
+    >>> theory = ds.msd_steady_theory.sel(algorithm="atc")
+    >>> bool(theory < ds.msd_steady_theory.sel(algorithm="noncooperative"))  # cooperation helps
+    True
+    >>> bool(abs(ds.msd_steady.sel(algorithm="atc") - theory) < 4 * ds.msd_steady_se.sel(algorithm="atc"))
+    True
     """
     cfg = overrides.scenario(cfg, StaticConfig, EXAMPLE)
     return one_point(lambda: simulate_static_batch([cfg], algorithms, runs, iterations, seed, base_dir, keep_runs, progress,

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import theory
-from .channel_theory import channel_settings, check_quantiser  # noqa: F401  (the scenario's channel)
 from .algorithms import ALGORITHMS
+from .channel_theory import channel_settings, check_quantiser  # noqa: F401  (the scenario's channel)
 from .stages.orders import ORDERS, Prediction
 
 

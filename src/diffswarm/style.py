@@ -8,7 +8,6 @@ reference (:func:`db`).
 
 from __future__ import annotations
 
-
 from .algorithms import ALGORITHMS
 from .core.units import SYMBOLS as _VARIABLES
 from .core.units import db_reference
@@ -102,7 +101,7 @@ def db(units: str) -> str:
     Returns
     -------
     str
-        E.g. "dB re 1 distance unit²" (:func:`diffswarm.core.units.db_reference`), or "dB re 1" for
+        E.g. "dB re 1 distance unit²" (``diffswarm.core.units.db_reference``), or "dB re 1" for
         a dimensionless one.
     """
     return db_reference(units)

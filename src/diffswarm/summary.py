@@ -18,8 +18,17 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from .core.stats import SIGN_CONVENTION, SPREAD, format_difference, paired_difference, run_se, tiers, told_apart
+from .core.stats import (
+    SIGN_CONVENTION,
+    SPREAD,
+    format_difference,
+    paired_difference,
+    run_se,
+    tiers,
+    told_apart,
+)
 
+#: the iterations at which the summary table and the MSD claim are read (those before the last one)
 CHECKPOINTS = (10, 100, 200, 300)
 
 
@@ -96,7 +105,7 @@ def algorithm_table(ds: xr.Dataset) -> str:
     """
     pts = checkpoints(ds)
     head = ["algorithm"] + [f"MSD i={i} (dB)" if i != pts[-1] else f"MSD final i={i} (dB)" for i in pts] + [
-        "mean neighbours", "messages / iteration", "arrival i, mean ± 1 s.e. (centroid within %g)" % ds.attrs.get("capture_radius", 10)]
+        "mean neighbours", "messages / iteration", f"arrival i, mean ± 1 s.e. (centroid within {ds.attrs.get('capture_radius', 10):g})"]
     rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for a in ds.algorithm.values:
         d = ds.sel(algorithm=a)

@@ -18,10 +18,11 @@ Inputs. Every function that takes A or C checks them (:func:`check_weights`): A 
 left-stochastic (a_lk >= 0, every column sums to 1 within round-off) and C nonnegative (its sums
 are free, model.md E13), both N x N with the N of the other inputs and finite; a ValueError names
 the matrix, the entry or column and its value.
-- Tracking: ``Q=`` on :func:`single_node`, :func:`lyapunov_msd`, :func:`exact_msd` and
-  :class:`ExactRecursion` adds a random walk w°(i) = w°(i-1) + q_i, q_i ~ N(0, Q) iid, independent
-  of data and noise, w°(-1) = w°; :func:`first_order_tracking_msd` is its tier 1 and
-  :func:`optimal_tracking_step` the common step that minimises the steady-state tracking MSD.
+
+Tracking. ``Q=`` on :func:`single_node`, :func:`lyapunov_msd`, :func:`exact_msd` and
+:class:`ExactRecursion` adds a random walk w°(i) = w°(i-1) + q_i, q_i ~ N(0, Q) iid, independent
+of data and noise, w°(-1) = w°; :func:`first_order_tracking_msd` is its tier 1 and
+:func:`optimal_tracking_step` the common step that minimises the steady-state tracking MSD.
 
 Update orders. Every network function takes ``order=`` (default ``"atc"``): the name of an order in
 :data:`diffswarm.stages.orders.ORDERS` that declares a :class:`~diffswarm.stages.orders.Recursion`
@@ -58,7 +59,8 @@ import numpy as _np
 from scipy import linalg as _linalg
 
 from .errors import DiffswarmError as _DiffswarmError
-from .stages.orders import ORDERS as _ORDERS, Recursion as _Recursion
+from .stages.orders import ORDERS as _ORDERS
+from .stages.orders import Recursion as _Recursion
 
 __all__ = [
     "UnstableError", "SingleNode", "MSDResult", "TrackingStep", "ExactRecursion",
@@ -320,6 +322,13 @@ def single_node(mu: float, *, M: int, sigma_u2: float, sigma_v2: float, regresso
     -------
     SingleNode
         UnstableError if rho >= 1.
+
+    Examples
+    --------
+    >>> from diffswarm import theory
+    >>> r = theory.single_node(0.01, M=2, sigma_u2=1.0, sigma_v2=0.1)
+    >>> print(f"{r.msd:.6f}")  # b / (1 - rho) = mu M sigma_v^2 / (2 - mu (M + 2) sigma_u^2)
+    0.001020
     """
     Qw = _walk_covariance(Q, M)
     if regressor == "gaussian":

@@ -10,6 +10,7 @@ whichever other rows share its batch.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
 import numpy as np
 
 
@@ -151,7 +152,7 @@ class Batch:
         where = f"{self.algorithms[a].name!r} run {run}"
         return f"point {p}, " + where if self.points > 1 else where
 
-    def rows(self, run_ids, seed: int) -> "Rows":
+    def rows(self, run_ids, seed: int) -> Rows:
         """Who each row is: its point, algorithm and run id (what input stages need).
 
         Parameters

@@ -21,7 +21,7 @@ from .units import describe, undescribed
 
 
 def curve_variables(values: dict, docs: dict, dims: tuple, keep_runs: bool, se=("msd",), decibels=("msd",)) -> dict:
-    """Variables of per-run curves ``values[name]`` with dims (*dims[:-2], 'run', 'iteration'):
+    """Variables of per-run curves ``values[name]`` with dims ``(*dims[:-2], 'run', 'iteration')``:
     the run mean ``name`` (and ``name_db``, ``name_se`` where asked), and ``name_run`` if keep_runs.
 
     Parameters
@@ -142,7 +142,7 @@ def check_writable(paths, force: bool) -> None:
 WIDE = ("run",)
 
 
-def save(ds: xr.Dataset, path, force: bool = False) -> Path:
+def save(ds: xr.Dataset, path: str | Path, force: bool = False) -> Path:
     """Write NetCDF (NetCDF3 via scipy: no extra dependency), through a temporary file; public as
     :func:`diffswarm.save_results`. Integer coordinates past 32 bits are written as text and read
     back as int64 by :func:`diffswarm.load_results` (:func:`load`).
@@ -209,7 +209,7 @@ def write_whole(path: Path, write) -> Path:
     return path
 
 
-def load(path) -> xr.Dataset:
+def load(path: str | Path) -> xr.Dataset:
     """Read a results file written by :func:`diffswarm.save_results` (this module's :func:`save`),
     fully into memory; public as :func:`diffswarm.load_results`.
 

@@ -174,7 +174,7 @@ class InputContext:
         return self.rows.tile(np.stack([fn(g) for g in self._generators()]))
 
     def normal(self, *shape) -> np.ndarray:
-        """Standard normals (B, *shape): one block per run from its input stream, tiled to rows.
+        """Standard normals ``(B, *shape)``: one block per run from its input stream, tiled to rows.
 
         Parameters
         ----------
@@ -184,12 +184,12 @@ class InputContext:
         Returns
         -------
         numpy.ndarray
-            (B, *shape) standard normals.
+            ``(B, *shape)`` standard normals.
         """
         return self.per_run(lambda g: g.standard_normal(shape))
 
     def uniform(self, *shape) -> np.ndarray:
-        """Uniforms on [0, 1) (B, *shape), per run as :meth:`normal`.
+        """Uniforms on [0, 1) ``(B, *shape)``, per run as :meth:`normal`.
 
         Parameters
         ----------
@@ -199,6 +199,6 @@ class InputContext:
         Returns
         -------
         numpy.ndarray
-            (B, *shape) uniforms on [0, 1).
+            ``(B, *shape)`` uniforms on [0, 1).
         """
         return self.per_run(lambda g: g.random(shape))

@@ -1,11 +1,11 @@
 """Output sets written whole: every file of a command (results, figures, summary) is written into
 a temporary folder beside the target, with a completion mark, and moved into place only when all
-of them were written.
+of them were written::
 
     out/                      the set in place
     out/.diffswarm-set.json   the mark: which command, config (SHA-256 and text), seed, version,
                               files, and whether the run completed or diverged
-    .out.tmp-PID/             the set being written (beside ``out``, on the same filesystem)
+    .out.tmp-PID/             the set being written (beside out, on the same filesystem)
 
 Replacing an existing set is an atomic exchange of the two folders (Linux ``renameat2`` with
 RENAME_EXCHANGE), so a kill -9 at any moment leaves the old set or the new one at ``out``,
@@ -147,7 +147,7 @@ def check_file(path, field: str = "out") -> Path:
 
 def write_file(path, write) -> Path:
     """``write(tmp)`` into a temporary file beside ``path``, renamed into place when whole
-    (:func:`diffswarm.core.dataset.write_whole`); an operating-system error on the way (a full
+    (``diffswarm.core.dataset.write_whole``); an operating-system error on the way (a full
     disk, a folder that became read-only) is an :class:`OutputError` naming ``path``, and
     nothing is left behind.
 

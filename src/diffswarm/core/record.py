@@ -185,12 +185,14 @@ def _root(parent, k):
 
 def swarm_metrics(w, w_o, x, v, vg, mu, n_comb, dist, start, counted, v_o):
     """Per-row metrics of a mobile network, one pass (model.md 1.5, 2.2 step 9), over the n nodes
-    that ``counted`` (B, N) marks (live and honest; all of them when nothing fails): columns
-    0 msd = (1/n) sum_k ||w°(i) - w_k||^2   1 mean mu_k        2 mean (|N_k| - 1)   3 sum over all N of (|N_k| - 1)
-    4 ||x-bar - w°(i)||                      5 ||v-bar||        6 mean ||v_k||       7 min dist over all (+inf: none)
-    8 (1/n) sum_k ||v-bar - v^g_k||^2        9 (1/n) sum_k ||v-bar - v_k||^2
-    10 lag = (w°(i) - x-bar) . v° / ||v°||^2 (time the target needs to cover the along-track gap;
-       NaN when it stands still)            11 n
+    that ``counted`` (B, N) marks (live and honest; all of them when nothing fails), in columns::
+
+        0 msd = (1/n) sum_k ||w°(i) - w_k||^2   1 mean mu_k        2 mean (|N_k| - 1)   3 sum over all N of (|N_k| - 1)
+        4 ||x-bar - w°(i)||                      5 ||v-bar||        6 mean ||v_k||       7 min dist over all (+inf: none)
+        8 (1/n) sum_k ||v-bar - v^g_k||^2        9 (1/n) sum_k ||v-bar - v_k||^2
+        10 lag = (w°(i) - x-bar) . v° / ||v°||^2 (time the target needs to cover the along-track gap;
+           NaN when it stands still)            11 n
+
     x-bar, v-bar: means over the counted nodes. Arrays (B, N, M) / (B, N) / w_o, v_o (B, M); dist
     (L,) per slot of a table with row starts ``start`` (B*N + 1,).
 
@@ -213,7 +215,7 @@ def swarm_metrics(w, w_o, x, v, vg, mu, n_comb, dist, start, counted, v_o):
     mu : numpy.ndarray
         (B, N) step sizes mu_{k,i}.
     n_comb : numpy.ndarray
-        (B, N) |N_k| - 1, the neighbours each node combined.
+        (B, N) ``|N_k| - 1``, the neighbours each node combined.
     dist : numpy.ndarray
         (L,) neighbour distance of each table slot.
     start : numpy.ndarray

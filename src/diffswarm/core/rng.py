@@ -73,12 +73,12 @@ class NoiseStream:
         self._buf, self._pos = None, 0
 
     def next(self) -> np.ndarray:
-        """(R, *shape): this iteration's normals of every run.
+        """``(R, *shape)``: this iteration's normals of every run.
 
         Returns
         -------
         numpy.ndarray
-            (R, *shape) standard normals, a view into the block buffer (overwritten by later calls).
+            ``(R, *shape)`` standard normals, a view into the block buffer (overwritten by later calls).
         """
         if self._buf is None or self._pos == self._buf.shape[1]:
             if self._buf is None:

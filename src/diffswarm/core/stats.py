@@ -103,7 +103,7 @@ def accumulate_rows(acc, x, square):
 
 # ---- paired comparisons and rankings (summaries, the study report, the difference API) ----------
 
-#: a paired difference is told apart from zero when |mean| > SPREAD x SE (a 2-standard-error margin)
+#: a paired difference is told apart from zero when ``|mean| > SPREAD x SE`` (a 2-standard-error margin)
 SPREAD = 2.0
 
 
@@ -154,7 +154,7 @@ def paired_difference(x, y, axis: int = -1) -> PairedDifference:
 
 def paired_z(mean, se):
     """z = mean / SE of a paired difference, NaN where the SE decides nothing: not finite, or zero
-    up to rounding (identical runs: SE <= 1e-12 |mean|), or the mean not finite.
+    up to rounding (identical runs: ``SE <= 1e-12 |mean|``), or the mean not finite.
 
     Parameters
     ----------
@@ -222,7 +222,7 @@ def ratio_db(x, y) -> tuple:
 
 
 def told_apart(mean, se, spread: float = SPREAD):
-    """Whether a paired difference is told apart from zero: |mean| > spread x SE with a finite,
+    """Whether a paired difference is told apart from zero: ``|mean| > spread x SE`` with a finite,
     non-zero SE. A zero SE (up to rounding: identical runs) or a NaN one (one run, a diverged
     run) tells nothing apart.
 

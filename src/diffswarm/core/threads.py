@@ -34,14 +34,14 @@ import numpy as np
 from ..errors import ConfigError
 
 ENV = "DIFFSWARM_THREADS"
-CHECK_SECONDS = 0.05  # how often auto samples the load
-DROP = 2  # successive samples with another task on a core that drop its thread
-HOLD = 10  # samples (0.5 s) that must all show a free core before a thread is added
-HOLD_MAX = 320  # the longest hold after lost bets (16 s)
-START_HOLD = 2  # at the start: the samples of the first measured stretch (0 and 50 ms)
-TRIAL_ITERATIONS = 3  # a measured stretch: at least this many iterations ...
-TRIAL_SECONDS = 0.05  # ... and this long
-GAIN = 0.9  # added threads stay if the median iteration takes at most GAIN x the one before
+CHECK_SECONDS = 0.05  #: how often auto samples the load
+DROP = 2  #: successive samples with another task on a core that drop its thread
+HOLD = 10  #: samples (0.5 s) that must all show a free core before a thread is added
+HOLD_MAX = 320  #: the longest hold after lost bets (16 s)
+START_HOLD = 2  #: at the start: the samples of the first measured stretch (0 and 50 ms)
+TRIAL_ITERATIONS = 3  #: a measured stretch: at least this many iterations (and TRIAL_SECONDS long)
+TRIAL_SECONDS = 0.05  #: a measured stretch: at least this long (s; and TRIAL_ITERATIONS iterations)
+GAIN = 0.9  #: added threads stay if the median iteration takes at most GAIN x the one before
 
 _ONLINE = os.cpu_count()  # the machine's cores (read once: os.cpu_count reads sysfs each call)
 _setting: int | str | None = None  # this process's default (set_default); None: the environment, else auto

@@ -226,6 +226,7 @@ _COMM_STATIC = dict.fromkeys(("communication.noise_w", "communication.noise_d", 
 _COMM_MOBILE = {"communication.noise_w": DIST2, "communication.noise_d": DIST2, "communication.noise_u": ONE,
                 "communication.range": DIST, "communication.noise_v": SPEED2,
                 "communication.noise_sigma": "(" + DIST2 + ") squared"}
+#: the units of the config fields, per network kind: kind -> {field path: units}
 FIELD_UNITS = {
     "mobile": {
         **_SHARED, **_COMM_MOBILE,
@@ -295,7 +296,7 @@ def _long(path: str, kind: str) -> str:
 
 def study_coordinates(study, more=lambda path: None) -> dict:
     """{coordinate: (long_name, units)} of a study's swept dimensions, laid out as
-    :func:`diffswarm.study.store.coordinates` lays them out: a coordinate of a field's values is
+    ``diffswarm.study.store.coordinates`` lays them out: a coordinate of a field's values is
     named after the field and takes its units and its long name (:data:`FIELD_NAMES`); a dimension
     of lists or of zipped fields is an index.
     ``more(path)`` gives the units of paths the table lacks (a step rule's own parameters), or None.

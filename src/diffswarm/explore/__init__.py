@@ -5,8 +5,10 @@ and see the swarm move (one panel per algorithm, with the target) and the MSD, s
 neighbour curves, rerun after every change. Every resource (JavaScript, CSS) is served by the local
 server from the installed Python packages; nothing is fetched from the internet.
 
->>> from diffswarm.explore import serve
->>> serve(port=5006, show=False)          # blocks; Ctrl-C stops it
+::
+
+    from diffswarm.explore import serve
+    serve(port=5006, show=False)          # blocks; Ctrl-C stops it
 
 :func:`build_app` returns the page for one browser session (the :class:`~.app.Explorer` is at
 ``page.explorer``); :func:`warm_up` compiles the kernels the explorer needs.

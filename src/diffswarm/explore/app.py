@@ -25,7 +25,7 @@ from ..errors import ConfigError, DiffswarmError, SimulationDiverged
 from ..plots import task_color
 from ..scenario.presets import PRESETS
 
-# The mobile presets in 2-D (the swarm panels draw the plane; paper-3d would need a projection).
+#: The mobile presets in 2-D (the swarm panels draw the plane; paper-3d would need a projection).
 MOBILE_PRESETS = ("paper", "pursuit", "pursuit-evasive", "faults", "attack", "tu-sayed", "split")
 MOBILE_ALGORITHMS = tuple(name for name, a in ALGORITHMS.items() if "mobile" in a.networks)
 TRAJECTORIES = ("static", "constant_velocity", "circle", "random_walk", "evasive")

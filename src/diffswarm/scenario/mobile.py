@@ -21,8 +21,23 @@ from ..stages.target import TRAJECTORIES
 from ..stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
 from .communication import MobileCommunicationSection
 from .orders import OrdersSection
-from .schema import (MAX_ITERATIONS, MAX_NODES, MAX_RUNS, MAX_SEED, Bool, Choice, Int, ListOf, Real, RuleValues, Scenario,
-                     Section, Text, param, rule_tables)
+from .schema import (
+    MAX_ITERATIONS,
+    MAX_NODES,
+    MAX_RUNS,
+    MAX_SEED,
+    Bool,
+    Choice,
+    Int,
+    ListOf,
+    Real,
+    RuleValues,
+    Scenario,
+    Section,
+    Text,
+    param,
+    rule_tables,
+)
 from .world import AdversariesSection, MobileFaultsSection
 
 

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from .mobile import Config
+
+if TYPE_CHECKING:
+    from .static import StaticConfig
 
 
 def paper() -> Config:
@@ -48,7 +53,7 @@ def tu_sayed() -> Config:
     })
 
 
-def static():
+def static() -> StaticConfig:
     """A static network (model.md 3, 5.4): connected random geometric graph of 10 nodes, M = 2,
     Gaussian regressors, sigma_v^2 = 0.1, Metropolis A, C = I, mu = 0.05; all four strategies.
 
@@ -62,7 +67,7 @@ def static():
     return StaticConfig().replace(**{"diffusion.mu": [0.05], "simulation.iterations": 1500, "simulation.steady_fraction": 0.5})
 
 
-def tracking():
+def tracking() -> StaticConfig:
     """A static network tracking a random walk of w° (q2 = 1e-5 per iteration): the step size that
     minimises the tracking MSD (about 0.028 for ATC) balances noise against lag.
 

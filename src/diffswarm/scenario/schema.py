@@ -20,7 +20,7 @@ import difflib
 import tomllib
 from dataclasses import field, fields
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Self
 
 import numpy as np
 
@@ -164,7 +164,7 @@ class RuleTables:
             if not isinstance(table, dict):
                 raise ConfigError(where, f"must be a table [{where}] of {name!r}'s parameters, got {table!r}")
             declared = rules[name].declared
-            for k, v in table.items():
+            for k in table:
                 if k not in declared:
                     raise ConfigError(f"{where}.{k}", _unknown(k, declared, f"parameter of {self.word} {name!r}", prefix=f"{where}."))
             out[name] = {k: declared[k].metadata["check"](v, f"{where}.{k}") for k, v in table.items()}
@@ -247,10 +247,8 @@ class Scenario:
         """
         return {f.name: f.default_factory for f in fields(cls)}
 
-    def replace(self, **changes) -> "Scenario":
+    def replace(self, **changes) -> Self:
         """A copy with some fields changed, addressed as ``"section.field"`` or plain section names.
-
-        >>> cfg.replace(**{"motion.xi1": 0.5, "simulation.runs": 10})
 
         Parameters
         ----------
@@ -267,6 +265,17 @@ class Scenario:
         ------
         ConfigError
             If a section or key is unknown or a value is invalid.
+
+        Examples
+        --------
+        >>> from diffswarm import presets
+        >>> cfg = presets.paper().replace(**{"motion.xi1": 0.5, "stepsize.far_test": "range"})
+        >>> cfg.motion.xi1, cfg.stepsize.far_test
+        (0.5, 'range')
+        >>> presets.paper().replace(**{"motion.xi1": -1})
+        Traceback (most recent call last):
+        ...
+        diffswarm.errors.ConfigError: motion.xi1: must be >= 0, got -1
         """
         by_section: dict[str, dict] = {}
         for key, value in changes.items():
@@ -298,7 +307,7 @@ class Scenario:
     # -- dict / TOML -------------------------------------------------------------------------
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Scenario":
+    def from_dict(cls, data: dict) -> Self:
         """Validate a nested dict (as read from TOML); unknown sections and keys are errors.
 
         Parameters
@@ -320,7 +329,7 @@ class Scenario:
             raise WrongKindError(other) from None
 
     @classmethod
-    def _from_dict(cls, data: dict) -> "Scenario":
+    def _from_dict(cls, data: dict) -> Self:
         if not isinstance(data, dict):
             raise ConfigError("", f"a config must be a table of sections, got {type(data).__name__}")
         secs = cls.section_types()
@@ -347,7 +356,7 @@ class Scenario:
         return cls(**kwargs)
 
     @classmethod
-    def from_toml(cls, text: str) -> "Scenario":
+    def from_toml(cls, text: str) -> Self:
         """Read a scenario from TOML text (see :meth:`from_dict`).
 
         Parameters
@@ -364,6 +373,13 @@ class Scenario:
         ------
         ConfigError
             If the TOML is malformed or the scenario invalid.
+
+        Examples
+        --------
+        >>> from diffswarm import Config, presets
+        >>> cfg = presets.paper()
+        >>> Config.from_toml(cfg.to_toml()) == cfg
+        True
         """
         return cls.from_dict(parse_toml(text))
 

@@ -7,15 +7,29 @@ vocabulary is refused with the new name of its field."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import ClassVar, Self
 
 from ..algorithms import ALGORITHMS, check_combinations, names_for
 from ..errors import ConfigError
 from ..stages.weights import ADAPTIVE_RULE, COMBINATION_RULES
 from .communication import CommunicationSection
 from .orders import OrdersSection
-from .schema import (MAX_ITERATIONS, MAX_RUNS, MAX_SEED, Bool, Choice, Int, ListOf, Real, RuleValues, Scenario, Section, Text,
-                     param, rule_tables)
+from .schema import (
+    MAX_ITERATIONS,
+    MAX_RUNS,
+    MAX_SEED,
+    Bool,
+    Choice,
+    Int,
+    ListOf,
+    Real,
+    RuleValues,
+    Scenario,
+    Section,
+    Text,
+    param,
+    rule_tables,
+)
 from .world import AdversariesSection, FaultsSection
 
 DEFAULT_ALGORITHMS = ("noncooperative", "atc", "cta", "centralized")
@@ -176,7 +190,7 @@ class StaticConfig(Scenario):
     simulation: StaticSimulationSection = field(default_factory=StaticSimulationSection)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "StaticConfig":
+    def from_dict(cls, data: dict) -> Self:
         """Validate a nested dict as :meth:`Scenario.from_dict`, refusing the old [strategy] section.
 
         Parameters
@@ -193,7 +207,7 @@ class StaticConfig(Scenario):
             raise _renamed(f"strategy.{next(iter(data['strategy']))}" if data["strategy"] else "strategy")
         return super().from_dict(data)
 
-    def replace(self, **changes) -> "StaticConfig":
+    def replace(self, **changes) -> Self:
         """A copy with some fields changed, as :meth:`Scenario.replace`; old [strategy] paths are refused.
 
         Parameters

@@ -339,7 +339,7 @@ class Link:
     bits: np.ndarray | None = None
     quantised: tuple = ("w",)
 
-    def select(self, rows) -> "Link":
+    def select(self, rows) -> Link:
         """The link of some batch rows (a slice or an index array).
 
         Parameters

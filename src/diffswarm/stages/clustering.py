@@ -22,7 +22,7 @@ always. The diffusion step is ATC over the trusted set T_{k,i} = {k} ∪ {l in N
     psi_k = w_{k,i-1} + mu_k sum_{l in T_k} c'_lk u_l^T (d_l - u_l w_{k,i-1}),   w_{k,i} = sum_{l in T_k} a'_lk psi_l,
 
 with a'_lk = a_lk / sum_{m in T_k} a_mk (the scenario's fixed weights restricted to the trusted set
-and renormalised: uniform weights become 1 / |T_k|; the adaptive rule, which learns A from every
+and renormalised: uniform weights become ``1 / |T_k|``; the adaptive rule, which learns A from every
 neighbour's psi, is refused for this order) and c' the same restriction of C (C = I stays I). On
 mobile networks v^g adapts and combines over the same trusted set, so two groups that stop
 trusting each other also stop averaging their velocities and move apart.
@@ -54,7 +54,6 @@ from ..core.vec import sq_norm
 from . import channel as _channel
 from .orders import Prediction, order
 from .weights import adaptive_memory, no_neighbour_weights
-
 
 #: what the clustering theory assumes (the Dataset's theory_approximate note)
 THEORY_NOTE = ("assumes the clustering is right from i = 0 on: every node trusts exactly its neighbours of its own "

@@ -19,11 +19,11 @@ import numpy as np
 from numba import njit, prange
 
 from ..core.batch import take_rows
-from ..core.vec import rows
-from .neighbors import row_receptions
 from ..core.stage import writes
+from ..core.vec import rows
 from . import channel as _channel
 from . import draws as _draws
+from .neighbors import row_receptions
 from .orders import ORDERS, Estimates
 from .weights import no_neighbour_weights
 
@@ -42,7 +42,7 @@ def adapt_lms(w, u, d, table, c_self, c_nbr, mu):
     d : numpy.ndarray
         (B, N) data d_k(i).
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     c_self : numpy.ndarray
         (B, N) c_kk (times the gains g_k when the step rule gives them).
     c_nbr : numpy.ndarray
@@ -72,7 +72,7 @@ def adapt_identity(w, q, table, c_self, c_nbr, mu):
     q : numpy.ndarray
         (B, N, M) data q_{k,i} (or velocities v_{k,i}).
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     c_self : numpy.ndarray
         (B, N) c_kk.
     c_nbr : numpy.ndarray
@@ -103,7 +103,7 @@ def combine(psi, table, a_self, a_nbr, sent=None):
     psi : numpy.ndarray
         (B, N, M) intermediate estimates psi_k.
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     a_self : numpy.ndarray
         (B, N) a_kk.
     a_nbr : numpy.ndarray
@@ -134,7 +134,7 @@ def combine_both(psi, psi_v, table, a_self, a_nbr, sent=None):
     psi_v : numpy.ndarray
         (B, N, M) v^g's intermediate estimates.
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     a_self : numpy.ndarray
         (B, N) a_kk.
     a_nbr : numpy.ndarray
@@ -168,7 +168,7 @@ COMBINERS = ("weights", "median", "trimmed_mean")
 
 
 def robust_combine(psi, table, combiner, trim, sent=None):
-    """Coordinate-wise over {psi_k} ∪ {psi'_l : l in N_k} (n = |N_k| values per coordinate):
+    """Coordinate-wise over {psi_k} ∪ {psi'_l : l in N_k} (``n = |N_k|`` values per coordinate):
 
     median: the middle value (the mean of the two middle ones for even n);
     trimmed_mean: the mean after dropping the floor(trim n) smallest and largest values.
@@ -180,7 +180,7 @@ def robust_combine(psi, table, combiner, trim, sent=None):
     psi : numpy.ndarray
         (B, N, M) intermediate estimates psi_k.
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     combiner : str
         'median' or 'trimmed_mean'.
     trim : float

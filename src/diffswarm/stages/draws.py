@@ -65,7 +65,7 @@ class Draws:
     key: np.ndarray
     i: int
 
-    def select(self, rows) -> "Draws":
+    def select(self, rows) -> Draws:
         """The draws of some batch rows (a slice or an index array).
 
         Parameters

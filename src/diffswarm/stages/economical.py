@@ -449,7 +449,7 @@ def partial(x, op, *, entries, selection):
     mean-square estimation with partial diffusion", IEEE TSP 62(2)), ATC form:
 
         psi_k = w_k + mu_k sum_l c_lk u_l^T (d_l - u_l w_k)
-        w_k   = a_kk psi_k + sum_{l in N_k \\ k} a_lk [H_l psi_l + (I - H_l) psi_k]
+        w_k   = a_kk psi_k + sum_{l in ``N_k \\ k``} a_lk [H_l psi_l + (I - H_l) psi_k]
 
     H_{l,i} = diag(h_{l,i}) selects the L entries node l sends (the receiver uses its own psi_k for
     the others): sequentially h_i = entries (i L .. i L + L - 1) mod M at every node, or a uniformly
@@ -588,7 +588,7 @@ def compressed(x, op, *, entries):
     reference code, hbkhalil/C-accelerated-Diffusion-LMS ``compressed_diffusion``):
 
         psi_k = w_k + mu_k sum_{l in N_k} c_lk u_l^T [d_l - u_l (H_k w_k + (I - H_k) w_l)]
-        w_k   = a_kk psi_k + sum_{l in N_k \\ k} a_lk [H_l w_l + (I - H_l) psi_k]        (w_l = w_{l,i-1})
+        w_k   = a_kk psi_k + sum_{l in ``N_k \\ k``} a_lk [H_l w_l + (I - H_l) psi_k]        (w_l = w_{l,i-1})
 
     Each node broadcasts once per iteration the M_w entries H_{k,i} w_{k,i-1} (H_{k,i} = diag(h),
     h a uniformly random M_w-subset per node and iteration). A neighbour l fills the missing
@@ -629,7 +629,7 @@ def doubly_compressed(x, op, *, entries, gradient_entries):
 
         q_lk  = u_l^T [d_l - u_l (H_k w_k + (I - H_k) w_l)]                        (at node l)
         psi_k = w_k + mu_k sum_{l in N_k} c_lk [Q_l q_lk + (I - Q_l) u_k^T (d_k - u_k w_k)]
-        w_k   = a_kk psi_k + sum_{l in N_k \\ k} a_lk [H_l w_l + (I - H_l) psi_k]
+        w_k   = a_kk psi_k + sum_{l in ``N_k \\ k``} a_lk [H_l w_l + (I - H_l) psi_k]
 
     Q_{l,i} = diag(h'), h' a uniformly random M_grad-subset per sender and iteration (drawn apart
     from H). Counts M_w per sender and M_grad per returned gradient (see :func:`compressed`).
@@ -699,10 +699,10 @@ def reduced(x, op, *, neighbours):
     reduced-communication diffusion LMS algorithm", Signal Processing 117), ATC form:
 
         psi_k = w_k + mu_k sum_l c_lk u_l^T (d_l - u_l w_k)
-        w_k   = a_kk psi_k + sum_{l in N_k \\ k} a_lk [h_lk psi_l + (1 - h_lk) psi_k]
+        w_k   = a_kk psi_k + sum_{l in ``N_k \\ k``} a_lk [h_lk psi_l + (1 - h_lk) psi_k]
 
     h_{lk,i} = 1 for m neighbours of k drawn uniformly without replacement per node and iteration
-    (all of them when |N_k| - 1 <= m): the weights of the others go to a_kk, as for an inactive
+    (all of them when ``|N_k| - 1 <= m``): the weights of the others go to a_kk, as for an inactive
     link. Unicast links carry psi_l on the m chosen links per node (M scalars each, 2M with psi^v);
     on broadcast links a sender transmits when at least one node chose it.
 
@@ -735,7 +735,7 @@ def single(x, op, *, criterion):
     """Single-neighbour (single-link) diffusion: each node consults one neighbour per iteration
     (Zhao & Sayed, "Single-link diffusion strategies over adaptive networks", ICASSP 2012),
 
-        w_k = a_kk psi_k + sum_{l in N_k \\ k} a_lk [h_lk psi_l + (1 - h_lk) psi_k],   sum_l h_lk = 1
+        w_k = a_kk psi_k + sum_{l in ``N_k \\ k``} a_lk [h_lk psi_l + (1 - h_lk) psi_k],   sum_l h_lk = 1
 
     A's weight a_lk on the consulted neighbour, the others' on psi_k. Criteria: 'random', a
     uniformly random neighbour (Zhao & Sayed's random-consultation baseline; the same draws as
@@ -802,7 +802,7 @@ def censored(x, op, *, threshold):
 
     and each receiver k combines with its copy of l's last message:
 
-        w_k = a_kk psi_k + sum_{l in N_k \\ k} a_lk s'_lk,   s'_lk = what k received at l's last message
+        w_k = a_kk psi_k + sum_{l in ``N_k \\ k``} a_lk s'_lk,   s'_lk = what k received at l's last message
 
     (psi_k in place of s'_lk when k has never heard l: a neighbour that joined since l's last
     message on a mobile network). The copy is per link and kept as received: through a noisy or

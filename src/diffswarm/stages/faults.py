@@ -18,7 +18,7 @@ data of the iteration:
   estimates (psi in ATC, w in CTA) while they sense and move honestly; the metrics count honest
   nodes only.
 
-None means "nothing of this kind", and every consumer then does exactly what it does without faults.
+None means "nothing of this kind", and every consumer then does exactly what it does without faults. A fault model, for example::
 
     @fault_model("blackout")                 # every node silent during [start, stop)
     def blackout(i, ctx, *, start, stop):
@@ -36,8 +36,10 @@ from ..core.inputs import InputContext, label, purpose_of
 from ..core.registry import Registry
 from ..core.stage import writes
 
+#: the registered fault models, name -> function
 FAULT_MODELS = Registry("fault model")
-fault_model = FAULT_MODELS.register  # the decorator: @fault_model("name")
+#: the decorator that registers a fault model: ``@fault_model("name")``
+fault_model = FAULT_MODELS.register
 
 ATTACKS = ("decoy", "bias", "noise")
 FAILED_MOTION = ("stop", "drift")
@@ -491,7 +493,7 @@ def with_reset(inputs) -> tuple:
     Returns
     -------
     tuple
-        (reset, *inputs), or () when there are none.
+        ``(reset, *inputs)``, or () when there are none.
     """
     from ..core.stage import stage as bind
 

@@ -132,7 +132,7 @@ def table_of(adj: np.ndarray, B: int = 1) -> Table:
     Returns
     -------
     Table
-        Symmetric, all-valid table of N_k\\{k} over B x N flat rows.
+        Symmetric, all-valid table of ``N_k\\{k}`` over B x N flat rows.
     """
     N = adj.shape[0]
     k, l = np.nonzero(adj)  # row-major: by k, then l (index order)

@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ..core.vec import rows
 from ..core.stage import writes
+from ..core.vec import rows
 from .neighbors import Geometry, available
 
 PULLS = ("unit", "saturated")
@@ -27,7 +27,7 @@ PULLS = ("unit", "saturated")
 def move(w, x, vg, geom, sig2, *, xi1, xi2, xi3, xi_g, dt, r, s_h, h, normalize_spacing):
     """(v_{k,i+1}, x_{k,i+1}) from the new estimates w_{k,i}, v^g_{k,i} and positions x_{k,i}.
 
-    xi1 ... s_h: (B,) per row; h: 'unit' or 'saturated'; normalize_spacing: divide delta by |G_k| - 1.
+    xi1 ... s_h: (B,) per row; h: 'unit' or 'saturated'; normalize_spacing: divide delta by ``|G_k| - 1``.
 
     v_{k,i+1} = xi1 h(w_{k,i} - x_{k,i}) + xi2 v^g_{k,i} + xi3 delta_{k,i} [+ xi_g g_{k,i}/||g_{k,i}||]
     x_{k,i+1} = x_{k,i} + dt v_{k,i+1}
@@ -55,7 +55,7 @@ def move(w, x, vg, geom, sig2, *, xi1, xi2, xi3, xi_g, dt, r, s_h, h, normalize_
     h : str
         'unit' or 'saturated'.
     normalize_spacing : bool
-        Divide delta by |G_k| - 1.
+        Divide delta by ``|G_k| - 1``.
 
     Returns
     -------
@@ -75,7 +75,7 @@ def motion_rows(w, x, vg, start, nbr, valid, dist, sig2, xi1, xi2, xi3, xi_g, r,
     """The motion law for every flat row b = q N + k (batch row q):
 
     v_b = xi1 h(w_b - x_b) + xi2 v^g_b + xi3 delta_b [+ xi_g g_b/||g_b||],   x_b <- x_b + dt v_b
-    delta_b = sum_l (||x_l - x_b|| - r)(x_l - x_b)/||x_l - x_b||  (optionally / |G_b|)
+    delta_b = sum_l (||x_l - x_b|| - r)(x_l - x_b)/||x_l - x_b||  (optionally / ``|G_b|``)
     g_b = -sum_l (sig2_l - sig2_b)(x_l - x_b)/||x_l - x_b||;  coincident neighbours are skipped.
     ``dist`` (L,) holds ||x_l - x_b|| per slot from the neighbour search; the weights are (B,) per
     batch row. Returns (v_new, x_new).
@@ -192,7 +192,7 @@ def motion(w, x, v, vg, geom, rank_var, faults, *, xi1, xi2, xi3, xi_g, dt, r, s
     h : str
         'unit' or 'saturated'.
     normalize_spacing : bool
-        Divide delta by |G_k| - 1.
+        Divide delta by ``|G_k| - 1``.
     failed : str, optional
         'stop' (x stays, v = 0) or 'drift' (keeps v) for nodes that are not alive.
 

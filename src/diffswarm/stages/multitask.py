@@ -1,7 +1,7 @@
 """Multitask diffusion LMS (Chen, Richard & Sayed 2014, "Multitask diffusion adaptation over
 networks", IEEE TSP 62(16)): the nodes form clusters C (``data.clusters``), each with its own
 w°_C; a node adapts and combines within its cluster and is pulled towards its neighbours of the
-other clusters by an l2 regulariser of strength eta:
+other clusters by an l2 regulariser of strength eta::
 
     psi_k = w_k + mu_k sum_{l in N_k ∩ C(k)} c_lk u_l^T (d_l - u_l w_k)
                 + mu_k eta sum_{l in N_k \\ C(k)} rho_kl (w_l - w_k),
@@ -13,7 +13,7 @@ Choices (documented in docs/design.md):
   to other clusters dropped and each column rescaled to the sum it had, a_lk / sum_{l' in N_k ∩ C(k)} a_l'k
   for A (the uniform rule restricted this way is the uniform rule of the cluster's subgraph; a node
   left with no weight keeps its own estimate);
-- rho_kl = 1 / |N_k \\ C(k)| on the links up this iteration (the paper's choice), zero for a node
+- ``rho_kl = 1 / |N_k \\ C(k)|`` on the links up this iteration (the paper's choice), zero for a node
   with no neighbour in another cluster; sum_l rho_kl = 1, so eta alone sets the strength;
 - the neighbours' w_{l,i-1} enter the regulariser as they are shared (forged by adversaries).
 
@@ -36,8 +36,8 @@ import copy
 import numpy as np
 
 from ..core.constraints import Real, param
-from . import channel as _channel
 from ..core.vec import rows
+from . import channel as _channel
 from .diffusion import combine, combine_rows
 from .orders import Estimates, Prediction, order
 from .weights import no_neighbour_weights
@@ -60,7 +60,7 @@ def _within(w, same, table):
 def cluster_links(table, clusters):
     """Which slots of ``table`` link two nodes of one cluster, and the regulariser's weights.
 
-    rho_kl = 1 / |N_k \\ C(k)| on the used slots to other clusters (0 elsewhere), and each node's
+    ``rho_kl = 1 / |N_k \\ C(k)|`` on the used slots to other clusters (0 elsewhere), and each node's
     self weight -sum_l rho_kl (-1, or 0 without a neighbour in another cluster), so that
     :func:`~diffswarm.stages.diffusion.combine` gives sum_l rho_kl (w_l - w_k).
 
@@ -153,7 +153,7 @@ def multitask(x, op, *, eta):
     psi_k = w_k + mu_k sum_{l in N_k ∩ C(k)} c_lk u_l^T (d_l - u_l w_k) + mu_k eta sum_{l in N_k \\ C(k)} rho_kl (w_l - w_k),
     w_k <- sum_{l in N_k ∩ C(k)} a_lk psi_l,
 
-    A and C restricted to the cluster and renormalised, rho_kl = 1 / |N_k \\ C(k)| (module docstring).
+    A and C restricted to the cluster and renormalised, ``rho_kl = 1 / |N_k \\ C(k)|`` (module docstring).
 
     Parameters
     ----------

@@ -10,7 +10,8 @@ aligned with the slots. Every stage (adapt, combine, spacing, selective filter, 
 this one structure, whichever backend built it; restricting a table (failures, the selective
 rule) only clears ``valid``, so per-slot values stay aligned within an iteration.
 
-Rules
+Rules:
+
 - ``nearest``: G_{k,i} = {k} ∪ the n_nn nearest others with ||x_l - x_k|| <= R (the seed's ATC).
 - ``radius``: G_{k,i} = {k} ∪ all others within R (the seed's eq. (ndef)).
 - :func:`selective`: N^sel_{k,i} = {k} ∪ {j in G_{k,i}\\{k} : sig2_j <= sig2_k}, applied after the cap.
@@ -34,10 +35,11 @@ import numpy as np
 from numba import njit, prange
 from scipy.spatial import cKDTree
 
-from . import _search as kernels
-from ..core.vec import sq_norm
 from ..core.stage import writes
+from ..core.vec import sq_norm
+from . import _search as kernels
 
+#: the largest N for which the ``auto`` backend takes ``dense`` (cell lists above)
 DENSE_MAX_NODES = 256
 
 
@@ -70,7 +72,7 @@ class Table:
 
     @cached_property
     def count(self) -> np.ndarray:
-        """|N_k| - 1, the number of *other* nodes in each neighbourhood, shape (B, N).
+        """``|N_k| - 1``, the number of *other* nodes in each neighbourhood, shape (B, N).
 
         Returns
         -------
@@ -191,7 +193,7 @@ class Table:
             return spread(self.start, per_node, self.valid, 0.0, False)
         return np.repeat(values, np.diff(self.start[:: self.N]))
 
-    def restrict(self, keep: np.ndarray, symmetric: bool = False) -> "Table":
+    def restrict(self, keep: np.ndarray, symmetric: bool = False) -> Table:
         """The sub-table of slots where ``keep`` (L,) holds; the slots stay where they are.
         ``symmetric``: keep decides a link the same way from both ends (the table stays symmetric).
 
@@ -228,7 +230,7 @@ class Table:
             return np.arange(lo[0], hi[-1])
         return np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)]) if r.size else np.zeros(0, np.int64)
 
-    def select(self, rows) -> "Table":
+    def select(self, rows) -> Table:
         """The table of some batch rows (a slice or an index array), renumbered 0 .. len - 1.
 
         Parameters
@@ -275,7 +277,7 @@ class Table:
         return idx.reshape(B, N, K), valid.reshape(B, N, K)
 
     @classmethod
-    def from_padded(cls, idx: np.ndarray, valid: np.ndarray) -> "Table":
+    def from_padded(cls, idx: np.ndarray, valid: np.ndarray) -> Table:
         """The table of dense arrays idx, valid (B, N, K) of node indices (K slots per node).
 
         Parameters
@@ -295,7 +297,7 @@ class Table:
         return cls(np.arange(B * N + 1, dtype=np.int64) * K, nbr, np.ascontiguousarray(valid).reshape(-1), B, N)
 
     @classmethod
-    def from_rows(cls, sizes: np.ndarray, local: np.ndarray, B: int, N: int, symmetric: bool = False) -> "Table":
+    def from_rows(cls, sizes: np.ndarray, local: np.ndarray, B: int, N: int, symmetric: bool = False) -> Table:
         """All-valid table from slots per flat row (B*N,) and each slot's node index l (L,).
 
         Parameters
@@ -324,7 +326,7 @@ class Table:
         return cls(start, nbr, np.ones(nbr.size, bool), B, N, symmetric)
 
     @classmethod
-    def empty(cls, B: int, N: int) -> "Table":
+    def empty(cls, B: int, N: int) -> Table:
         """No neighbours at all (A = C = I).
 
         Parameters
@@ -479,7 +481,7 @@ def row_count(start, valid):
     Returns
     -------
     numpy.ndarray
-        (B*N,) int64 counts, |N_k| - 1.
+        (B*N,) int64 counts, ``|N_k| - 1``.
     """
     n = start.size - 1
     out = np.zeros(n, np.int64)
@@ -499,6 +501,7 @@ class Geometry:
     dist: np.ndarray  # (L,): ||x_l - x_k|| per slot, +inf on unused slots
 
 
+#: the neighbour search backends
 BACKENDS = ("dense", "cells", "kdtree")
 RULES = ("nearest", "radius")
 

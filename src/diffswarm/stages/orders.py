@@ -44,8 +44,8 @@ step rules do:
 from __future__ import annotations
 
 import inspect
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -183,6 +183,7 @@ class Order:
         return tuple(n for n, p in inspect.signature(self.update).parameters.items() if p.kind is p.KEYWORD_ONLY)
 
 
+#: the registered update orders, name -> :class:`Order` (filled by :func:`order`)
 ORDERS = Registry("update order")
 
 

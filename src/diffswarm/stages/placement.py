@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.inputs import read_matrix
 from ..core.rng import shared_generator
 from ..core.vec import norm
-from ..core.inputs import read_matrix
 from ..errors import ConfigError
 
 PLACEMENTS = ("box", "disc", "file")

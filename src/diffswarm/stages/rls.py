@@ -2,7 +2,7 @@
 distributed estimation over adaptive networks", IEEE TSP 56(5)): the update order ``rls``.
 
 Every node k carries its inverse covariance P_{k,i} (M x M; the order's state ``P``, (B, N, M, M))
-and, each iteration, runs RLS over the data of its neighbourhood, then combines:
+and, each iteration, runs RLS over the data of its neighbourhood, then combines::
 
     incremental step:  psi <- w_{k,i-1},  P <- lambda^{-1} P_{k,i-1};  for l in N_k (own data first):
                            psi <- psi + c_lk P u_l^T (d_l - u_l psi) / (1 + c_lk u_l P u_l^T)

@@ -26,8 +26,8 @@ import numpy as np
 from numba import njit, prange
 
 from ..core.batch import take_rows
-from ..core.vec import dot, norm, rows, sq_norm
 from ..core.stage import writes
+from ..core.vec import dot, norm, rows, sq_norm
 from .diffusion import adapt_identity, adapt_lms
 
 
@@ -55,7 +55,7 @@ class Observation:
     d: np.ndarray | None = None  # (B, N) data d_k(i) (u-form)
     q: np.ndarray | None = None  # (B, N, M) noisy target positions (q-form)
 
-    def select(self, rows) -> "Observation":
+    def select(self, rows) -> Observation:
         """The observation of some batch rows.
 
         Parameters

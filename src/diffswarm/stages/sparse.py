@@ -2,7 +2,7 @@
 squares over networks", IEEE TSP 60(8)) and reweighted zero-attracting ATC (Di Lorenzo & Sayed
 2013, "Sparse distributed learning based on diffusion adaptation", IEEE TSP 61(6)).
 
-Both add to ATC's adapt step the subgradient of a sparsity penalty f, scaled by mu_k rho:
+Both add to ATC's adapt step the subgradient of a sparsity penalty f, scaled by mu_k rho::
 
     psi_k = w_k + mu_k sum_{l in N_k} c_lk u_l^T (d_l - u_l w_k) - mu_k rho df(w_k),
     w_k   = sum_{l in N_k} a_lk psi_l,
@@ -13,10 +13,10 @@ Both add to ATC's adapt step the subgradient of a sparsity penalty f, scaled by 
 The form is Di Lorenzo & Sayed's, whose zero attractor is mu_k rho df(w_{k,i-1}) (rho scaled by
 the step). Liu, Li & Zhang write the attractor of ZA-ATC as rho' sign(w_{k,i-1}) with rho' not
 scaled by the step (as in Chen, Gu & Hero's ZA-LMS): their rho' is mu_k rho here, and a
-reweighted attractor rho' sign(w_m) / (1 + eps' |w_m|) is this one with eps' = 1/eps and
+reweighted attractor ``rho' sign(w_m) / (1 + eps' |w_m|)`` is this one with eps' = 1/eps and
 rho' = mu_k rho / eps.
 
-No theory: the error recursion holds E sign(w_{k,i-1}) (and E sign(w) / (eps + |w|)), for which
+No theory: the error recursion holds E sign(w_{k,i-1}) (and ``E sign(w) / (eps + |w|)``), for which
 no closed form is known; Di Lorenzo & Sayed bound the steady state under further approximations,
 which diffswarm does not implement. The orders declare neither a recursion nor a theory, so the
 Dataset carries no theory for them (``theory_not_computed`` says why).
@@ -72,9 +72,9 @@ def za(x, op, *, rho):
        eps=param(0.1, Real(0, lo_open=True), "eps, the reweighting of RZA: df(w)_m = sign(w_m) / (eps + |w_m|)", row=True,
                  units="1"))
 def rza(x, op, *, rho, eps):
-    """Reweighted zero-attracting ATC (Di Lorenzo & Sayed 2013, f = sum_m log(1 + |w_m| / eps)):
+    """Reweighted zero-attracting ATC (Di Lorenzo & Sayed 2013, ``f = sum_m log(1 + |w_m| / eps)``)::
 
-    psi_k = w_k + mu_k sum_l c_lk u_l^T (d_l - u_l w_k) - mu_k rho sign(w_k) / (eps + |w_k|),   w_k <- sum_l a_lk psi_l
+        psi_k = w_k + mu_k sum_l c_lk u_l^T (d_l - u_l w_k) - mu_k rho sign(w_k) / (eps + |w_k|),   w_k <- sum_l a_lk psi_l
 
     (element-wise), which attracts the small coefficients strongly and leaves the large ones nearly alone.
 

@@ -16,7 +16,7 @@ A keyword-only parameter is either
   scenario's ``stepsize`` section (TOML ``[stepsize.nlms]`` ``eps = 1e-6``), validated the same on
   static and mobile networks.
 
-``lms_theory=True`` says the LMS theory (model.md 3) describes the rule: only the fixed step.
+``lms_theory=True`` says the LMS theory (model.md 3) describes the rule: only the fixed step. For example::
 
     @policy("halving")
     def halving(mu_prev, ctx, *, mu_min):
@@ -26,16 +26,17 @@ A keyword-only parameter is either
 from __future__ import annotations
 
 import inspect
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from ..core.batch import column, take_rows
 from ..core.constraints import Real, param
 from ..core.registry import Registry
-from ..core.vec import dot, sq_norm
 from ..core.stage import writes
+from ..core.vec import dot, sq_norm
 from ..errors import ConfigError
 
 
@@ -78,7 +79,7 @@ class StepContext:
 
     @property
     def e2(self) -> np.ndarray:
-        """e_k(i)^2 = |e_k|^2 (model.md E3), (rows, N)."""
+        """``e_k(i)^2 = |e_k|^2`` (model.md E3), (rows, N)."""
         if self._e2 is None:
             e = self.e
             self._e2 = e * e if e.ndim == 2 else sq_norm(e)
@@ -271,9 +272,11 @@ def nlms(mu_prev, ctx: StepContext, *, mu, eps):
 def distance(mu_prev, ctx: StepContext, *, alpha, beta, gamma, mu_min, mu_max, s, far_test):
     """The seed's rule (model.md E2, E6, E7).
 
-    far_k(i) = ||w_{k,i-1} - x_{k,i}||^2 > s   (far_test "estimate"; "range": (d^n_k)^2 > s)
-    mu_{k,i} = min(alpha mu_{k,i-1}, mu_max)                          if far
-             = clip(beta mu_{k,i-1} + gamma e_k(i)^2, mu_min, mu_max)  otherwise
+    The step of node k at iteration i::
+
+        far_k(i) = ||w_{k,i-1} - x_{k,i}||^2 > s   (far_test "estimate"; "range": (d^n_k)^2 > s)
+        mu_{k,i} = min(alpha mu_{k,i-1}, mu_max)                          if far
+                 = clip(beta mu_{k,i-1} + gamma e_k(i)^2, mu_min, mu_max)  otherwise
 
     Parameters
     ----------

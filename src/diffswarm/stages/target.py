@@ -6,7 +6,7 @@ the swarm's positions x_{k,i} and live nodes, the time step dt, the target's las
 random draws, and the stage's own memory). Parameters are keyword-only and broadcast against
 (B, M); register a trajectory with :func:`trajectory`. The measurement at iteration i is of
 w°(i) and every metric compares against it. Time is t = i dt (dt = motion.dt on mobile networks,
-1 on static ones); speeds are per unit time.
+1 on static ones); speeds are per unit time. For example::
 
     @trajectory("drift")                     # a new trajectory: one function and its name
     def drift(i, w_prev, ctx, *, velocity):
@@ -23,8 +23,10 @@ from ..core.inputs import InputContext, label, purpose_of
 from ..core.registry import Registry
 from ..core.stage import writes
 
+#: the registered target trajectories, name -> function
 TRAJECTORIES = Registry("target trajectory")
-trajectory = TRAJECTORIES.register  # the decorator: @trajectory("name")
+#: the decorator that registers a trajectory: ``@trajectory("name")``
+trajectory = TRAJECTORIES.register
 
 
 @trajectory("static")

@@ -2,7 +2,7 @@
 
 A rule returns node k's weights over its neighbourhood: ``a_self`` (B, N) for a_kk and ``a_nbr``
 (L,) for a_lk on the table's slots (0 on unused slots). Column k of A is node k's weights,
-so every rule is **left-stochastic**: a_kk + sum_l a_lk = 1. n_k = |N_k| counts k itself.
+so every rule is **left-stochastic**: a_kk + sum_l a_lk = 1. ``n_k = |N_k|`` counts k itself.
 
 ``var`` (B, N) is the per-node noise measure that variance-based rules use
 (gamma_l^2 = mu_l^2 sigma_l^2 Tr R_l, model.md section 4).
@@ -21,13 +21,13 @@ intermediate estimates psi, with a memory per pair of node identities (its state
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
-from ..core.vec import sq_norm
 from ..core.stage import writes
+from ..core.vec import sq_norm
 from ..errors import ConfigError
 
 
@@ -56,6 +56,7 @@ class Rule:
     doc: str
 
 
+#: the registered combination rules, name -> :class:`Rule` (filled by :func:`rule`)
 COMBINATION_RULES: dict[str, Rule] = {}
 
 _VAR_FLOOR = 1e-300
@@ -94,7 +95,7 @@ def combination_weights(name: str, table, var=None):
     name : str
         A registered rule.
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     var : numpy.ndarray, optional
         (B, N) per-node noise measure gamma_l^2 (variance-based rules only).
 
@@ -150,12 +151,12 @@ def _normalised(score_self, score_nbr, table):
 
 @rule("uniform")
 def uniform(table, var=None):
-    """a_lk = 1/n_k (averaging rule; the seed's 1/|N_k|).
+    """a_lk = 1/n_k (averaging rule; the seed's ``1/|N_k|``).
 
     Parameters
     ----------
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     var : numpy.ndarray or None
         (B, N) per-node noise measure gamma_l^2 (unused).
 
@@ -177,7 +178,7 @@ def max_degree(table, var=None):
     Parameters
     ----------
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     var : numpy.ndarray or None
         (B, N) per-node noise measure gamma_l^2 (unused).
 
@@ -199,7 +200,7 @@ def metropolis(table, var=None):
     Parameters
     ----------
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     var : numpy.ndarray or None
         (B, N) per-node noise measure gamma_l^2 (unused).
 
@@ -221,7 +222,7 @@ def relative_degree(table, var=None):
     Parameters
     ----------
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     var : numpy.ndarray or None
         (B, N) per-node noise measure gamma_l^2 (unused).
 
@@ -243,7 +244,7 @@ def relative_degree_variance(table, var):
     Parameters
     ----------
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     var : numpy.ndarray
         (B, N) per-node noise measure gamma_l^2.
 
@@ -266,7 +267,7 @@ def relative_variance(table, var):
     Parameters
     ----------
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     var : numpy.ndarray
         (B, N) per-node noise measure gamma_l^2.
 
@@ -288,7 +289,7 @@ def hastings(table, var):
     Parameters
     ----------
     table : Table
-        The neighbourhoods N_k\\{k}.
+        The neighbourhoods ``N_k\\{k}``.
     var : numpy.ndarray
         (B, N) per-node noise measure gamma_l^2.
 

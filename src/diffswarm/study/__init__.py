@@ -1,9 +1,11 @@
 """Studies: a base scenario swept over a grid of parameters, run on a laptop or a Dask cluster,
 stored in Zarr as it runs, resumable, with trade-off figures.
 
->>> import diffswarm
->>> ds = diffswarm.sweep("study.toml", out="my-study", executor="processes")
->>> ds = diffswarm.open_study("my-study")
+::
+
+    import diffswarm
+    ds = diffswarm.sweep("study.toml", out="my-study", executor="processes")
+    ds = diffswarm.open_study("my-study")
 
 Modules: :mod:`.spec` (the study file), :mod:`.plan` (groups of points that share a batch, and
 tasks), :mod:`.task` (one task, in any process), :mod:`.store` (the Zarr store and done marks),

@@ -152,7 +152,7 @@ class DesignPoint:
 
     @property
     def se(self) -> float:
-        """The standard error of :attr:`error` over the runs."""
+        """The standard error of the run mean ``error`` over the runs."""
         return float(run_se(self.runs, 0))
 
 
@@ -332,7 +332,7 @@ class Comparison:
     z : float
         mean / se (NaN when the SE decides nothing).
     apart : bool
-        Told apart (:func:`~diffswarm.core.stats.told_apart`: |z| > 2), or one side alone diverged.
+        Told apart (:func:`~diffswarm.core.stats.told_apart`: ``|z| > 2``), or one side alone diverged.
     gap_db : float
         10 log10 of the ratio of the run means (negative: first lower).
     """
@@ -395,7 +395,7 @@ def best_at_budget(points, budget: float) -> Budget:
 
     Each scheme's candidate is its point of lowest run-mean error within the budget; the schemes
     are ranked by it, and the first is compared with the second by the paired difference over
-    common random numbers: when it is not told apart (|z| <= 2) the answer is "cannot tell".
+    common random numbers: when it is not told apart (``|z| <= 2``) the answer is "cannot tell".
     The first tier (:func:`~diffswarm.core.stats.tiers`) lists every scheme the runs cannot tell
     from the best. (Picking each scheme's best point by its sample mean favours it slightly: a
     small winner's bias, well inside the 2 SE margin when the knob values are few.)
@@ -563,7 +563,7 @@ def unused(ds, algorithm, variables=("msd_steady", "messages")) -> set:
 
 def is_communication(ds) -> bool:
     """Does the study ask an error-against-bits question: it keeps the bits per run and runs a
-    communication-saving scheme (:data:`COMMUNICATION_SCHEMES`) or sweeps a ``communication.`` field?
+    communication-saving scheme (``COMMUNICATION_SCHEMES``) or sweeps a ``communication.`` field?
 
     Parameters
     ----------

@@ -13,20 +13,24 @@ otherwise.
 from __future__ import annotations
 
 import concurrent.futures as cf
-from concurrent.futures.process import BrokenProcessPool
 import multiprocessing
 import os
 import tempfile
 import time
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..core import progress as progress_bar
+from ..core import threads as threads_setting
 from ..errors import ConfigError, DiffswarmError
 from . import plan as planning
 from . import store
 from .spec import Study, load_study
-from ..core import threads as threads_setting
 from .task import init_worker, run_task
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 EXECUTORS = ("inline", "processes", "dask")
 
@@ -157,7 +161,7 @@ def connect_scheduler(address, timeout: float | None = None):
     address : str
         The scheduler's address (:func:`scheduler_address`).
     timeout : float, optional
-        Seconds to connect (default :data:`SCHEDULER_TIMEOUT`); the handshake and the scheduler's
+        Seconds to connect (default ``SCHEDULER_TIMEOUT``); the handshake and the scheduler's
         answer get 2 s more.
 
     Returns
@@ -239,7 +243,7 @@ def make_executor(kind: str, workers=None, scheduler: str | None = None, threads
 
 def sweep(study, out: str | Path | None = None, executor=None, *, resume: bool = False, force: bool = False,
           workers: int | None = None, scheduler: str | None = None, threads: int | None = None, progress: bool = False,
-          runs_per_task: int | None = None):
+          runs_per_task: int | None = None) -> xr.Dataset:
     """Run a study and return its Dataset (:func:`diffswarm.study.open_study`).
 
     study: a :class:`Study`, or the path of a study file. out: the study folder (default: a

@@ -4,7 +4,7 @@
 - :func:`heatmap`: a value over two parameters, one panel per algorithm, and the paired
   difference of two algorithms (first named minus second named, run by run:
   :data:`diffswarm.core.stats.SIGN_CONVENTION`, stated on the figure) with the cells where the
-  runs cannot tell them apart (|difference| <= 2 paired SE) hatched, the hatch in the legend;
+  runs cannot tell them apart (``|difference| <= 2`` paired SE) hatched, the hatch in the legend;
 - :func:`tradeoff`: error against communication over every point and algorithm, with the
   Pareto front (no other point has both fewer messages and a lower error) marked.
 
@@ -342,10 +342,10 @@ def heatmap(ds, variable: str, x: str, y: str, *, at=None, algorithms=None, runs
     per-run values and two or more algorithms) the paired difference of two of them, first named
     minus second named, run by run (:data:`diffswarm.core.stats.SIGN_CONVENTION`; by default the
     second algorithm minus the first, the reference, as the summary compares them), hatched where
-    the runs cannot tell them apart (not :func:`~diffswarm.core.stats.told_apart`: |difference| <=
-    2 paired SE, unless one side alone diverged), the rule of the summary. The colour
+    the runs cannot tell them apart (not :func:`~diffswarm.core.stats.told_apart`: ``|difference| <=
+    2`` paired SE, unless one side alone diverged), the rule of the summary. The colour
     bar and the legend say which is first; each hatched cell prints its paired z, and when a hatched
-    cell's difference is large (at least :data:`LARGE_DB` dB, or a quarter of the colour scale) the
+    cell's difference is large (at least ``LARGE_DB`` dB, or a quarter of the colour scale) the
     legend says the runs are heavy-tailed there and gives the paired SE.
 
     Parameters
@@ -881,7 +881,7 @@ def fronts(points, envs=None, *, kind: str = "static", cost: str = "bits_unicast
 def cost_map(comparisons, *, title: str = "") -> Figure:
     """What each imperfect environment costs each (scheme, knob): the dB difference of its steady MSD
     against the reference environment (paired over the runs), hatched where the runs cannot tell
-    (|z| <= 2).
+    (``|z| <= 2``).
 
     Parameters
     ----------

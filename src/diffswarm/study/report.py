@@ -369,7 +369,7 @@ def communication_section(points, cost: str = "bits_unicast", reference: dict | 
     points : sequence of DesignPoint
         :func:`diffswarm.study.analysis.design_points` of one network kind.
     cost : str
-        The cost variable the points carry (its words in :data:`LINKS`).
+        The cost variable the points carry (its words in ``LINKS``).
     reference : dict, optional
         {environment dimension: value} of the reference environment (default: every
         ``communication.`` field off: 0).

@@ -38,8 +38,21 @@ from .. import kinds
 from ..errors import ConfigError
 from ..scenario import presets
 from ..scenario.mobile import Config
-from ..scenario.schema import (MAX_SEED, Choice, Int, ListOf, Real, Section, Text, WrongKindError, param, parse_toml, path_hint,
-                               read_file, read_scenario)
+from ..scenario.schema import (
+    MAX_SEED,
+    Choice,
+    Int,
+    ListOf,
+    Real,
+    Section,
+    Text,
+    WrongKindError,
+    param,
+    parse_toml,
+    path_hint,
+    read_file,
+    read_scenario,
+)
 from ..scenario.static import StaticConfig
 
 #: at most this many points in one study (each is a full scenario in memory while planning)
@@ -243,7 +256,7 @@ class Study:
                 for f in fields(self.settings)}
 
     def fingerprint(self) -> str:
-        """What the numbers depend on (every setting but the figures' :data:`PRESENTATION`).
+        """What the numbers depend on (every setting but the figures' ``PRESENTATION``).
 
         Returns
         -------

@@ -1,5 +1,5 @@
 """The study folder: a Zarr store of per-run values, written task by task, and the marks that say
-which tasks are complete.
+which tasks are complete::
 
     DIR/study.json       the resolved study, its plan (runs per task, task ids) and the version
     DIR/results.zarr     per-run values over (*study dims, algorithm, run[, at | iteration])
@@ -28,8 +28,8 @@ import xarray as xr
 from .._version import __version__
 from ..core.stats import db, run_mean, run_se
 from ..core.units import describe, study_coordinates, study_symbols
-from ..stages.stepsize import declared_units
 from ..errors import ConfigError, OutputExistsError
+from ..stages.stepsize import declared_units
 from . import plan as planning
 from .spec import Study
 from .task import traffic
@@ -223,7 +223,7 @@ def _study_from_dict(d: dict, base_dir) -> Study:
     """The Study a store was made from (rebuilt from its resolved form; its values were validated
     when it was made, and a static graph's files need not be where they were)."""
     from .. import kinds
-    from .spec import Dim, Axis, StudySection
+    from .spec import Axis, Dim, StudySection
 
     kind = kinds.KINDS[d["kind"]].config
     settings = StudySection(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d["settings"].items()})
@@ -253,7 +253,7 @@ def open_or_create(out: Path, study: Study, plan: planning.Plan, resume: bool, f
     Returns
     -------
     dict
-        The metadata (:func:`read_meta`).
+        The metadata (the folder's study.json, as ``read_meta`` reads it).
     """
     if out.exists() and not out.is_dir():
         raise OutputExistsError(f"{out} exists and is a file, not a study folder")
@@ -334,7 +334,7 @@ def write_task(out: Path, study: Study, task: planning.Task, values: dict, secon
     task : Task
         The task.
     values : dict
-        {variable: array over (*its group's region, algorithm, run[, at | iteration])}.
+        ``{variable: array over (*its group's region, algorithm, run[, at | iteration])}``.
     seconds : float
         The task's compute time, kept in its mark.
     """
@@ -437,7 +437,7 @@ def _alive(pid: int) -> bool:
 
 
 def open_study(out, runs: bool = False) -> xr.Dataset:
-    """The study's results as a Dataset over (*study dims, algorithm[, at | iteration]): for every
+    """The study's results as a Dataset over ``(*study dims, algorithm[, at | iteration])``: for every
     per-run value its run mean, its standard error ``_se`` (and ``_db`` for the MSD), ``captured``
     and ``capture_mean`` from the capture iteration, ``diverged`` (the fraction of runs that
     diverged); with ``runs`` the per-run values too (``_run``), for paired differences

@@ -1,19 +1,21 @@
 """One task of a study, run in whatever process the executor chose: simulate a group of points
 for a chunk of runs on one batch, and reduce each run to the study's per-run values.
 
-Per run and algorithm, at every point (model.md 1.5 for the curves):
+Per run and algorithm, at every point (model.md 1.5 for the curves)::
+
     msd_at[at]   MSD at the chosen iterations
-    msd_steady   time mean of the MSD over the last ``steady_fraction`` of the iterations
+    msd_steady   time mean of the MSD over the last steady_fraction of the iterations
     msd_final    MSD at the last iteration
     messages     scalars transmitted per iteration, time mean          (mobile)
     neighbors    mean number of nodes combined from, time mean         (mobile)
     transmissions_broadcast, transmissions_unicast, scalars_broadcast, scalars_unicast,
     bits_broadcast, bits_unicast
-                 the traffic per iteration (:data:`TRAFFIC`, stages/channel.py), time means,
+                 the traffic per iteration (TRAFFIC, stages/channel.py), time means,
                  in transmissions, scalars and bits per iteration (both kinds)
     capture      first iteration with the centroid within the capture radius (NaN: never; mobile)
     diverged_at  the iteration at which the run's state became non-finite (NaN: it did not; 0: a
                  static scenario that the theory shows mean-square unstable, not simulated)
+
 and, when curves are kept, the per-run curves themselves.
 
 A diverged row never cuts short the other rows of its batch (the engine stops rows alone), so every
@@ -82,7 +84,7 @@ def init_worker(threads: int, parent: int) -> None:
 
 
 def run_task(study: Study, task: Task, threads: int | None = None) -> dict:
-    """{name: array of shape (*region, A, runs[1]-runs[0], ...)} for one task of the study's plan
+    """``{name: array of shape (*region, A, runs[1]-runs[0], ...)}`` for one task of the study's plan
     (pure: the same arguments give the same bits in any process, with any number of threads).
     ``threads``: numba threads while it runs (None: this process's setting, :mod:`diffswarm.core.threads`).
 
