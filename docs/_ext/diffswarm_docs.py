@@ -289,7 +289,9 @@ def committed_figure(app, docname: str, source: list) -> None:
     png, md = HERE / "gallery" / f"{name}.png", HERE / "gallery" / f"{name}.md"
     if not png.exists() or not md.exists():
         raise FileNotFoundError(f"gallery entry plot_{name}.py has no committed {png.name} and {md.name} in docs/gallery/")
-    block = (f"\n.. rubric:: The published-size result (``docs/gallery/{name}.png`` and ``{name}.md``)\n\n"
+    block = ("\n.. rubric:: The result at the published size\n\n"
+             f"The figure and the table as the script writes them at full size (``docs/gallery/{name}.png`` and "
+             f"``{name}.md``; the code below regenerates them).\n\n"
              f".. image:: /gallery/{name}.png\n   :alt: {name}\n\n"
              f".. include:: /gallery/{name}.md\n   :parser: myst_parser.sphinx_\n   :start-line: 1\n\n")
     text = source[0]

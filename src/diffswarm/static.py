@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -374,7 +375,9 @@ STATIC_PER_POINT = ("diffusion.mu", "diffusion.combination", "diffusion.share_da
                     "data.w_o", "data.w_o_after", "data.nonzero", "data.w_o_clusters")
 
 
-def simulate_static(cfg=None, algorithms=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
+def simulate_static(cfg: StaticConfig | None = None, algorithms: Sequence[str] | None = None,
+                    runs: int | Sequence[int] | None = None, iterations: int | None = None, seed: int | None = None,
+                    base_dir: Path | None = None,
                     keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None,
                     raise_on_divergence: bool = True, inputs=(), A=None, C=None, threads=None, stages=None) -> xr.Dataset:
     """Simulate a static network for each algorithm; return MSD curves with theory where it applies.
@@ -442,7 +445,9 @@ def simulate_static(cfg=None, algorithms=None, runs=None, iterations=None, seed=
                                                    chunk_runs, True, inputs, A, C, threads, stages), raise_on_divergence)
 
 
-def simulate_static_batch(points, algorithms=None, runs=None, iterations=None, seed=None, base_dir: Path | None = None,
+def simulate_static_batch(points: Sequence[StaticConfig], algorithms: Sequence[str] | None = None,
+                          runs: int | Sequence[int] | None = None, iterations: int | None = None, seed: int | None = None,
+                          base_dir: Path | None = None,
                           keep_runs: bool = False, progress: bool = False, chunk_runs: int | None = None,
                           raise_on_divergence: bool = True, inputs=(), A=None, C=None, threads=None, stages=None) -> xr.Dataset:
     """Several static scenarios (points) on one batch: the same graph, data model, algorithms and

@@ -28,7 +28,7 @@ def mobile(out: Path) -> xr.Dataset:
 def static() -> xr.Dataset:
     st: StaticConfig = diffswarm.presets.static().replace(**{"graph.nodes": 4})
     st = StaticConfig.from_dict(st.to_dict())
-    one: xr.Dataset = diffswarm.simulate_static(st, runs=2, iterations=10, seed=3)
+    one: xr.Dataset = diffswarm.simulate_static(st, algorithms=["atc"], runs=[0, 5], iterations=10, seed=3)
     both: xr.Dataset = diffswarm.simulate_static_batch([st, st], runs=2)
     return xr.merge([one, both.isel(point=0)])
 

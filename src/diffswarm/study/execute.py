@@ -241,7 +241,7 @@ def make_executor(kind: str, workers=None, scheduler: str | None = None, threads
     raise ConfigError("--executor", f"must be one of {', '.join(EXECUTORS)}, got {kind!r}")
 
 
-def sweep(study, out: str | Path | None = None, executor=None, *, resume: bool = False, force: bool = False,
+def sweep(study: Study | str | Path, out: str | Path | None = None, executor=None, *, resume: bool = False, force: bool = False,
           workers: int | None = None, scheduler: str | None = None, threads: int | None = None, progress: bool = False,
           runs_per_task: int | None = None) -> xr.Dataset:
     """Run a study and return its Dataset (:func:`diffswarm.study.open_study`).
