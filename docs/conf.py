@@ -83,6 +83,7 @@ sphinx_gallery_conf = {
     "gallery_dirs": "auto_gallery",
     "filename_pattern": r"/plot_",
     "plot_gallery": _RUN_GALLERY,
+    "run_stale_examples": _RUN_GALLERY,  # a run build executes every entry, even one run before
     "download_all_examples": False,
     "remove_config_comments": True,
     "within_subsection_order": "FileNameSortKey",

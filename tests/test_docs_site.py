@@ -154,18 +154,21 @@ def test_the_gallery_shows_every_example_with_its_figure_and_thumbnail(site):
         thumb = site / "_images" / f"sphx_glr_{script.stem}_thumb.png"
         assert thumb.exists() and thumb.stat().st_size > 5000, thumb  # the entry's figure, not the placeholder
         page = (site / "auto_gallery" / f"{script.stem}.html").read_text(encoding="utf-8")
-        assert re.search(rf'<img[^>]+src="\.\./_images/{name}\.png"', page), script.name
-        # the table came with it
+        # the committed figure and table sit between the title's text and the code
+        start = page.index("The result at the published size")
+        block = page[start:page.index('<div class="highlight-Python', start)]
+        assert re.search(rf'<img[^>]+src="\.\./_images/{name}\.png"', block), script.name
         table = (DOCS / "gallery" / f"{name}.md").read_text(encoding="utf-8").splitlines()
-        first_row = next(line for line in table if line.startswith("| ") and "quantity" not in line)
-        assert html.escape(first_row.split(" | ")[0].lstrip("| ").strip(), quote=False).split()[0] in page
+        rows = [line for line in table if line.startswith("| ") and not line.startswith("| quantity")]
+        cells = [c.strip() for c in rows[0].strip("|").split(" | ")]
+        assert "<table" in block and html.escape(cells[3], quote=False) in block, (script.name, cells[3])
 
 
 def test_the_notebook_the_changelog_the_guide_and_the_model_are_pages(site):
     nb = (site / "walkthrough.html").read_text(encoding="utf-8")
     assert nb.count('class="cell docutils container"') >= 10 and "walkthrough" in nb
     # executed by the build: the Dataset's repr, the figures and the animation are in the page
-    assert "cell_output" in nb and "xarray.Dataset" in nb and nb.count("<img") >= 3
+    assert "cell_output" in nb and 'class="xr-wrap"' in nb and nb.count("<img") >= 3
     log = (site / "changelog.html").read_text(encoding="utf-8")
     assert diffswarm.__version__ in log
     for page in ("getting-started", "mobile", "static", "pursuit", "baselines", "communication", "studies",
@@ -176,12 +179,16 @@ def test_the_notebook_the_changelog_the_guide_and_the_model_are_pages(site):
 
 @pytest.mark.slow
 def test_the_site_builds_executing_the_gallery_and_the_notebook(tmp_path):
+    import time
+
     stray = ROOT / "examples" / "gallery" / "gallery_output"
     before = sorted(stray.rglob("*")) if stray.exists() else None
+    t0 = time.time()
     r = build(tmp_path, DIFFSWARM_DOCS_GALLERY="run", DIFFSWARM_GALLERY_SCALE="0.05")
     assert r.returncode == 0 and not _warnings(r.stderr), r.stderr[-6000:]
     for script in GALLERY:
         # the run's own figure, scraped by sphinx-gallery
-        assert (tmp_path / "_images" / f"sphx_glr_{script.stem}_001.png").exists(), script.name
+        fig = tmp_path / "_images" / f"sphx_glr_{script.stem}_001.png"
+        assert fig.exists() and fig.stat().st_mtime >= t0, script.name
     # the entries wrote their files into temporary folders, not into the source tree
     assert (sorted(stray.rglob("*")) if stray.exists() else None) == before

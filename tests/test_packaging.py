@@ -65,6 +65,15 @@ def test_the_wheel_and_the_sdist_hold_the_package_its_licence_and_its_marker(dis
         assert f"{top}/{f}" in members, f
 
 
+def test_the_citation_and_the_changelog_name_this_version():
+    version = diffswarm.__version__
+    cff = (ROOT / "CITATION.cff").read_text(encoding="utf-8")
+    assert f"\nversion: {version}\n" in cff and "cff-version: 1.2.0" in cff
+    assert f"## [{version}]" in (ROOT / "CHANGELOG.md").read_text(encoding="utf-8")
+    r = subprocess.run([sys.executable, "-m", "diffswarm.cli", "--version"], capture_output=True, text=True, timeout=120)
+    assert r.stdout.strip() == f"diffswarm {version}", r.stdout + r.stderr
+
+
 def test_the_wheel_installs_into_a_fresh_environment_and_runs(dist, tmp_path):
     wheel, _ = dist
     python = _fresh_env(tmp_path / "env")

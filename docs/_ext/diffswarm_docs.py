@@ -255,6 +255,12 @@ def generate(app, config=None) -> None:
     config : sphinx.config.Config, optional
         The configuration.
     """
+    import shutil
+
+    # pages of an earlier build go: a module renamed since would fail to import, and an executed
+    # gallery page (DIFFSWARM_DOCS_GALLERY=run) would be reused by a default build
+    for old in (HERE / "api" / "generated", HERE / "auto_gallery"):
+        shutil.rmtree(old, ignore_errors=True)
     GENERATED.mkdir(parents=True, exist_ok=True)
     _TOP.update(top_level())
     _write(GENERATED / "config.md", config_reference())

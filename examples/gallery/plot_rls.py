@@ -102,7 +102,7 @@ def reach_row(name, d, db, published, theory=True):
 
 
 def main():
-    args = gallery.arguments(__doc__.strip().splitlines()[0])
+    args = gallery.arguments("Diffusion RLS against diffusion LMS at equal steady state")
     cfg = scenario()
     ds = diffswarm.simulate_static(cfg, runs=RUNS)
     r, a = ds.sel(algorithm="atc-rls"), ds.sel(algorithm="atc")

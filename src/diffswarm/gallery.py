@@ -20,10 +20,12 @@ docs build collects.
 from __future__ import annotations
 
 import argparse
+import atexit
 import json
 import math
 import numbers
 import os
+import shutil
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -447,7 +449,11 @@ def arguments(description: str) -> argparse.Namespace:
     args, _ = p.parse_known_args()  # sphinx-gallery runs scripts with its own argv
     if args.out is None:
         # the docs build runs the entries in the source tree: their files go to a temporary folder
-        args.out = Path(tempfile.mkdtemp(prefix="diffswarm-gallery-")) if _sphinx_gallery() else Path("gallery_output")
+        if _sphinx_gallery():
+            args.out = Path(tempfile.mkdtemp(prefix="diffswarm-gallery-"))
+            atexit.register(shutil.rmtree, args.out, ignore_errors=True)
+        else:
+            args.out = Path("gallery_output")
     if _sphinx_gallery():
         args.force = True  # the docs build regenerates every entry
     if not args.force:

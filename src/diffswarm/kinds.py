@@ -171,7 +171,9 @@ def from_sections(sections) -> Kind:
     return next((k for k in KINDS.values() if k.sections & set(sections)), MOBILE)
 
 
-def simulate(config: Scenario | None = None, *args: Any, **kwargs: Any) -> xr.Dataset:
+def simulate(config: Scenario | None = None, algorithms: Sequence[str] | None = None,
+             runs: int | Sequence[int] | None = None, iterations: int | None = None, seed: int | None = None,
+             **kwargs: Any) -> xr.Dataset:
     """Simulate a mobile or a static scenario (by its kind): :func:`diffswarm.mobile.simulate` or
     :func:`diffswarm.static.simulate_static`, whose arguments it takes.
 
@@ -179,18 +181,29 @@ def simulate(config: Scenario | None = None, *args: Any, **kwargs: Any) -> xr.Da
     ----------
     config : Config or StaticConfig, optional
         The scenario (default: the mobile paper scenario).
-    *args, **kwargs
-        Passed on to the kind's ``simulate``.
+    algorithms : sequence of str, optional
+        The algorithms to run (default: the scenario's ``simulation.algorithms``).
+    runs : int or sequence of int, optional
+        The number of Monte Carlo runs, or the run indices (run j is child j of ``SeedSequence(seed)``).
+    iterations : int, optional
+        The number of iterations (default: the scenario's).
+    seed : int, optional
+        The root seed (default: the scenario's).
+    **kwargs
+        Passed on to the kind's ``simulate`` (``keep_runs``, ``progress``, ``inputs``, ...).
 
     Returns
     -------
     xarray.Dataset
         Run-averaged curves over (algorithm, iteration) and the kind's other variables.
     """
-    return (MOBILE if config is None else of(config)).simulate(config, *args, **kwargs)
+    return (MOBILE if config is None else of(config)).simulate(config, algorithms=algorithms, runs=runs,
+                                                               iterations=iterations, seed=seed, **kwargs)
 
 
-def simulate_batch(points: Sequence[Scenario], *args: Any, **kwargs: Any) -> xr.Dataset:
+def simulate_batch(points: Sequence[Scenario], algorithms: Sequence[str] | None = None,
+                   runs: int | Sequence[int] | None = None, iterations: int | None = None, seed: int | None = None,
+                   **kwargs: Any) -> xr.Dataset:
     """Several scenarios of one kind on one batch (:func:`diffswarm.mobile.simulate_batch` or
     :func:`diffswarm.static.simulate_static_batch`); the Dataset gains a ``point`` dimension.
 
@@ -198,7 +211,9 @@ def simulate_batch(points: Sequence[Scenario], *args: Any, **kwargs: Any) -> xr.
     ----------
     points : sequence of Config or StaticConfig
         P scenarios of one kind that share array shapes.
-    *args, **kwargs
+    algorithms, runs, iterations, seed : optional
+        As in :func:`simulate`.
+    **kwargs
         Passed on to the kind's ``simulate_batch``.
 
     Returns
@@ -208,7 +223,8 @@ def simulate_batch(points: Sequence[Scenario], *args: Any, **kwargs: Any) -> xr.
     """
     if not points:
         raise ConfigError("points", "needs at least one scenario")
-    return of(points[0]).simulate_batch(points, *args, **kwargs)
+    return of(points[0]).simulate_batch(points, algorithms=algorithms, runs=runs, iterations=iterations, seed=seed,
+                                        **kwargs)
 
 
 __all__ = ["KINDS", "Kind", "MOBILE", "STATIC_KIND", "from_sections", "of", "simulate", "simulate_batch"]

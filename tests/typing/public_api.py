@@ -40,6 +40,16 @@ def study(path: Path, out: Path) -> xr.Dataset:
     return xr.merge([res, again])
 
 
+def refused() -> None:
+    # calls the hints must refuse: with warn_unused_ignores, mypy fails if one is ever accepted
+    cfg = diffswarm.presets.paper()
+    diffswarm.simulate(cfg, runs="many")  # type: ignore[arg-type]
+    diffswarm.simulate(cfg, seed=1.5)  # type: ignore[arg-type]
+    diffswarm.simulate_static(diffswarm.presets.static(), iterations="10")  # type: ignore[arg-type]
+    diffswarm.simulate_static(cfg)  # type: ignore[arg-type]
+    diffswarm.save_results(cfg, "x.nc")  # type: ignore[arg-type]
+
+
 def errors(path: Path) -> str:
     try:
         diffswarm.load_config(path)
