@@ -28,7 +28,9 @@ from diffswarm import gallery, presets, style, summary
 NAME = "seed_paper"
 ALGORITHMS = ("atc", "proposed", "consensus")  # consensus: the field's baseline beside them (it changes no bit of the others)
 RUNS, ITERATIONS = gallery.scale(50), gallery.scale(400, floor=20)
-FULL = Path(__file__).resolve().parents[2] / "docs" / "reproduction" / "summary.md"
+# sphinx-gallery runs the script without __file__, in its own folder
+HERE = Path(globals().get("__file__", "plot_seed_paper.py")).resolve().parent
+FULL = HERE.parents[1] / "docs" / "reproduction" / "summary.md"
 SOURCE = ("A. Rastegarnia, A. Khalili and M. K. Islam, \"A self-organizing diffusion mobile adaptive network for pursuing "
           "a target\", Am. J. Signal Process. 6(2), 25-31, 2016 (the seed paper); the full reproduction: "
           "docs/reproduction/summary.md, `diffswarm reproduce --out DIR`")
