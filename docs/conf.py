@@ -83,12 +83,12 @@ sphinx_gallery_conf = {
     "gallery_dirs": "auto_gallery",
     "filename_pattern": r"/plot_",
     "plot_gallery": _RUN_GALLERY,
-    "run_stale_examples": _RUN_GALLERY,  # a run build executes every entry, even one run before
     "download_all_examples": False,
     "remove_config_comments": True,
     "within_subsection_order": "FileNameSortKey",
     "matplotlib_animations": False,
     "show_memory": False,
+    "write_computation_times": False,  # its page loads scripts from a CDN (the site is offline)
     "abort_on_example_error": True,
     "only_warn_on_example_error": False,
     "reset_modules": ("matplotlib",),
@@ -100,7 +100,7 @@ html_title = f"diffswarm {release}"
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
-    "header_links_before_dropdown": 7,
+    "header_links_before_dropdown": 4,
 }
 html_static_path = []
 html_last_updated_fmt = None

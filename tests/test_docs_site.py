@@ -44,6 +44,10 @@ def build(out: Path, **env) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def site(tmp_path_factory):
     out = tmp_path_factory.mktemp("site")
+    # a page an earlier build generated for a module that no longer exists: the build must not trip on it
+    stale = DOCS / "api" / "generated" / "diffswarm.gone.rst"
+    stale.parent.mkdir(parents=True, exist_ok=True)
+    stale.write_text("diffswarm.gone\n==============\n\n.. automodule:: diffswarm.gone\n")
     r = build(out)
     assert r.returncode == 0 and not _warnings(r.stderr), r.stderr[-6000:]
     return out
@@ -133,15 +137,24 @@ def test_the_config_reference_lists_every_field_of_both_kinds(site):
     assert "xi1" in page and "must be" not in page and "&gt;= 0" in page
 
 
-def test_the_variable_table_lists_every_name_with_its_units(site):
+def test_the_variable_table_lists_every_name_with_its_units_and_kinds(site):
     from diffswarm.core import units
 
     page = (DOCS / "reference" / "generated" / "variables.md").read_text(encoding="utf-8")
+    rows = {line.split(" | ")[0].removeprefix("| `").rstrip("`"): [c.strip(" |") for c in line.split(" | ")]
+            for line in page.splitlines() if line.startswith("| `")}
+    static = diffswarm.simulate_static(diffswarm.presets.static().replace(**{"graph.nodes": 4, "simulation.iterations": 12}),
+                                       runs=2, seed=1, keep_runs=True)
+    in_static = set(map(str, static.variables))
     for kind in ("mobile", "static"):
         for name, (_long, unit) in units.TABLES[kind].items():
-            row = next((line for line in page.splitlines() if line.startswith(f"| `{name}` |")), None)
-            assert row is not None, name
-            assert unit.replace("|", "\\|") in row.split(" | ")[2 if kind == "mobile" else 3], (name, kind, row)
+            cells = rows[name]
+            col = cells[2 if kind == "mobile" else 3]
+            assert col == unit.replace("|", "\\|") or (kind == "static" and col == "-" and name not in in_static), (name, kind, cells)
+    for name in in_static & set(rows):
+        assert "static" in rows[name][4], (name, rows[name])
+    assert rows["centroid_distance"][4] == "mobile" and rows["centroid_distance"][3] == "-"
+    assert rows["msd"][4] == "mobile, static"
     assert (site / "reference" / "generated" / "variables.html").exists()
 
 
@@ -168,7 +181,7 @@ def test_the_notebook_the_changelog_the_guide_and_the_model_are_pages(site):
     nb = (site / "walkthrough.html").read_text(encoding="utf-8")
     assert nb.count('class="cell docutils container"') >= 10 and "walkthrough" in nb
     # executed by the build: the Dataset's repr, the figures and the animation are in the page
-    assert "cell_output" in nb and 'class="xr-wrap"' in nb and nb.count("<img") >= 3
+    assert "cell_output" in nb and "Dimensions" in nb and nb.count("<img") >= 3  # the Dataset's repr: not in the source
     log = (site / "changelog.html").read_text(encoding="utf-8")
     assert diffswarm.__version__ in log
     for page in ("getting-started", "mobile", "static", "pursuit", "baselines", "communication", "studies",

@@ -71,7 +71,9 @@ def config_reference() -> str:
            "Every field of a scenario file, for both network kinds, generated from the schema "
            "(`diffswarm.scenario`) when the site is built. *Per-row* fields may differ between the "
            "points of one batch (`simulate_batch`, studies); the others fix array shapes or code paths. "
-           "`diffswarm config --preset NAME` prints a commented file with the same docs.", ""]
+           "`diffswarm config --preset NAME` prints a commented file with the same docs. Units: `1` is "
+           "dimensionless, `label` a name (an algorithm, a choice); static networks' distances are "
+           "dimensionless.", ""]
     for title, cls, kind in (("Mobile networks (`diffswarm run`)", Config, "mobile"),
                              ("Static networks (`diffswarm static`)", StaticConfig, "static")):
         out += [f"## {title}", ""]
@@ -80,7 +82,7 @@ def config_reference() -> str:
             sec_cls = sec_field.default_factory
             section = getattr(default, sec_field.name)
             out += [f"### `[{sec_field.name}]` ({kind})", "", _cell(getattr(sec_cls, "doc", "")), "",
-                    "| field | type | default | allowed | per-row | units | doc |", "|---|---|---|---|---|---|---|"]
+                    "| field | doc | type | default | allowed | per-row | units |", "|---|---|---|---|---|---|---|"]
             tables = None
             for f in dataclasses.fields(sec_cls):
                 meta = f.metadata
@@ -89,9 +91,9 @@ def config_reference() -> str:
                     continue
                 path = f"{sec_field.name}.{f.name}"
                 unit = units.FIELD_UNITS.get(kind, {}).get(path, "")
-                out.append(f"| `{f.name}` | {_type(meta['check'])} | {_value(getattr(section, f.name))} | "
-                           f"{_cell(_allowed(meta['check']))} | {'yes' if meta.get('row') else ''} | {_cell(unit)} | "
-                           f"{_cell(meta.get('doc', ''))} |")
+                out.append(f"| `{f.name}` | {_cell(meta.get('doc', ''))} | {_type(meta['check'])} | "
+                           f"{_value(getattr(section, f.name))} | {_cell(_allowed(meta['check']))} | "
+                           f"{'yes' if meta.get('row') else ''} | {_cell(unit)} |")
             out.append("")
             if tables is not None:
                 registry = schema.rule_registry(tables.metadata["registry"])
@@ -99,16 +101,37 @@ def config_reference() -> str:
                 if rows:
                     out += [f"Own parameters of the registered rules, in `[{sec_field.name}.RULE]` tables "
                             f"({_cell(tables.metadata.get('doc', ''))}):", "",
-                            "| table | parameter | type | default | allowed | per-row | units | doc |",
+                            "| table | parameter | doc | type | default | allowed | per-row | units |",
                             "|---|---|---|---|---|---|---|---|"]
                     for r, k, f in rows:
                         meta = f.metadata
                         dflt = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-                        out.append(f"| `[{sec_field.name}.{r}]` | `{k}` | {_type(meta['check'])} | {_value(dflt)} | "
-                                   f"{_cell(_allowed(meta['check']))} | {'yes' if meta.get('row') else ''} | "
-                                   f"{_cell(meta.get('units') or '')} | {_cell(meta.get('doc', ''))} |")
+                        out.append(f"| `[{sec_field.name}.{r}]` | `{k}` | {_cell(meta.get('doc', ''))} | "
+                                   f"{_type(meta['check'])} | {_value(dflt)} | {_cell(_allowed(meta['check']))} | "
+                                   f"{'yes' if meta.get('row') else ''} | {_cell(meta.get('units') or '')} |")
                     out.append("")
     return "\n".join(out) + "\n"
+
+
+def _default_results() -> dict:
+    """The variable names of a small default result of each kind (mobile with frames, per-run
+    curves on both), simulated when the site is built.
+
+    Returns
+    -------
+    dict
+        'mobile' / 'static' -> set of names (variables and coordinates).
+    """
+    import diffswarm
+
+    mobile = diffswarm.presets.paper().replace(**{"network.nodes": 6, "simulation.iterations": 12,
+                                                  "simulation.snapshots": [1], "simulation.record_every": 4})
+    static = diffswarm.presets.static().replace(**{"graph.nodes": 4, "simulation.iterations": 12})
+    out = {}
+    for kind, ds in (("mobile", diffswarm.simulate(mobile, runs=2, seed=1, keep_runs=True)),
+                     ("static", diffswarm.simulate_static(static, runs=2, seed=1, keep_runs=True))):
+        out[kind] = set(map(str, ds.variables))
+    return out
 
 
 def variables_reference() -> str:
@@ -117,21 +140,30 @@ def variables_reference() -> str:
     Returns
     -------
     str
-        The page: every name of :data:`diffswarm.core.units.DESCRIPTIONS`, its long name and its
-        units on mobile and on static networks, and the suffix rules.
+        The page: every name of :data:`diffswarm.core.units.DESCRIPTIONS`, its long name, its units
+        on mobile and on static networks, and in which kind's default result it appears (from a
+        small simulation of each), then the suffix rules.
     """
     from diffswarm.core import units
 
     mobile, static = units.TABLES["mobile"], units.TABLES["static"]
+    present = _default_results()
     out = ["# Dataset variables", "",
            "Every variable and coordinate a result Dataset may hold, with the `long_name` and `units` "
            "attributes diffswarm writes on it, generated from `diffswarm.core.units` when the site is "
-           "built. Static networks estimate a dimensionless w°, so their distances are dimensionless.", "",
-           "| name | long name | units (mobile) | units (static) |", "|---|---|---|---|"]
+           "built. Static networks estimate a dimensionless w°, so their distances are dimensionless. "
+           "The last column says where the name appears in a default result (simulated when the site is "
+           "built: `diffswarm.simulate` with `keep_runs=True` and `simulation.record_every`, and "
+           "`diffswarm.simulate_static` with `keep_runs=True`); the others appear only with some "
+           "options (several targets, faults, a study, ...). Suffixed names (`msd_db`, `msd_se`, "
+           "`msd_run`) follow the rules at the end.", "",
+           "| name | long name | units (mobile) | units (static) | in a default result |", "|---|---|---|---|---|"]
     for name in sorted(set(mobile) | set(static), key=str.lower):
         long, m_units = mobile.get(name, static.get(name))
-        s_units = static.get(name, (None, "-"))[1]
-        out.append(f"| `{name}` | {_cell(long)} | {_cell(m_units)} | {_cell(s_units)} |")
+        where = [k for k in ("mobile", "static") if name in present[k]]
+        s_units = static.get(name, (None, "-"))[1] if "static" in where or not where else "-"
+        out.append(f"| `{name}` | {_cell(long)} | {_cell(m_units)} | {_cell(s_units)} | "
+                   f"{', '.join(where) if where else 'with some options'} |")
     out += ["", "## Derived names", "", "A suffix derives a variable from another one:", "",
             "| suffix | long name | units |", "|---|---|---|"]
     for suffix, (long_rule, units_rule) in units.SUFFIXES.items():

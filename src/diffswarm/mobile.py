@@ -545,8 +545,9 @@ def simulate(config: Config | None = None, algorithms: Sequence[str] | None = No
 
     Parameters
     ----------
-    config : Config, dict, str or path, optional
-        The scenario (default ``diffswarm.presets.paper()``).
+    config : Config, optional
+        The scenario (default ``diffswarm.presets.paper()``); read a file with
+        :func:`diffswarm.load_config`.
     algorithms : sequence of str, optional
         Overrides ``simulation.algorithms``.
     runs : int or sequence of int, optional

@@ -395,12 +395,13 @@ def simulate_static(cfg: StaticConfig | None = None, algorithms: Sequence[str] |
 
     Parameters
     ----------
-    cfg : StaticConfig, dict, str or path, optional
-        The scenario (default ``diffswarm.presets.static()``).
+    cfg : StaticConfig, optional
+        The scenario (default ``diffswarm.presets.static()``); read a file with
+        :func:`diffswarm.load_config` (``kind=StaticConfig``).
     algorithms : sequence of str, optional
         Overrides ``simulation.algorithms``.
-    runs : int, optional
-        Overrides ``simulation.runs``.
+    runs : int or sequence of int, optional
+        Overrides ``simulation.runs``: a count, or explicit run ids (as in :func:`diffswarm.simulate`).
     iterations : int, optional
         Overrides ``simulation.iterations``.
     seed : int, optional

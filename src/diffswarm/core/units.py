@@ -225,7 +225,7 @@ _SHARED = {  # fields of both scenarios with the same units
 _COMM_STATIC = dict.fromkeys(("communication.noise_w", "communication.noise_d", "communication.noise_u", "communication.range"), ONE)
 _COMM_MOBILE = {"communication.noise_w": DIST2, "communication.noise_d": DIST2, "communication.noise_u": ONE,
                 "communication.range": DIST, "communication.noise_v": SPEED2,
-                "communication.noise_sigma": "(" + DIST2 + ") squared"}
+                "communication.noise_sigma": "distance unit^4"}  # the variance of noise on sigma^2-hat
 #: the units of the config fields, per network kind: kind -> {field path: units}
 FIELD_UNITS = {
     "mobile": {
@@ -526,7 +526,7 @@ def display_units(units: str) -> str:
 
 
 def variable_label(name: str, kind: str = "mobile", db: bool = False) -> str:
-    """The axis label of variable ``name`` ('msd_steady' -> 'steady-state MSD, $MSD_ss$ (dB)').
+    """The axis label of variable ``name`` (``'msd_steady'`` -> ``'steady-state MSD, $MSD_ss$ (dB)'``).
 
     Parameters
     ----------

@@ -58,7 +58,7 @@ def _name_symbol_units(ds, path):
 
 def dim_label(ds, dim) -> str:
     """The axis label of a study dimension: 'long name, symbol (units)' (sensing.kappa ->
-    'sensing noise factor, $\\kappa$'); a zipped group lists its fields' symbols.
+    ``'sensing noise factor, $\\kappa$'``); a zipped group lists its fields' symbols.
 
     Parameters
     ----------
