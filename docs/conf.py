@@ -102,5 +102,3 @@ html_theme_options = {
     "show_toc_level": 2,
     "header_links_before_dropdown": 4,
 }
-html_static_path = []
-html_last_updated_fmt = None

@@ -3,14 +3,16 @@ output it shows (fixed seeds, nothing that depends on the machine)."""
 
 import doctest
 import importlib
-import pkgutil
+import sys
+from pathlib import Path
 
 import pytest
 
-import diffswarm
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs" / "_ext"))
+import diffswarm_docs  # noqa: E402
 
-MODULES = ["diffswarm"] + sorted(m.name for m in pkgutil.walk_packages(diffswarm.__path__, "diffswarm.")
-                                 if not any(p.startswith("_") for p in m.name.split(".")[1:]) and ".explore.app" not in m.name)
+# the public modules of the API reference (the explorer's app only imports panel: no examples)
+MODULES = [m for m in diffswarm_docs.public_modules() if m != "diffswarm.explore.app"]
 #: entry points whose docstrings must carry an Examples section (so the check is never empty)
 REQUIRED = ["diffswarm", "diffswarm.mobile.simulate", "diffswarm.static.simulate_static", "diffswarm.theory.single_node",
             "diffswarm.scenario.schema.Scenario.replace", "diffswarm.scenario.schema.Scenario.from_toml"]

@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import re
 from pathlib import Path
 
@@ -228,6 +229,7 @@ def shadowed_page(module: str) -> str:
     return f"{module}\n{'=' * len(module)}\n\n.. automodule:: {module}\n   :members:\n   :show-inheritance:\n"
 
 
+@functools.cache
 def top_level() -> dict:
     """The package's top-level names and where each is documented (they are imported on first
     use from their modules: ``diffswarm._LAZY``).
@@ -294,7 +296,6 @@ def generate(app, config=None) -> None:
     for old in (HERE / "api" / "generated", HERE / "auto_gallery"):
         shutil.rmtree(old, ignore_errors=True)
     GENERATED.mkdir(parents=True, exist_ok=True)
-    _TOP.update(top_level())
     _write(GENERATED / "config.md", config_reference())
     _write(GENERATED / "variables.md", variables_reference())
     _write(HERE / "api" / "modules.rst", modules_page())
@@ -337,9 +338,6 @@ def committed_figure(app, docname: str, source: list) -> None:
     cut = text.find(".. code-block::")
     cut = text.find("\n.. GENERATED FROM PYTHON SOURCE LINES") if cut < 0 else text.rfind("\n.. GENERATED FROM PYTHON SOURCE LINES", 0, cut)
     source[0] = text[:cut] + "\n" + block + text[cut:] if cut > 0 else text + block
-
-
-_TOP: dict = {}
 
 
 def _canonical(name: str) -> str:
@@ -389,7 +387,7 @@ def resolve_short_name(app, env, node, contnode):
 
     domain = env.get_domain("py")
     target = node["reftarget"].lstrip("~.")
-    alias = _TOP.get(target.removeprefix("diffswarm."))
+    alias = top_level().get(target.removeprefix("diffswarm."))
     if target.startswith("diffswarm.") and alias is not None:
         target = alias[1]
     kinds = set(domain.objtypes_for_role(node["reftype"]) or ())
@@ -400,17 +398,15 @@ def resolve_short_name(app, env, node, contnode):
     # one Python object documented under several names (diffswarm.scenario.Config and
     # diffswarm.scenario.mobile.Config): its canonical name
     canon = {_canonical(n) for n in found}
-    if len(canon) == 1 and (c := canon.pop()) in domain.objects:
-        best = [c]
-        found = {c: domain.objects[c]}
-    else:
+    name = canon.pop() if len(canon) == 1 else None
+    if name not in domain.objects:  # else the one in the current module
         here = node.get("py:module") or ""
         local = [n for n in found if here and n.startswith(here + ".")]
         if len(local) != 1:
             return None
-        best = local
-    obj = found[best[0]]
-    return make_refnode(app.builder, node["refdoc"], obj.docname, obj.node_id, contnode, best[0])
+        name = local[0]
+    obj = domain.objects[name]
+    return make_refnode(app.builder, node["refdoc"], obj.docname, obj.node_id, contnode, name)
 
 
 def setup(app):

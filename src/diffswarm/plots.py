@@ -612,6 +612,16 @@ def pursuit_figure(ds, base) -> Figure:
     return fig
 
 
+def _msd_beside(ds, base, change: str, what: str):
+    """A two-panel world figure: (a) the MSD, dashed the same seed without ``change``; the caller
+    draws panel (b). Returns (figure, panel (b)'s axes, algorithm names, their styles)."""
+    fig = _figure(11, 5.2)
+    axes = [fig.add_subplot(1, 2, k + 1) for k in range(2)]
+    _msd_panel(axes[0], ds, base, f"(a) {what}; dashed: {WITHOUT[change]}", f"dashed: same seed, {WITHOUT[change]}")
+    algs = [str(a) for a in ds.algorithm.values]
+    return fig, axes[1], algs, style.styles(algs)
+
+
 def faults_figure(ds, base) -> Figure:
     """Faults: (a) MSD over the live honest nodes, dashed the same seed with nothing failing; (b) the
     live fraction and the largest connected component's fraction of the live nodes.
@@ -628,13 +638,7 @@ def faults_figure(ds, base) -> Figure:
     matplotlib.figure.Figure
         The figure.
     """
-    fig = _figure(11, 5.2)
-    axes = [fig.add_subplot(1, 2, k + 1) for k in range(2)]
-    _msd_panel(axes[0], ds, base, f"(a) MSD over live nodes; dashed: {WITHOUT['faults']}",
-               f"dashed: same seed, {WITHOUT['faults']}")
-    ax = axes[1]
-    algs = [str(a) for a in ds.algorithm.values]
-    styles = style.styles(algs)
+    fig, ax, algs, styles = _msd_beside(ds, base, "faults", "MSD over live nodes")
     for j, a in enumerate(algs):
         _line(ax, ds.iteration.values, ds.component.sel(algorithm=a).values, a, styles[a], j, len(algs), lw=1.2,
               label=f"largest component, {style.label(a)}")
@@ -660,12 +664,7 @@ def links_figure(ds, base) -> Figure:
     matplotlib.figure.Figure
         The figure.
     """
-    fig = _figure(11, 5.2)
-    axes = [fig.add_subplot(1, 2, k + 1) for k in range(2)]
-    _msd_panel(axes[0], ds, base, f"(a) network MSD; dashed: {WITHOUT['links']}", f"dashed: same seed, {WITHOUT['links']}")
-    ax = axes[1]
-    algs = [str(a) for a in ds.algorithm.values]
-    styles = style.styles(algs)
+    fig, ax, algs, styles = _msd_beside(ds, base, "links", "network MSD")
     for j, a in enumerate(algs):
         _line(ax, ds.iteration.values, ds.bits_broadcast.sel(algorithm=a).values, a, styles[a], j, len(algs), lw=1.3,
               label=style.label(a))

@@ -217,8 +217,6 @@ def _channel_prediction(cfg, net, alg, A, C, mu, T):
     return Prediction(res.transient, res.network, exact=exact, note=note)
 
 
-
-
 def steady(cfg, net, s):
     """The theory's steady-state network MSD of algorithm ``s`` alone, without its transient (the
     cheap part of :func:`predict`), and whether it is exact; None when the theory does not

@@ -39,7 +39,7 @@ from numba import njit, prange
 
 from ..core.inputs import InputContext, purpose_of
 from ..core.stage import writes
-from .faults import _mix
+from .faults import _GOLD, _mix, _unit
 from .weights import _keep_mass, no_neighbour_weights
 
 #: the exchanged quantities and their stream tags
@@ -47,17 +47,10 @@ QUANTITIES = {"w": 1, "d": 2, "u": 3, "v": 4, "sigma": 5}
 #: the bits of an unquantised scalar (IEEE double)
 FLOAT_BITS = 64
 _STEP_TAG, _LINK_TAG, _DITHER_TAG = 11, 12, 13
-_GOLD = np.uint64(0x9E3779B97F4A7C15)
 
 
 # ----------------------------------------------------------------------------------------------
 # counter-based draws
-
-
-@njit(cache=True, inline="always")
-def _unit(h):
-    """A uniform on [0, 1) from 53 bits of a hash."""
-    return (h >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 @njit(cache=True, inline="always")

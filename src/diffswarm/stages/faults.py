@@ -357,18 +357,27 @@ def link_uniforms(start, nbr, N, key, i):
         for s in range(start[t], start[t + 1]):
             l = nbr[s] - r * N
             lo, hi = (k, l) if k < l else (l, k)
-            h = _mix(key[r] ^ _mix(i ^ _mix(np.uint64(lo) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(hi))))
-            out[s] = (h >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+            out[s] = _unit(_mix(key[r] ^ _mix(i ^ _mix(np.uint64(lo) * _GOLD + np.uint64(hi)))))
     return out
+
+
+#: splitmix64's increment (2^64 / the golden ratio), also the counters' multiplier
+_GOLD = np.uint64(0x9E3779B97F4A7C15)
 
 
 @njit(cache=True, inline="always")
 def _mix(z):
     """splitmix64's finaliser (Steele, Lea and Flood 2014)."""
-    z = (z + np.uint64(0x9E3779B97F4A7C15))
+    z = (z + _GOLD)
     z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
     z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
     return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True, inline="always")
+def _unit(h):
+    """A uniform on [0, 1) from 53 bits of a hash."""
+    return (h >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 # ----------------------------------------------------------------------------------------------

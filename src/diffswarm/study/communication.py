@@ -23,6 +23,7 @@ import sys
 import time
 from pathlib import Path
 
+from .. import plots
 from ..errors import ConfigError
 from ..scenario.schema import WrongKindError
 from . import analysis, figures, report, store
@@ -254,10 +255,7 @@ def write(root, formats=("png",), dpi: int = 120) -> list:
                 pooled, kind=kind, cost=COSTS[0], ncols=len(analysis.environments_of(pooled)),
                 title=f"{name}: the quantiser as a design choice (every bits level pooled, unicast links)", lines=False)
         for stem, fig in figs.items():
-            for fmt in formats:
-                p = root / f"{stem}.{fmt}"
-                fig.savefig(p, dpi=dpi)
-                written.append(p)
+            written += plots.save(fig, root / stem, formats, dpi)
     return written
 
 

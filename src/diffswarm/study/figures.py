@@ -26,6 +26,7 @@ from ..core.stats import SPREAD, db, told_apart
 from ..core.units import FIELD_UNITS, SYMBOLS, axis_label, display_units, field_name, lookup, variable_label
 from ..errors import ConfigError
 from ..kinds import KINDS
+from ..plots import save
 from ..style import label, styles
 from .analysis import difference, pareto_front
 
@@ -655,13 +656,7 @@ def write_figures(ds, out, formats=("png",), dpi: int = 120) -> list:
             name = "fig_tradeoff" + "".join(f"_{_safe(k)}_{v:g}" if isinstance(v, (int, float, np.number)) else f"_{_safe(k)}_{v}"
                                             for k, v in at.items())
             figs[name] = tradeoff(ds, at=at)
-    paths = []
-    for name, fig in figs.items():
-        for fmt in formats:
-            p = out / f"{name}.{fmt}"
-            fig.savefig(p, dpi=dpi)
-            paths.append(p)
-    return paths
+    return [p for name, fig in figs.items() for p in save(fig, out / name, formats, dpi)]
 
 
 def _safe(name: str) -> str:
@@ -712,15 +707,8 @@ def shares(front, width: int = 56) -> str:
     str
         The text.
     """
-    parts = [f"{a} {sum(1 for p in front if p.scheme == a)}" for a in dict.fromkeys(p.scheme for p in front)]
-    lines = [""]
-    for part in parts:
-        if lines[-1] and len(lines[-1]) + len(part) + 2 > width:
-            lines[-1] += ","
-            lines.append(part)
-        else:
-            lines[-1] = f"{lines[-1]}, {part}" if lines[-1] else part
-    return "\n".join(lines)
+    return _wrap(", ".join(f"{a} {sum(1 for p in front if p.scheme == a)}" for a in dict.fromkeys(p.scheme for p in front)),
+                 width)
 
 
 def front_panel(ax, points, *, colors=None, annotate: bool = True, zero_at=None, lines: bool = True, span=None) -> None:
